@@ -1,0 +1,95 @@
+cmake_minimum_required(VERSION 3.18)
+# C is enabled on purpose: Debian's PCLConfig pulls VTK, whose VTK::mpi target needs MPI::MPI_C.
+project(mvmocap VERSION 0.1.0 LANGUAGES C CXX)
+
+option(BUILD_SHARED_LIBS "Build libmvmocap as a shared library" ON)
+option(MVMOCAP_BUILD_PYTHON "Build the Python module (scikit-build-core turns this on)" OFF)
+option(MVMOCAP_BUILD_TESTS "Build the C++ unit tests" OFF)
+option(MVMOCAP_BUILD_BENCH "Build the native benchmarks" OFF)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.9 REQUIRED)
+# PCL (ICP calibration) and OpenNI2 (depth capture) are found here so that the whole
+# dependency set is checked at configure time; only calibration and capture sources use them.
+find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search filters features registration sample_consensus segmentation io)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OpenNI2 REQUIRED IMPORTED_TARGET libopenni2)
+
+# Built-in skeleton models are data (JSON files), compiled into the library.
+set(MVMOCAP_MODEL_FILES
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/models/kinect_v2.json
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/models/azure_kinect.json)
+set(MVMOCAP_EMBEDDED_MODELS ${CMAKE_CURRENT_BINARY_DIR}/generated/builtin_models.cpp)
+string(REPLACE ";" "|" MVMOCAP_MODEL_FILES_ARG "${MVMOCAP_MODEL_FILES}")
+add_custom_command(
+  OUTPUT ${MVMOCAP_EMBEDDED_MODELS}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${MVMOCAP_EMBEDDED_MODELS} "-DFILES=${MVMOCAP_MODEL_FILES_ARG}"
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/EmbedModels.cmake
+  VERBATIM
+  DEPENDS ${MVMOCAP_MODEL_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/EmbedModels.cmake
+  COMMENT "Embedding built-in skeleton models")
+
+add_library(mvmocap
+  cpp/src/skeleton.cpp
+  cpp/src/geometry.cpp
+  cpp/src/profile.cpp
+  cpp/src/confidence.cpp
+  cpp/src/fusion.cpp
+  ${MVMOCAP_EMBEDDED_MODELS})
+add_library(mvmocap::mvmocap ALIAS mvmocap)
+target_include_directories(mvmocap PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(mvmocap PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
+target_compile_options(mvmocap PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
+set_target_properties(mvmocap PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+
+if(MVMOCAP_BUILD_PYTHON)
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 2.13 CONFIG REQUIRED)
+  pybind11_add_module(_core
+    bindings/module.cpp
+    bindings/skeleton.cpp
+    bindings/geometry.cpp
+    bindings/profile.cpp
+    bindings/fusion.cpp)
+  target_link_libraries(_core PRIVATE mvmocap)
+  install(TARGETS _core LIBRARY DESTINATION mvmocap COMPONENT python)
+endif()
+
+if(MVMOCAP_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests/cpp)
+endif()
+
+if(MVMOCAP_BUILD_BENCH)
+  add_executable(mvmocap-bench-fusion bench/fusion_bench.cpp)
+  target_link_libraries(mvmocap-bench-fusion PRIVATE mvmocap)
+endif()
+
+# C++ users: headers, library and an exported CMake package (find_package(mvmocap)).
+install(TARGETS mvmocap EXPORT mvmocapTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT dev)
+install(DIRECTORY cpp/include/mvmocap DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT dev)
+install(EXPORT mvmocapTargets NAMESPACE mvmocap:: FILE mvmocapTargets.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/mvmocap COMPONENT dev)
+configure_package_config_file(cmake/mvmocapConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/mvmocapConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/mvmocap)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/mvmocapConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/mvmocapConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/mvmocapConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/mvmocap COMPONENT dev)

@@ -1,0 +1,211 @@
+#include "mvmocap/fusion.hpp"
+
+#include "common.hpp"
+#include "mvmocap/confidence.hpp"
+
+namespace mvmocap::bindings {
+namespace {
+
+struct FusionResult {
+  py::array positions, states, weights;
+};
+
+ConfidenceOptions confidence_options(const py::object& state_weights, const std::string& bone_kernel,
+                                     double bone_scale, const std::string& rom_kernel, double rom_below,
+                                     double rom_above) {
+  ConfidenceOptions o;
+  DoubleArray sw = float_array(state_weights, "state_weights", {{{3}, "(3,): NotTracked, Inferred, Tracked"}});
+  for (int i = 0; i < 3; ++i) o.state_weights[i] = sw.at(i);
+  o.bone_kernel = kernel_from_name(bone_kernel);
+  o.bone_scale = bone_scale;
+  o.rom_kernel = kernel_from_name(rom_kernel);
+  o.rom_scale_below_deg = rom_below;
+  o.rom_scale_above_deg = rom_above;
+  o.validate();
+  return o;
+}
+
+std::optional<BodyProfile> optional_profile(const py::object& profile) {
+  if (profile.is_none()) return std::nullopt;
+  if (!py::isinstance<BodyProfile>(profile)) throw py::value_error("profile: expected a BodyProfile or None");
+  return profile.cast<BodyProfile>();
+}
+
+// Checks positions ((K,N,3), or (F,K,N,3) when batch), states and confidence of one call.
+struct CheckedInput {
+  DoubleArray positions;
+  py::array_t<std::uint8_t, py::array::c_style> states;
+  std::optional<DoubleArray> confidence;
+};
+
+CheckedInput check_input(const py::object& positions, const py::object& states, const py::object& confidence,
+                         int joints, bool batch) {
+  CheckedInput in;
+  in.positions = batch ? float_array(positions, "positions", {{{-1, -1, joints, 3}, "(F, K, N, 3)"}})
+                       : float_array(positions, "positions", {{{-1, joints, 3}, "(K, N, 3)"}});
+  std::vector<py::ssize_t> shape(in.positions.shape(), in.positions.shape() + in.positions.ndim() - 1);
+  in.states = state_array(states, "states", shape);
+  if (!confidence.is_none()) {
+    std::vector<py::ssize_t> dims(shape.begin(), shape.end());
+    in.confidence = float_array(confidence, "confidence", {{dims, batch ? "(F, K, N)" : "(K, N)"}});
+  }
+  return in;
+}
+
+}  // namespace
+
+void define_fusion(py::module_& m) {
+  py::class_<FusionResult>(m, "FusionResult", "Fused skeleton(s): positions, states and the weights used.")
+      .def_readonly("positions", &FusionResult::positions, "(N, 3) or (F, N, 3) world-frame metres; NaN where NotTracked")
+      .def_readonly("states", &FusionResult::states, "(N,) or (F, N) uint8 tracking states")
+      .def_readonly("weights", &FusionResult::weights,
+                    "(K, N) or (F, K, N): normalised per-sensor weights (each fused joint's sum is 1)");
+
+  py::class_<Fuser>(m, "Fuser", R"doc(
+Fuses K sensors' skeletons (already in the world frame) joint by joint (paper eq. 2).
+
+Parameters
+----------
+model : SkeletonModel
+profile : BodyProfile, optional; required by 'bone_length' and 'physical'.
+method : 'average', 'state', 'bone_length', 'physical', 'best_view' or 'motion'.
+state_weights : weights of NotTracked, Inferred, Tracked (default 0, 0.3, 0.7).
+bone_kernel, bone_scale : g(|l_pre - l|), 'cauchy' with 0.03 m by default.
+rom_kernel, rom_scale_below_deg, rom_scale_above_deg : range-of-motion term past each bound.
+motion_scale : 'motion' only: metres per frame of the displacement kernel.
+sensor_positions : (K, 3) world-frame sensor positions; required by 'best_view'.
+)doc")
+      .def(py::init([](const SkeletonModel& model, const py::object& profile, const std::string& method,
+                       const py::object& state_weights, const std::string& bone_kernel, double bone_scale,
+                       const std::string& rom_kernel, double rom_below, double rom_above, double motion_scale,
+                       const py::object& sensor_positions) {
+             FuserOptions o;
+             o.confidence = confidence_options(state_weights, bone_kernel, bone_scale, rom_kernel, rom_below, rom_above);
+             o.motion_scale = motion_scale;
+             if (!sensor_positions.is_none()) {
+               DoubleArray sp = float_array(sensor_positions, "sensor_positions", {{{-1, 3}, "(K, 3)"}});
+               for (py::ssize_t k = 0; k < sp.shape(0); ++k)
+                 o.sensor_positions.emplace_back(sp.at(k, 0), sp.at(k, 1), sp.at(k, 2));
+             }
+             return std::make_unique<Fuser>(model, optional_profile(profile), method_from_name(method), o);
+           }),
+           py::arg("model"), py::arg("profile") = py::none(), py::arg("method") = "physical", py::kw_only(),
+           py::arg("state_weights") = std::vector<double>{0.0, 0.3, 0.7}, py::arg("bone_kernel") = "cauchy",
+           py::arg("bone_scale") = 0.03, py::arg("rom_kernel") = "cauchy", py::arg("rom_scale_below_deg") = 10.0,
+           py::arg("rom_scale_above_deg") = 10.0, py::arg("motion_scale") = 0.05,
+           py::arg("sensor_positions") = py::none())
+      .def_property_readonly("method", [](const Fuser& f) { return std::string(method_name(f.method())); })
+      .def_property_readonly("model", &Fuser::model)
+      .def_property_readonly("profile", [](const Fuser& f) -> py::object {
+        if (!f.profile()) return py::none();
+        return py::cast(*f.profile());
+      })
+      .def(
+          "fuse",
+          [](Fuser& f, const py::object& positions, const py::object& states, const py::object& confidence) {
+            const int n = f.model().num_joints();
+            CheckedInput in = check_input(positions, states, confidence, n, false);
+            const int k = static_cast<int>(in.positions.shape(0));
+            py::array_t<double> pos({n, 3});
+            py::array_t<std::uint8_t> st(n);
+            py::array_t<double> w({k, n});
+            SensorSkeletons s{in.positions.data(), in.states.data(), in.confidence ? in.confidence->data() : nullptr, k};
+            f.fuse(s, {pos.mutable_data(), st.mutable_data(), w.mutable_data()});
+            return FusionResult{pos, st, w};
+          },
+          py::arg("positions"), py::arg("states"), py::arg("confidence") = py::none(), R"doc(
+Fuses one frame: positions (K, N, 3) world-frame metres, states (K, N); optional confidence (K, N)
+reported by the sensors, multiplied in. Returns a FusionResult with positions (N, 3), states (N,)
+and weights (K, N). 'motion' remembers this frame for the next call.
+)doc")
+      .def(
+          "fuse_batch",
+          [](Fuser& f, const py::object& positions, const py::object& states, const py::object& confidence) {
+            const int n = f.model().num_joints();
+            CheckedInput in = check_input(positions, states, confidence, n, true);
+            const py::ssize_t frames = in.positions.shape(0);
+            const int k = static_cast<int>(in.positions.shape(1));
+            py::array_t<double> pos({frames, static_cast<py::ssize_t>(n), py::ssize_t{3}});
+            py::array_t<std::uint8_t> st({frames, static_cast<py::ssize_t>(n)});
+            py::array_t<double> w({frames, static_cast<py::ssize_t>(k), static_cast<py::ssize_t>(n)});
+            SensorSkeletons s{in.positions.data(), in.states.data(), in.confidence ? in.confidence->data() : nullptr, k};
+            FusedSkeletonView out{pos.mutable_data(), st.mutable_data(), w.mutable_data()};
+            {
+              py::gil_scoped_release release;
+              f.fuse_batch(s, static_cast<int>(frames), out);
+            }
+            return FusionResult{pos, st, w};
+          },
+          py::arg("positions"), py::arg("states"), py::arg("confidence") = py::none(), R"doc(
+Fuses F consecutive frames: positions (F, K, N, 3), states (F, K, N), optional confidence
+(F, K, N). Returns positions (F, N, 3), states (F, N), weights (F, K, N). Runs without the GIL.
+)doc")
+      .def("reset", &Fuser::reset, "Forgets the previous frame ('motion' is stateful).")
+      .def("__repr__", [](const Fuser& f) {
+        return "<Fuser method='" + std::string(method_name(f.method())) + "' model='" + f.model().name() + "'>";
+      });
+
+  m.def("methods", &method_names, "Names of the fusion methods.");
+  m.def("method_needs_profile", [](const std::string& name) { return method_needs_profile(method_from_name(name)); },
+        py::arg("method"));
+
+  m.def(
+      "confidence_terms",
+      [](const py::object& positions, const py::object& states, const SkeletonModel& model, const py::object& profile,
+         const py::object& state_weights, const std::string& bone_kernel, double bone_scale,
+         const std::string& rom_kernel, double rom_below, double rom_above) {
+        CheckedInput in = check_input(positions, states, py::none(), model.num_joints(), false);
+        ConfidenceModel cm(model, optional_profile(profile),
+                           confidence_options(state_weights, bone_kernel, bone_scale, rom_kernel, rom_below, rom_above));
+        const int k = static_cast<int>(in.positions.shape(0)), n = model.num_joints();
+        py::array_t<double> state({k, n}), bone({k, n}), rom({k, n}), total({k, n});
+        for (int s = 0; s < k; ++s) {
+          const double* p = in.positions.data() + static_cast<std::size_t>(s) * n * 3;
+          const std::uint8_t* st = in.states.data() + static_cast<std::size_t>(s) * n;
+          double* ws = state.mutable_data() + static_cast<std::size_t>(s) * n;
+          double* wb = bone.mutable_data() + static_cast<std::size_t>(s) * n;
+          double* wr = rom.mutable_data() + static_cast<std::size_t>(s) * n;
+          double* wt = total.mutable_data() + static_cast<std::size_t>(s) * n;
+          cm.state_term(st, ws);
+          cm.bone_length_term(p, st, wb);
+          cm.range_of_motion_term(p, st, wr);
+          for (int j = 0; j < n; ++j) wt[j] = ws[j] * wb[j] * wr[j];
+        }
+        py::dict out;
+        out["state"] = state;
+        out["bone_length"] = bone;
+        out["range_of_motion"] = rom;
+        out["total"] = total;
+        return out;
+      },
+      py::arg("positions"), py::arg("states"), py::arg("model"), py::arg("profile") = py::none(), py::kw_only(),
+      py::arg("state_weights") = std::vector<double>{0.0, 0.3, 0.7}, py::arg("bone_kernel") = "cauchy",
+      py::arg("bone_scale") = 0.03, py::arg("rom_kernel") = "cauchy", py::arg("rom_scale_below_deg") = 10.0,
+      py::arg("rom_scale_above_deg") = 10.0, R"doc(
+Every confidence term on its own, for diagnostics: positions (K, N, 3), states (K, N) ->
+{'state', 'bone_length', 'range_of_motion', 'total'}, each (K, N). Without a profile the
+bone-length term is 1 and the ranges of motion are the model's defaults.
+)doc");
+
+  m.def(
+      "joint_angles",
+      [](const py::object& positions, const py::object& states, const SkeletonModel& model) {
+        const int n = model.num_joints();
+        DoubleArray p = float_array(positions, "positions", {{{n, 3}, "(N, 3)"}, {{-1, n, 3}, "(F, N, 3)"}});
+        const bool single = p.ndim() == 2;
+        const py::ssize_t frames = single ? 1 : p.shape(0);
+        std::vector<py::ssize_t> shape = single ? std::vector<py::ssize_t>{n} : std::vector<py::ssize_t>{frames, n};
+        auto s = state_array(states, "states", shape);
+        const py::ssize_t a = static_cast<py::ssize_t>(model.angles().size());
+        py::array_t<double> out = single ? py::array_t<double>(a) : py::array_t<double>({frames, a});
+        for (py::ssize_t f = 0; f < frames; ++f)
+          joint_angles(model, p.data() + f * n * 3, s.data() + f * n, out.mutable_data() + f * a);
+        return out;
+      },
+      py::arg("positions"), py::arg("states"), py::arg("model"), R"doc(
+Joint angles in degrees, one per ``model.angle_names``: positions (N, 3) or (F, N, 3), states
+(N,) or (F, N) -> (A,) or (F, A); NaN where a needed joint is NotTracked or the angle is undefined.
+)doc");
+}
+
+}  // namespace mvmocap::bindings

@@ -1,0 +1,101 @@
+#pragma once
+// Fusion of K sensors' skeletons, already in the world frame, into one (eq. 2: the
+// confidence-weighted mean), with the paper's method, its baselines and its future work.
+#include <Eigen/Core>
+#include <cstdint>
+#include <optional>
+#include <string_view>
+#include <vector>
+
+#include "mvmocap/confidence.hpp"
+#include "mvmocap/profile.hpp"
+#include "mvmocap/skeleton.hpp"
+
+namespace mvmocap {
+
+enum class FusionMethod {
+  Average,     ///< plain mean of the sensors that track the joint at all
+  State,       ///< tracking-state weights only (the paper's "existing method")
+  BoneLength,  ///< state x bone length (the paper's proposal)
+  Physical,    ///< state x bone length x range of motion
+  BestView,    ///< Yoshimoto et al.: each joint from the sensor the body faces most directly
+  Motion,      ///< Miyatake et al.: state x reliability from the joint's motion since last frame
+};
+FusionMethod method_from_name(std::string_view name);  ///< "average", "state", ...; invalid_argument otherwise
+const char* method_name(FusionMethod method);
+bool method_needs_profile(FusionMethod method);
+std::vector<std::string> method_names();
+
+struct FuserOptions {
+  ConfidenceOptions confidence;
+  /// Motion: scale of the per-frame displacement kernel (Cauchy), metres per frame.
+  double motion_scale = 0.05;
+  /// BestView: each sensor's position in the world frame (K entries); required by that method.
+  std::vector<Eigen::Vector3d> sensor_positions;
+};
+
+/// One frame of K sensors' skeletons (non-owning). positions: K x N x 3 world-frame metres,
+/// states: K x N tracking states (0..2), confidence: null or K x N sensor-reported confidences
+/// (multiplied into every method's weight).
+struct SensorSkeletons {
+  const double* positions = nullptr;
+  const std::uint8_t* states = nullptr;
+  const double* confidence = nullptr;
+  int sensors = 0;
+};
+
+/// Where fuse() writes: positions N x 3 (NaN where not fused), states N, weights K x N
+/// (normalised: each fused joint's column sums to 1; all 0 where the joint is NotTracked).
+struct FusedSkeletonView {
+  double* positions = nullptr;
+  std::uint8_t* states = nullptr;
+  double* weights = nullptr;  ///< may be null
+};
+
+struct FusedSkeleton {
+  std::vector<double> positions;  ///< N x 3
+  std::vector<std::uint8_t> states;
+  std::vector<double> weights;    ///< K x N
+};
+
+class Fuser {
+ public:
+  /// Throws std::invalid_argument when the method needs a profile and none is given, when the
+  /// profile's model is not `model`, or when an option is out of range.
+  Fuser(SkeletonModel model, std::optional<BodyProfile> profile, FusionMethod method,
+        FuserOptions options = {});
+
+  /// Fuses one frame. A joint's output state is Tracked if any sensor with non-zero weight
+  /// tracks it, Inferred if only inferred estimates contribute, NotTracked when none does.
+  /// Throws std::invalid_argument for state values outside 0..2, NaN/inf positions of a joint
+  /// that is not NotTracked, or a sensor count that does not match earlier frames (Motion) or
+  /// the sensor positions (BestView).
+  void fuse(const SensorSkeletons& input, const FusedSkeletonView& output);
+  FusedSkeleton fuse(const SensorSkeletons& input);
+  /// F consecutive frames: input arrays F x K x N x 3 / F x K x N, outputs F x N x 3 / F x N /
+  /// F x K x N. Validates every frame before fusing any.
+  void fuse_batch(const SensorSkeletons& frames, int num_frames, const FusedSkeletonView& output);
+  /// Forgets the previous frame (Motion is stateful across frames).
+  void reset();
+
+  const SkeletonModel& model() const { return confidence_.model(); }
+  const std::optional<BodyProfile>& profile() const { return confidence_.profile(); }
+  FusionMethod method() const { return method_; }
+  const FuserOptions& options() const { return options_; }
+
+ private:
+  void validate(const SensorSkeletons& input, int num_frames) const;
+  void fuse_unchecked(const SensorSkeletons& input, const FusedSkeletonView& output);
+  void compute_weights(const SensorSkeletons& input, double* raw_weights);
+  void best_view_weights(const SensorSkeletons& input, double* raw_weights) const;
+
+  FusionMethod method_;
+  FuserOptions options_;
+  ConfidenceModel confidence_;
+  std::vector<double> raw_weights_, term_, term2_;
+  std::vector<double> previous_positions_;   // Motion: K x N x 3 of the last frame
+  std::vector<std::uint8_t> previous_states_;
+  int previous_sensors_ = -1;
+};
+
+}  // namespace mvmocap

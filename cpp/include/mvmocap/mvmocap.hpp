@@ -1,0 +1,9 @@
+#pragma once
+// Everything public in one include.
+#include "mvmocap/confidence.hpp"
+#include "mvmocap/error.hpp"
+#include "mvmocap/fusion.hpp"
+#include "mvmocap/geometry.hpp"
+#include "mvmocap/profile.hpp"
+#include "mvmocap/skeleton.hpp"
+#include "mvmocap/version.hpp"

@@ -1,0 +1,49 @@
+"""mvmocap: multi-view motion capture with physically plausible fusion.
+
+Several depth sensors (Kinect v2 class) see the same people; their skeletons are brought into one
+world frame and fused joint by joint, each sensor's estimate weighted by its tracking state, how
+far its bone lengths are from the person's pre-measured ones and whether its joint angles stay in
+the person's range of motion. Arrays are float64 metres: positions (K, N, 3) for K sensors and N
+joints, tracking states (K, N) with 0 NotTracked, 1 Inferred, 2 Tracked.
+"""
+
+try:
+    from ._core import (
+        BodyProfile,
+        FusionResult,
+        Fuser,
+        SkeletonModel,
+        TrackingState,
+        Transform,
+        __version__,
+        azure_kinect,
+        confidence_terms,
+        joint_angles,
+        kinect_v2,
+        method_needs_profile,
+        methods,
+        rigid_transform,
+    )
+except ImportError as exc:  # pragma: no cover - only when the package was not built
+    raise ImportError(
+        "mvmocap's compiled core (mvmocap._core) could not be imported: "
+        f"{exc}. Install the package with `pip install .` from the source tree "
+        "(see README.md), which builds it."
+    ) from exc
+
+__all__ = [
+    "BodyProfile",
+    "FusionResult",
+    "Fuser",
+    "SkeletonModel",
+    "TrackingState",
+    "Transform",
+    "__version__",
+    "azure_kinect",
+    "confidence_terms",
+    "joint_angles",
+    "kinect_v2",
+    "method_needs_profile",
+    "methods",
+    "rigid_transform",
+]

@@ -1,0 +1,117 @@
+#include <gtest/gtest.h>
+#include <mvmocap/confidence.hpp>
+
+#include <cmath>
+
+#include "test_helpers.hpp"
+
+using namespace mvmocap;
+
+namespace {
+
+BodyProfile exact_profile(const SkeletonModel& m) {
+  const std::vector<double> p = test::standing(m);
+  std::vector<double> lengths(m.num_joints(), std::nan(""));
+  for (const auto& [parent, child] : m.bones()) {
+    const double dx = p[3 * child] - p[3 * parent], dy = p[3 * child + 1] - p[3 * parent + 1],
+                 dz = p[3 * child + 2] - p[3 * parent + 2];
+    lengths[child] = std::sqrt(dx * dx + dy * dy + dz * dz);
+  }
+  return BodyProfile(m, lengths);
+}
+
+}  // namespace
+
+TEST(Confidence, KernelsAreDecreasingAndOneAtZero) {
+  for (Kernel k : {Kernel::Inverse, Kernel::Cauchy, Kernel::Gaussian}) {
+    EXPECT_DOUBLE_EQ(kernel_value(k, 0.0, 0.03), 1.0);
+    EXPECT_GT(kernel_value(k, 0.01, 0.03), kernel_value(k, 0.02, 0.03));
+  }
+  EXPECT_DOUBLE_EQ(kernel_value(Kernel::Inverse, 0.03, 0.03), 0.5);
+  EXPECT_DOUBLE_EQ(kernel_value(Kernel::Cauchy, 0.03, 0.03), 0.5);
+  EXPECT_DOUBLE_EQ(kernel_value(Kernel::Gaussian, 0.03, 0.03), std::exp(-1.0));
+  EXPECT_THROW(kernel_from_name("linear"), std::invalid_argument);
+}
+
+TEST(Confidence, StateTermUsesThePapersWeights) {
+  const SkeletonModel m = kinect_v2();
+  ConfidenceModel c(m, std::nullopt, {});
+  std::vector<std::uint8_t> s(25, 2);
+  s[3] = 1;
+  s[4] = 0;
+  std::vector<double> out(25);
+  c.state_term(s.data(), out.data());
+  EXPECT_DOUBLE_EQ(out[0], 0.7);
+  EXPECT_DOUBLE_EQ(out[3], 0.3);
+  EXPECT_DOUBLE_EQ(out[4], 0.0);
+}
+
+TEST(Confidence, BoneLengthTermPropagatesDownTheChain) {
+  const SkeletonModel m = kinect_v2();
+  std::vector<double> p = test::standing(m);
+  // Stretch the right shin by exactly bone_scale (3 cm): own term at the ankle 1/(1+1) = 0.5.
+  for (const char* name : {"AnkleRight", "FootRight"}) p[3 * m.index(name) + 1] -= 0.03;
+  ConfidenceModel c(m, exact_profile(m), {});
+  std::vector<std::uint8_t> s(25, 2);
+  std::vector<double> out(25);
+  c.bone_length_term(p.data(), s.data(), out.data());
+  EXPECT_DOUBLE_EQ(out[m.index("KneeRight")], 1.0);
+  EXPECT_NEAR(out[m.index("AnkleRight")], 0.5, 1e-12);
+  EXPECT_NEAR(out[m.index("FootRight")], 0.5, 1e-12);  // its own bone is exact: the parent's 0.5 carries on
+  // Now stretch the foot too, by 3 cm: 0.5 (parent) x 0.5 (own).
+  p[3 * m.index("FootRight") + 1] -= 0.03 * 0.05 / std::hypot(0.05, 0.10) ;
+  p[3 * m.index("FootRight") + 2] -= 0.03 * 0.10 / std::hypot(0.05, 0.10);
+  c.bone_length_term(p.data(), s.data(), out.data());
+  EXPECT_NEAR(out[m.index("FootRight")], 0.25, 1e-9);
+  EXPECT_DOUBLE_EQ(out[m.index("AnkleLeft")], 1.0);
+  // A NotTracked end gives its bone no evidence: term 1 (times the parent's).
+  s[m.index("AnkleRight")] = 0;
+  c.bone_length_term(p.data(), s.data(), out.data());
+  EXPECT_DOUBLE_EQ(out[m.index("AnkleRight")], 1.0);
+}
+
+TEST(Confidence, JointAnglesOfAStandingAndABentKnee) {
+  const SkeletonModel m = kinect_v2();
+  std::vector<std::uint8_t> s(25, 2);
+  std::vector<double> angles(m.angles().size());
+  const int knee = m.angle_index("knee_right_flexion");
+  for (double flex : {0.0, 30.0, 90.0, -40.0}) {
+    const std::vector<double> p = test::standing(m, flex);
+    joint_angles(m, p.data(), s.data(), angles.data());
+    EXPECT_NEAR(angles[knee], flex, 1e-9) << flex;
+    EXPECT_NEAR(angles[m.angle_index("knee_left_flexion")], flex, 1e-9) << flex;
+    EXPECT_NEAR(angles[m.angle_index("hip_right_flexion")], 0.0, 1e-9);
+  }
+  s[m.index("AnkleRight")] = 0;
+  joint_angles(m, test::standing(m).data(), s.data(), angles.data());
+  EXPECT_TRUE(std::isnan(angles[knee]));
+}
+
+TEST(Confidence, RangeOfMotionTermInsideAndPastTheBounds) {
+  const SkeletonModel m = kinect_v2();
+  ConfidenceModel c(m, exact_profile(m), {});  // knee range [-10, 135], scales 10 deg, Cauchy
+  std::vector<std::uint8_t> s(25, 2);
+  std::vector<double> out(25);
+  const int knee = m.index("KneeRight"), ankle = m.index("AnkleRight"), hip = m.index("HipRight");
+  c.range_of_motion_term(test::standing(m, 60.0).data(), s.data(), out.data());
+  EXPECT_DOUBLE_EQ(out[knee], 1.0);
+  c.range_of_motion_term(test::standing(m, -30.0).data(), s.data(), out.data());
+  EXPECT_NEAR(out[knee], 1.0 / (1.0 + 4.0), 1e-9);  // 20 deg past -10: 1/(1+(20/10)^2)
+  EXPECT_NEAR(out[ankle], out[knee], 1e-12);          // propagated down the chain
+  EXPECT_DOUBLE_EQ(out[hip], 1.0);
+  ConfidenceOptions steep;
+  steep.rom_scale_below_deg = 5.0;
+  ConfidenceModel c2(m, exact_profile(m), steep);
+  c2.range_of_motion_term(test::standing(m, -30.0).data(), s.data(), out.data());
+  EXPECT_NEAR(out[knee], 1.0 / (1.0 + 16.0), 1e-9);  // the lower bound has its own constant
+}
+
+TEST(Confidence, BadOptionsAreRejected) {
+  ConfidenceOptions o;
+  o.bone_scale = 0.0;
+  EXPECT_THROW(o.validate(), std::invalid_argument);
+  o = {};
+  o.state_weights[1] = -0.1;
+  EXPECT_THROW(o.validate(), std::invalid_argument);
+  EXPECT_THROW(ConfidenceModel(kinect_v2(), BodyProfile(azure_kinect()), {}), std::invalid_argument);
+}

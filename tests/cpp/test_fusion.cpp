@@ -1,0 +1,196 @@
+#include <gtest/gtest.h>
+#include <mvmocap/fusion.hpp>
+
+#include <cmath>
+
+#include "test_helpers.hpp"
+
+using namespace mvmocap;
+
+namespace {
+
+BodyProfile exact_profile(const SkeletonModel& m) {
+  const std::vector<double> p = test::standing(m);
+  std::vector<double> lengths(m.num_joints(), std::nan(""));
+  for (const auto& [parent, child] : m.bones())
+    lengths[child] = std::sqrt(std::pow(p[3 * child] - p[3 * parent], 2) + std::pow(p[3 * child + 1] - p[3 * parent + 1], 2) +
+                               std::pow(p[3 * child + 2] - p[3 * parent + 2], 2));
+  return BodyProfile(m, lengths);
+}
+
+struct Views {
+  std::vector<double> positions;
+  std::vector<std::uint8_t> states;
+  int sensors = 0;
+  void add(const std::vector<double>& p, std::uint8_t state = 2) {
+    positions.insert(positions.end(), p.begin(), p.end());
+    states.insert(states.end(), p.size() / 3, state);
+    ++sensors;
+  }
+  SensorSkeletons input() const { return {positions.data(), states.data(), nullptr, sensors}; }
+};
+
+}  // namespace
+
+TEST(Fusion, Equation2ByHand) {
+  const SkeletonModel m = kinect_v2();
+  Views v;
+  std::vector<double> a(75, 0.0), b(75, 0.0);
+  for (int i = 0; i < 75; ++i) {
+    a[i] = 1.0;
+    b[i] = 2.0;
+  }
+  v.add(a);
+  v.add(b);
+  v.states[25 + 3] = 1;  // sensor 1 infers joint 3
+  v.states[4] = 0;       // sensor 0 lost joint 4
+  v.states[25 + 5] = 0;  // both lost joint 5
+  v.states[5] = 0;
+  v.positions[3 * 5] = std::nan("");  // a NotTracked joint's position is never read
+  Fuser f(m, std::nullopt, FusionMethod::State);
+  const FusedSkeleton out = f.fuse(v.input());
+  EXPECT_DOUBLE_EQ(out.positions[0], 1.5);                          // 0.7 and 0.7
+  EXPECT_DOUBLE_EQ(out.positions[3 * 3], (0.7 * 1.0 + 0.3 * 2.0) / 1.0);  // Tracked 0.7, Inferred 0.3
+  EXPECT_DOUBLE_EQ(out.weights[3], 0.7);
+  EXPECT_DOUBLE_EQ(out.weights[25 + 3], 0.3);
+  EXPECT_DOUBLE_EQ(out.positions[3 * 4], 2.0);
+  EXPECT_EQ(out.states[4], 2);
+  EXPECT_TRUE(std::isnan(out.positions[3 * 5]));  // nobody sees it: NotTracked, not invented
+  EXPECT_EQ(out.states[5], 0);
+  EXPECT_EQ(out.weights[5], 0.0);
+  EXPECT_EQ(out.weights[25 + 5], 0.0);
+  // 'average' ignores the states' weights but not NotTracked.
+  Fuser avg(m, std::nullopt, FusionMethod::Average);
+  EXPECT_DOUBLE_EQ(avg.fuse(v.input()).positions[3 * 3], 1.5);
+}
+
+TEST(Fusion, OutputStateIsTheBestContributingState) {
+  const SkeletonModel m = kinect_v2();
+  Views v;
+  v.add(test::standing(m), 1);
+  v.add(test::standing(m), 1);
+  v.states[25] = 2;
+  Fuser f(m, std::nullopt, FusionMethod::State);
+  const FusedSkeleton out = f.fuse(v.input());
+  EXPECT_EQ(out.states[0], 2);
+  EXPECT_EQ(out.states[1], 1);
+}
+
+TEST(Fusion, StretchedShinLosesWeightUnderBoneLength) {
+  const SkeletonModel m = kinect_v2();
+  Views v;
+  v.add(test::standing(m));
+  std::vector<double> bad = test::standing(m);
+  for (const char* name : {"AnkleRight", "FootRight"}) bad[3 * m.index(name) + 1] -= 0.10;
+  v.add(bad);
+  Fuser state(m, std::nullopt, FusionMethod::State);
+  Fuser bone(m, exact_profile(m), FusionMethod::BoneLength);
+  const FusedSkeleton s = state.fuse(v.input()), b = bone.fuse(v.input());
+  for (const char* name : {"AnkleRight", "FootRight"}) {
+    const int j = m.index(name);
+    EXPECT_DOUBLE_EQ(s.weights[25 + j], 0.5);
+    EXPECT_LT(b.weights[25 + j], 0.15) << name;
+  }
+  const int knee = m.index("KneeRight");
+  EXPECT_DOUBLE_EQ(b.weights[25 + knee], 0.5);
+}
+
+TEST(Fusion, KneeBentTheImpossibleWayLosesWeightUnderPhysical) {
+  const SkeletonModel m = kinect_v2();
+  Views v;
+  v.add(test::standing(m, 20.0));
+  v.add(test::standing(m, -40.0));  // same bone lengths, knee bent forwards
+  Fuser bone(m, exact_profile(m), FusionMethod::BoneLength);
+  Fuser phys(m, exact_profile(m), FusionMethod::Physical);
+  const FusedSkeleton b = bone.fuse(v.input()), p = phys.fuse(v.input());
+  const int ankle = m.index("AnkleRight"), knee = m.index("KneeRight");
+  EXPECT_NEAR(b.weights[25 + ankle], 0.5, 1e-12);
+  EXPECT_LT(p.weights[25 + ankle], 0.2);
+  EXPECT_LT(p.weights[25 + knee], 0.2);
+  EXPECT_NEAR(p.weights[25 + m.index("HipRight")], 0.5, 1e-12);
+}
+
+TEST(Fusion, BestViewTakesEachJointFromTheFacedSensor) {
+  const SkeletonModel m = kinect_v2();
+  Views v;
+  std::vector<double> front = test::standing(m), side = test::standing(m);
+  for (double& x : side) x += 0.01;
+  v.add(side);
+  v.add(front);
+  v.states[3] = 1;  // the side sensor is the only one tracking joint 3 after we drop the front's
+  v.states[25 + 3] = 0;
+  FuserOptions o;
+  o.sensor_positions = {Eigen::Vector3d(3.0, 1.0, 2.5), Eigen::Vector3d(0.0, 1.0, 0.0)};  // the body faces -Z
+  Fuser f(m, std::nullopt, FusionMethod::BestView, o);
+  const FusedSkeleton out = f.fuse(v.input());
+  EXPECT_DOUBLE_EQ(out.weights[25 + 0], 1.0);
+  EXPECT_DOUBLE_EQ(out.positions[0], front[0]);
+  EXPECT_DOUBLE_EQ(out.weights[3], 1.0);  // fallback to the only sensor that has it
+  EXPECT_THROW(Fuser(m, std::nullopt, FusionMethod::BestView), std::invalid_argument);
+}
+
+TEST(Fusion, MotionDownweightsAJump) {
+  const SkeletonModel m = kinect_v2();
+  Fuser f(m, std::nullopt, FusionMethod::Motion);
+  Views first;
+  first.add(test::standing(m));
+  first.add(test::standing(m));
+  FusedSkeleton out = f.fuse(first.input());
+  EXPECT_DOUBLE_EQ(out.weights[0], 0.5);
+  Views second = first;
+  second.positions[75 + 0] += 0.30;  // sensor 1's SpineBase jumps 30 cm
+  out = f.fuse(second.input());
+  EXPECT_LT(out.weights[25 + 0], 0.05);
+  Views three;
+  for (int i = 0; i < 3; ++i) three.add(test::standing(m));
+  EXPECT_THROW(f.fuse(three.input()), std::invalid_argument);
+  f.reset();
+  EXPECT_NO_THROW(f.fuse(three.input()));
+}
+
+TEST(Fusion, BatchEqualsFrameByFrame) {
+  const SkeletonModel m = kinect_v2();
+  std::vector<double> positions;
+  std::vector<std::uint8_t> states;
+  for (int frame = 0; frame < 4; ++frame)
+    for (int s = 0; s < 3; ++s) {
+      const std::vector<double> p = test::standing(m, 10.0 * frame - 15.0 * s);
+      positions.insert(positions.end(), p.begin(), p.end());
+      states.insert(states.end(), 25, static_cast<std::uint8_t>(s == 2 ? 1 : 2));
+    }
+  for (FusionMethod method : {FusionMethod::Physical, FusionMethod::Motion}) {
+    Fuser batch(m, exact_profile(m), method), single(m, exact_profile(m), method);
+    std::vector<double> bp(4 * 75), bw(4 * 75);
+    std::vector<std::uint8_t> bs(4 * 25);
+    batch.fuse_batch({positions.data(), states.data(), nullptr, 3}, 4, {bp.data(), bs.data(), bw.data()});
+    for (int frame = 0; frame < 4; ++frame) {
+      const FusedSkeleton one = single.fuse({positions.data() + frame * 225, states.data() + frame * 75, nullptr, 3});
+      for (int i = 0; i < 75; ++i) EXPECT_DOUBLE_EQ(bp[frame * 75 + i], one.positions[i]);
+      for (int i = 0; i < 75; ++i) EXPECT_DOUBLE_EQ(bw[frame * 75 + i], one.weights[i]);
+    }
+  }
+}
+
+TEST(Fusion, InvalidInputIsRejectedWithContext) {
+  const SkeletonModel m = kinect_v2();
+  Views v;
+  v.add(test::standing(m));
+  v.add(test::standing(m));
+  Fuser f(m, std::nullopt, FusionMethod::State);
+  Views bad_state = v;
+  bad_state.states[30] = 3;
+  EXPECT_THROW(f.fuse(bad_state.input()), std::invalid_argument);
+  Views bad_pos = v;
+  bad_pos.positions[3 * 30 + 1] = std::numeric_limits<double>::infinity();
+  try {
+    f.fuse(bad_pos.input());
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("[1, 5]"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("ElbowLeft"), std::string::npos) << e.what();
+  }
+  bad_pos.states[30] = 0;  // the same inf on a NotTracked joint is fine
+  EXPECT_NO_THROW(f.fuse(bad_pos.input()));
+  EXPECT_THROW(Fuser(m, std::nullopt, FusionMethod::Physical), std::invalid_argument);
+  EXPECT_THROW(method_from_name("median"), std::invalid_argument);
+}

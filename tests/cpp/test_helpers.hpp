@@ -1,0 +1,43 @@
+#pragma once
+// A standing Kinect v2 skeleton (metres, +Y up, facing -Z, right side at +X) for the unit tests.
+#include <mvmocap/skeleton.hpp>
+
+#include <array>
+#include <cmath>
+#include <vector>
+
+namespace mvmocap::test {
+
+inline std::vector<double> standing(const SkeletonModel& m, double knee_flexion_deg = 0.0) {
+  std::vector<double> p(static_cast<std::size_t>(m.num_joints()) * 3, 0.0);
+  auto set = [&](const char* name, double x, double y, double z) {
+    const int j = m.index(name);
+    p[3 * j] = x;
+    p[3 * j + 1] = y;
+    p[3 * j + 2] = z;
+  };
+  set("SpineBase", 0, 0.95, 2.5);
+  set("SpineMid", 0, 1.25, 2.5);
+  set("SpineShoulder", 0, 1.50, 2.5);
+  set("Neck", 0, 1.57, 2.5);
+  set("Head", 0, 1.73, 2.5);
+  for (double side : {-1.0, 1.0}) {
+    const bool right = side > 0;
+    set(right ? "ShoulderRight" : "ShoulderLeft", 0.18 * side, 1.45, 2.5);
+    set(right ? "ElbowRight" : "ElbowLeft", 0.20 * side, 1.17, 2.5);
+    set(right ? "WristRight" : "WristLeft", 0.21 * side, 0.92, 2.5);
+    set(right ? "HandRight" : "HandLeft", 0.21 * side, 0.85, 2.5);
+    set(right ? "HandTipRight" : "HandTipLeft", 0.21 * side, 0.77, 2.5);
+    set(right ? "ThumbRight" : "ThumbLeft", 0.19 * side, 0.85, 2.46);
+    set(right ? "HipRight" : "HipLeft", 0.09 * side, 0.90, 2.5);
+    set(right ? "KneeRight" : "KneeLeft", 0.09 * side, 0.47, 2.5);
+    // The shank turns about the body's lateral axis; positive flexion puts the ankle behind (+Z).
+    const double a = knee_flexion_deg * 3.14159265358979323846 / 180.0;
+    set(right ? "AnkleRight" : "AnkleLeft", 0.09 * side, 0.47 - 0.40 * std::cos(a), 2.5 + 0.40 * std::sin(a));
+    set(right ? "FootRight" : "FootLeft", 0.09 * side, 0.47 - 0.40 * std::cos(a) - 0.05,
+        2.5 + 0.40 * std::sin(a) - 0.10);
+  }
+  return p;
+}
+
+}  // namespace mvmocap::test

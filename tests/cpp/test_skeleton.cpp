@@ -1,0 +1,85 @@
+#include <gtest/gtest.h>
+#include <mvmocap/error.hpp>
+#include <mvmocap/skeleton.hpp>
+
+#include <fstream>
+#include <set>
+
+using namespace mvmocap;
+
+TEST(Skeleton, KinectV2JointOrderAndTree) {
+  const SkeletonModel m = kinect_v2();
+  ASSERT_EQ(m.num_joints(), 25);
+  EXPECT_EQ(m.joint_names()[0], "SpineBase");
+  EXPECT_EQ(m.joint_names()[20], "SpineShoulder");
+  EXPECT_EQ(m.joint_names()[24], "ThumbRight");
+  EXPECT_EQ(m.root(), 0);
+  EXPECT_EQ(m.parents()[0], -1);
+  EXPECT_EQ(m.parents()[m.index("KneeRight")], m.index("HipRight"));
+  EXPECT_EQ(m.parents()[m.index("Neck")], m.index("SpineShoulder"));
+  EXPECT_EQ(m.bones().size(), 24u);
+  // Topological order: every parent before its children.
+  std::vector<int> seen(25, 0);
+  for (int j : m.topological_order()) {
+    if (m.parents()[j] >= 0) EXPECT_TRUE(seen[m.parents()[j]]) << m.joint_names()[j];
+    seen[j] = 1;
+  }
+}
+
+TEST(Skeleton, AzureKinectIsASecondBuiltIn) {
+  const SkeletonModel m = azure_kinect();
+  EXPECT_EQ(m.num_joints(), 32);
+  EXPECT_EQ(m.joint_names()[m.root()], "PELVIS");
+  EXPECT_EQ(m.parents()[m.index("EAR_RIGHT")], m.index("HEAD"));
+  std::set<std::string> angle_names;
+  for (const auto& a : m.angles()) angle_names.insert(a.name);
+  EXPECT_TRUE(angle_names.count("knee_left_flexion"));
+}
+
+TEST(Skeleton, IndexIgnoresCaseAndUnderscores) {
+  const SkeletonModel m = kinect_v2();
+  EXPECT_EQ(m.index("HIP_RIGHT"), 16);
+  EXPECT_EQ(m.index("hipright"), 16);
+  EXPECT_THROW(m.index("Tail"), std::invalid_argument);
+}
+
+TEST(Skeleton, JsonRoundTripKeepsEverything) {
+  const SkeletonModel m = kinect_v2();
+  const SkeletonModel again = SkeletonModel::from_json(m.to_json());
+  EXPECT_EQ(again.joint_names(), m.joint_names());
+  EXPECT_EQ(again.parents(), m.parents());
+  ASSERT_EQ(again.angles().size(), m.angles().size());
+  for (std::size_t i = 0; i < m.angles().size(); ++i) {
+    EXPECT_EQ(again.angles()[i].name, m.angles()[i].name);
+    EXPECT_EQ(again.angles()[i].default_max_deg, m.angles()[i].default_max_deg);
+  }
+}
+
+TEST(Skeleton, ModelFileFromDisk) {
+  const SkeletonModel m = SkeletonModel::load(std::string(MVMOCAP_SOURCE_DIR) + "/cpp/models/kinect_v2.json");
+  EXPECT_EQ(m.name(), "kinect_v2");
+  EXPECT_THROW(SkeletonModel::load("/nonexistent/model.json"), IoError);
+}
+
+TEST(Skeleton, BadModelsAreRejectedWithReasons) {
+  auto message = [](const std::string& text) {
+    try {
+      SkeletonModel::from_json(text);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  const std::string head = R"({"format": "mvmocap-skeleton", "version": 1, "name": "x", "joints": )";
+  EXPECT_NE(message("{").find("not valid JSON"), std::string::npos);
+  EXPECT_NE(message(head + R"([{"name": "a", "parent": null}, {"name": "b", "parent": null}]})").find("more than one root"),
+            std::string::npos);
+  EXPECT_NE(message(head + R"([{"name": "a", "parent": "b"}, {"name": "b", "parent": "a"}]})").find("root"),
+            std::string::npos);
+  EXPECT_NE(message(head + R"([{"name": "a", "parent": null}, {"name": "b", "parent": "zz"}]})").find("unknown joint"),
+            std::string::npos);
+  EXPECT_NE(message(head + R"([{"name": "a", "parent": null}, {"name": "A", "parent": "a"}]})").find("not unique"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"format": "other", "version": 1})").find("format"), std::string::npos);
+  EXPECT_EQ(message(head + R"([{"name": "a", "parent": null}, {"name": "b", "parent": "a"}]})"), "accepted");
+}
