@@ -51,6 +51,14 @@ py::array_t<std::uint8_t, py::array::c_style> state_array(const py::handle& obj,
     for (std::size_t i = 0; i < shape.size(); ++i) want += (i ? ", " : "") + std::to_string(shape[i]);
     throw py::value_error(std::string(name) + ": expected shape " + want + ") to match positions, got " + shape_text(a));
   }
+  if (kind == 'u' && a.itemsize() == 1) {
+    // Already uint8: no copy when C-contiguous; only the values are checked.
+    auto narrow = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(a);
+    const std::uint8_t* v = narrow.data();
+    std::uint8_t worst = 0;
+    for (py::ssize_t i = 0; i < narrow.size(); ++i) worst = v[i] > worst ? v[i] : worst;
+    if (worst <= 2) return narrow;
+  }
   auto wide = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(a);
   py::array_t<std::uint8_t, py::array::c_style> out(shape);
   const std::int64_t* src = wide.data();

@@ -88,6 +88,15 @@ void Fuser::validate(const SensorSkeletons& in, int num_frames) const {
     throw std::invalid_argument("positions: the sensor count changed from " + std::to_string(previous_sensors_) +
                                 " to " + std::to_string(k) + " (call reset() first)");
   const std::size_t count = static_cast<std::size_t>(num_frames) * k * n;
+  // Fast pass without branches; the slow pass below only runs to name what is wrong.
+  bool suspicious = false;
+  for (std::size_t i = 0; i < count; ++i) {
+    const double* p = in.positions + 3 * i;
+    const double zero = p[0] * 0.0 + p[1] * 0.0 + p[2] * 0.0;  // NaN unless all three are finite
+    const double c = in.confidence ? in.confidence[i] * 0.0 + (in.confidence[i] < 0.0) : 0.0;
+    suspicious |= (in.states[i] >= kNumTrackingStates) | ((in.states[i] != 0) & !(zero == 0.0 && c == 0.0));
+  }
+  if (!suspicious) return;
   for (std::size_t i = 0; i < count; ++i) {
     const std::uint8_t s = in.states[i];
     if (s >= kNumTrackingStates) {
@@ -130,15 +139,22 @@ void Fuser::best_view_weights(const SensorSkeletons& in, double* raw) const {
     if (to_sensor.norm() < 1e-9) continue;
     score[s] = forward.normalized().dot(to_sensor.normalized());
   }
+  // Each joint from the best-scoring sensor that tracks it; sensors that tie share it equally,
+  // so that the result does not depend on the order of the sensors.
   for (int j = 0; j < n; ++j) {
-    int best = -1;
+    double best = 0.0;
+    bool any = false;
     for (int s = 0; s < k; ++s) {
       const std::size_t i = static_cast<std::size_t>(s) * n + j;
-      raw[i] = 0.0;
       if (in.states[i] == 0 || (in.confidence && !(in.confidence[i] > 0.0))) continue;
-      if (best < 0 || score[s] > score[best]) best = s;
+      if (!any || score[s] > best) best = score[s];
+      any = true;
     }
-    if (best >= 0) raw[static_cast<std::size_t>(best) * n + j] = 1.0;
+    for (int s = 0; s < k; ++s) {
+      const std::size_t i = static_cast<std::size_t>(s) * n + j;
+      const bool usable = in.states[i] != 0 && !(in.confidence && !(in.confidence[i] > 0.0));
+      raw[i] = any && usable && score[s] == best ? 1.0 : 0.0;
+    }
   }
 }
 
@@ -206,35 +222,49 @@ void Fuser::fuse_unchecked(const SensorSkeletons& in, const FusedSkeletonView& o
   raw_weights_.resize(static_cast<std::size_t>(k) * n);
   double* raw = raw_weights_.data();
   compute_weights(in, raw);
-  for (int j = 0; j < n; ++j) {
-    double total = 0.0, x = 0.0, y = 0.0, z = 0.0;
-    std::uint8_t state = 0;
-    for (int s = 0; s < k; ++s) {
-      const std::size_t i = static_cast<std::size_t>(s) * n + j;
-      const double w = raw[i];
-      if (!(w > 0.0) || in.states[i] == 0) continue;  // never touch the position of an untracked joint
-      const double* p = in.positions + 3 * i;
-      total += w;
-      x += w * p[0];
-      y += w * p[1];
-      z += w * p[2];
-      if (in.states[i] > state) state = in.states[i];
+  // Eq. 2, accumulated sensor by sensor; a NotTracked joint's position is never read.
+  // (__restrict: the uint8 states could otherwise alias every double and defeat registers.)
+  accumulator_.assign(static_cast<std::size_t>(4) * n, 0.0);
+  best_state_.assign(n, 0);
+  double* __restrict acc = accumulator_.data();
+  std::uint8_t* __restrict best = best_state_.data();
+  for (int s = 0; s < k; ++s) {
+    const double* __restrict w = raw + static_cast<std::size_t>(s) * n;
+    const std::uint8_t* __restrict st = in.states + static_cast<std::size_t>(s) * n;
+    const double* __restrict p = in.positions + static_cast<std::size_t>(s) * n * 3;
+    for (int j = 0; j < n; ++j) {
+      const double wj = st[j] != 0 && w[j] > 0.0 ? w[j] : 0.0;
+      if (wj == 0.0) continue;
+      acc[4 * j] += wj;
+      acc[4 * j + 1] += wj * p[3 * j];
+      acc[4 * j + 2] += wj * p[3 * j + 1];
+      acc[4 * j + 3] += wj * p[3 * j + 2];
+      best[j] = st[j] > best[j] ? st[j] : best[j];
     }
-    double* o = out.positions + 3 * j;
+  }
+  double* __restrict op = out.positions;
+  std::uint8_t* __restrict os = out.states;
+  for (int j = 0; j < n; ++j) {
+    const double total = acc[4 * j];
     if (total > 0.0) {
       const double inv = 1.0 / total;
-      o[0] = x * inv;
-      o[1] = y * inv;
-      o[2] = z * inv;
-      out.states[j] = state;
+      op[3 * j] = acc[4 * j + 1] * inv;
+      op[3 * j + 1] = acc[4 * j + 2] * inv;
+      op[3 * j + 2] = acc[4 * j + 3] * inv;
+      os[j] = best[j];
     } else {
-      o[0] = o[1] = o[2] = kNaN;
-      out.states[j] = 0;
+      op[3 * j] = op[3 * j + 1] = op[3 * j + 2] = kNaN;
+      os[j] = 0;
     }
-    if (out.weights) {
-      for (int s = 0; s < k; ++s) {
-        const std::size_t i = static_cast<std::size_t>(s) * n + j;
-        out.weights[i] = total > 0.0 && raw[i] > 0.0 && in.states[i] != 0 ? raw[i] / total : 0.0;
+  }
+  if (out.weights) {
+    for (int s = 0; s < k; ++s) {
+      const double* __restrict w = raw + static_cast<std::size_t>(s) * n;
+      const std::uint8_t* __restrict st = in.states + static_cast<std::size_t>(s) * n;
+      double* __restrict ow = out.weights + static_cast<std::size_t>(s) * n;
+      for (int j = 0; j < n; ++j) {
+        const double total = acc[4 * j];
+        ow[j] = total > 0.0 && w[j] > 0.0 && st[j] != 0 ? w[j] / total : 0.0;
       }
     }
   }

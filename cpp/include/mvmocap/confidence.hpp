@@ -63,8 +63,15 @@ class ConfidenceModel {
   SkeletonModel model_;
   std::optional<BodyProfile> profile_;
   ConfidenceOptions options_;
-  std::vector<double> lo_rad_, hi_rad_;
-  mutable std::vector<double> angles_;  // scratch, one per angle
+  struct Arc {  // an angle's range [lo, hi] in radians, with the bounds' directions
+    double lo = 0.0, hi = 0.0, lo_x = 1.0, lo_y = 0.0, hi_x = 1.0, hi_y = 0.0;
+    bool full = false, short_arc = true;
+  };
+  std::vector<Arc> arcs_;
+  std::vector<int> order_, parents_;  // flat copies for the hot loops
+  std::vector<double> expected_;      // bone lengths, 0 where unknown
+  template <Kernel K>
+  void bone_length_loop(const double* positions, const std::uint8_t* states, double* out) const;
 };
 
 }  // namespace mvmocap

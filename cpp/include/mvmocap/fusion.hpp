@@ -18,7 +18,7 @@ enum class FusionMethod {
   State,       ///< tracking-state weights only (the paper's "existing method")
   BoneLength,  ///< state x bone length (the paper's proposal)
   Physical,    ///< state x bone length x range of motion
-  BestView,    ///< Yoshimoto et al.: each joint from the sensor the body faces most directly
+  BestView,    ///< Yoshimoto et al.: each joint from the sensor the body faces most directly (ties share)
   Motion,      ///< Miyatake et al.: state x reliability from the joint's motion since last frame
 };
 FusionMethod method_from_name(std::string_view name);  ///< "average", "state", ...; invalid_argument otherwise
@@ -92,7 +92,8 @@ class Fuser {
   FusionMethod method_;
   FuserOptions options_;
   ConfidenceModel confidence_;
-  std::vector<double> raw_weights_, term_, term2_;
+  std::vector<double> raw_weights_, term_, term2_, accumulator_;
+  std::vector<std::uint8_t> best_state_;
   std::vector<double> previous_positions_;   // Motion: K x N x 3 of the last frame
   std::vector<std::uint8_t> previous_states_;
   int previous_sensors_ = -1;

@@ -1,0 +1,192 @@
+"""The `mvmocap` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+import mvmocap as mm
+
+LEG_BONES = (("HipRight", "KneeRight"), ("KneeRight", "AnkleRight"))
+
+
+def bundled_scene() -> Path:
+    return Path(str(resources.files("mvmocap") / "data" / "sample_scene.npz"))
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+def load_scene(path: Path) -> dict:
+    if not path.is_file():
+        raise CliError(f"scene file not found: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            scene = {key: data[key] for key in data.files}
+    except (OSError, ValueError) as exc:
+        raise CliError(f"{path}: not a readable .npz scene ({exc})") from exc
+    for key in ("positions", "states"):
+        if key not in scene:
+            raise CliError(f"{path}: the scene has no '{key}' array (see `mvmocap fuse --help`)")
+    if scene["positions"].ndim != 4 or scene["positions"].shape[-1] != 3:
+        raise CliError(f"{path}: 'positions' must be (F, K, N, 3), got {scene['positions'].shape}")
+    return scene
+
+
+def model_of(scene: dict) -> mm.SkeletonModel:
+    name = str(scene.get("model", "kinect_v2"))
+    return mm.SkeletonModel.builtin(name)
+
+
+def bone_error_mm(fused: np.ndarray, model: mm.SkeletonModel, profile: mm.BodyProfile, bones) -> float:
+    """Mean |fused length - profile length| over frames and the given (parent, child) bones, mm."""
+    errors = []
+    for parent, child in bones:
+        lengths = np.linalg.norm(fused[:, child] - fused[:, parent], axis=-1)
+        errors.append(np.abs(lengths - profile.bone_lengths[child]))
+    return float(np.nanmean(np.concatenate(errors)) * 1000.0)
+
+
+def cmd_fuse(args) -> int:
+    path = Path(args.scene) if args.scene else bundled_scene()
+    scene = load_scene(path)
+    model = model_of(scene)
+    positions = scene["positions"].astype(np.float64)
+    states = scene["states"]
+    if args.profile:
+        profile = mm.BodyProfile.load(args.profile, model)
+    elif "standing_positions" in scene:
+        profile = mm.BodyProfile.measure(scene["standing_positions"].astype(np.float64), scene["standing_states"], model)
+    else:
+        profile = None
+    methods = mm.methods() if args.methods == "all" else [m.strip() for m in args.methods.split(",")]
+    for m in methods:
+        if m not in mm.methods():
+            raise CliError(f"--methods: unknown method '{m}' (known: {', '.join(mm.methods())})")
+    leg = [(model.index(a), model.index(b)) for a, b in LEG_BONES] if model.name == "kinect_v2" else model.bones
+    truth = scene.get("truth")
+    results, fused_out = {}, {}
+    for method in methods:
+        kwargs = {}
+        if method == "best_view":
+            if "sensor_positions" not in scene:
+                print(f"skipping best_view: {path.name} has no 'sensor_positions'", file=sys.stderr)
+                continue
+            kwargs["sensor_positions"] = scene["sensor_positions"]
+        if mm.method_needs_profile(method) and profile is None:
+            print(f"skipping {method}: no body profile (give --profile)", file=sys.stderr)
+            continue
+        fuser = mm.Fuser(model, profile if mm.method_needs_profile(method) else None, method, **kwargs)
+        out = fuser.fuse_batch(positions, states)
+        fused_out[method] = out.positions
+        row = {"tracked_fraction": float(np.mean(out.states > 0))}
+        if truth is not None:
+            row["mpjpe_mm"] = float(np.nanmean(np.linalg.norm(out.positions - truth, axis=-1)) * 1000.0)
+        if profile is not None:
+            row["leg_bone_error_mm"] = bone_error_mm(out.positions, model, profile, leg)
+            row["bone_error_mm"] = bone_error_mm(out.positions, model, profile, model.bones)
+        results[method] = row
+    report = {"scene": str(path) if args.scene else "bundled sample scene", "frames": int(positions.shape[0]), "sensors": int(positions.shape[1]),
+              "methods": results}
+    if args.save:
+        np.savez_compressed(args.save, **{f"fused_{m}": p for m, p in fused_out.items()})
+        report["saved"] = args.save
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print_table(report)
+    return 0
+
+
+def print_table(report: dict) -> None:
+    print(f"{report['scene']}: {report['frames']} frames x {report['sensors']} sensors")
+    columns = [("mpjpe_mm", "MPJPE mm"), ("leg_bone_error_mm", "leg bone err mm"),
+               ("bone_error_mm", "all bones err mm"), ("tracked_fraction", "tracked")]
+    present = [c for c in columns if any(c[0] in r for r in report["methods"].values())]
+    print(f"{'method':<12}" + "".join(f"{title:>18}" for _, title in present))
+    for method, row in report["methods"].items():
+        cells = "".join(f"{row[key]:>18.3f}" if key in row else f"{'-':>18}" for key, _ in present)
+        print(f"{method:<12}{cells}")
+    if "saved" in report:
+        print(f"fused skeletons written to {report['saved']}")
+
+
+def cmd_profile(args) -> int:
+    scene = load_scene(Path(args.scene))
+    model = model_of(scene)
+    if args.sensor is None:
+        if "standing_positions" not in scene:
+            raise CliError(f"{args.scene}: no 'standing_positions'; choose a sensor's frames with --sensor K")
+        positions, states = scene["standing_positions"], scene["standing_states"]
+    else:
+        k = scene["positions"].shape[1]
+        if not 0 <= args.sensor < k:
+            raise CliError(f"--sensor: {args.sensor} is not a sensor of this scene (0..{k - 1})")
+        positions, states = scene["positions"][:, args.sensor], scene["states"][:, args.sensor]
+    profile = mm.BodyProfile.measure(positions.astype(np.float64), states, model, min_frames=args.min_frames)
+    profile.save(args.out)
+    print(f"measured {sum(f > 0 for f in profile.bone_frames)} bones from {positions.shape[0]} frames -> {args.out}")
+    for parent, child in model.bones:
+        print(f"  {model.joint_names[parent]:>14} - {model.joint_names[child]:<14} "
+              f"{profile.bone_lengths[child] * 1000:7.1f} mm  (spread {profile.bone_spread[child] * 1000:.1f} mm, "
+              f"{profile.bone_frames[child]} frames)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mvmocap",
+        description="Multi-view motion capture: fuse several depth sensors' skeletons joint by joint.",
+        epilog="Example: mvmocap fuse   (fuses the bundled sample scene with every method)")
+    parser.add_argument("--version", action="version", version=f"mvmocap {mm.__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    fuse = sub.add_parser(
+        "fuse", help="fuse a recorded multi-sensor scene with each method and compare them",
+        description="Fuses every frame of a scene (.npz: positions (F,K,N,3) world-frame metres, states (F,K,N); "
+                    "optional truth (F,N,3), standing_positions/standing_states for the body profile, "
+                    "sensor_positions (K,3), model) and prints, per method, MPJPE against the truth and the "
+                    "bone-length error against the profile.",
+        epilog="Example: mvmocap fuse --methods state,physical --json",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    fuse.add_argument("scene", nargs="?", help="scene .npz (default: the bundled sample scene)")
+    fuse.add_argument("--methods", default="all", help="comma-separated fusion methods, or 'all'")
+    fuse.add_argument("--profile", help="body profile JSON (default: measured from the scene's standing phase)")
+    fuse.add_argument("--save", metavar="FILE.npz", help="write the fused skeletons here")
+    fuse.add_argument("--json", action="store_true", help="print the result as JSON")
+    fuse.set_defaults(func=cmd_fuse)
+
+    prof = sub.add_parser(
+        "profile", help="measure a body profile (bone lengths) from frames of one sensor",
+        description="Measures each bone's length as the median over frames in which both its joints are Tracked.",
+        epilog="Example: mvmocap profile scene.npz --out me.profile.json",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    prof.add_argument("scene", help="scene .npz")
+    prof.add_argument("--sensor", type=int, help="use this sensor's frames (default: the standing phase)")
+    prof.add_argument("--min-frames", type=int, default=10, help="Tracked frames required per bone")
+    prof.add_argument("--out", required=True, help="profile JSON to write")
+    prof.set_defaults(func=cmd_profile)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (CliError, ValueError, OSError) as exc:
+        if args.debug:
+            raise
+        print(f"mvmocap {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# All tests: the C++ unit tests and the consumer example through ctest, then pytest.
+# Run scripts/bootstrap.sh first (the README's test command does both).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+jobs=$(nproc 2>/dev/null || echo 2)
+cmake -S . -B build/cpp -G Ninja -DCMAKE_BUILD_TYPE=Release -DMVMOCAP_BUILD_TESTS=ON -DMVMOCAP_BUILD_BENCH=ON
+cmake --build build/cpp -j "$jobs"
+ctest --test-dir build/cpp --output-on-failure -j "$jobs"
+
+.venv/bin/python -m pytest -q

@@ -1,0 +1,29 @@
+import numpy as np
+import pytest
+
+import mvmocap as mm
+from mvmocap import synthetic
+
+
+@pytest.fixture(scope="session")
+def model():
+    return mm.kinect_v2()
+
+
+@pytest.fixture(scope="session")
+def standing():
+    """A standing Kinect v2 skeleton (25, 3), world frame, 2.5 m in front of the origin."""
+    return synthetic.place(synthetic.pose(), position=(0.0, 0.95, 2.5))
+
+
+@pytest.fixture(scope="session")
+def profile(model, standing):
+    """The exact body profile of the synthetic body."""
+    lengths = np.full(25, np.nan)
+    for parent, child in model.bones:
+        lengths[child] = np.linalg.norm(standing[child] - standing[parent])
+    return mm.BodyProfile(model, lengths)
+
+
+def tracked(*shape):
+    return np.full(shape, int(mm.TrackingState.TRACKED), dtype=np.uint8)

@@ -1,0 +1,77 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "mvmocap.cli", *args], capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("args", [[], ["fuse"], ["profile"]])
+def test_every_command_has_help(args):
+    r = run(*args, "--help")
+    assert r.returncode == 0, r.stderr
+    assert "usage: mvmocap" in r.stdout and "Example:" in r.stdout
+
+
+def test_mvmocap_entry_point_is_installed():
+
+    exe = str(Path(sys.executable).with_name("mvmocap"))
+    r = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and mm.__version__ in r.stdout
+
+
+def test_fuse_the_bundled_scene_as_json():
+    r = run("fuse", "--json")
+    assert r.returncode == 0, r.stderr
+    report = json.loads(r.stdout)
+    assert report["frames"] == 150 and report["sensors"] == 3
+    assert set(report["methods"]) == set(mm.methods())
+    rows = report["methods"]
+    # The sample's faults (stretched shins, a knee bent forwards) are what the physical terms see.
+    assert rows["physical"]["leg_bone_error_mm"] < rows["state"]["leg_bone_error_mm"]
+    assert rows["physical"]["mpjpe_mm"] < rows["state"]["mpjpe_mm"]
+
+
+def test_fuse_table_and_save(tmp_path):
+    out = tmp_path / "fused.npz"
+    r = run("fuse", "--methods", "state,physical", "--save", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "physical" in r.stdout and "MPJPE mm" in r.stdout
+    with np.load(out) as data:
+        assert data["fused_physical"].shape == (150, 25, 3)
+
+
+def test_profile_command(tmp_path):
+    from mvmocap.cli import bundled_scene
+    out = tmp_path / "me.json"
+    r = run("profile", str(bundled_scene()), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    profile = mm.BodyProfile.load(str(out))
+    assert abs(profile.bone_lengths[mm.kinect_v2().index("AnkleRight")] - 0.40) < 0.01
+
+
+@pytest.mark.parametrize("args, message", [
+    (["fuse", "/nonexistent.npz"], "scene file not found"),
+    (["fuse", "--methods", "median"], "unknown method 'median'"),
+    (["fuse", "--profile", "/nonexistent.json"], "cannot open body profile"),
+    (["profile", "/nonexistent.npz", "--out", "x.json"], "scene file not found"),
+])
+def test_errors_are_one_clear_line(args, message):
+    r = run(*args)
+    assert r.returncode == 2
+    assert message in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_bad_scene_file(tmp_path):
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, positions=np.zeros((3, 25, 3)))
+    r = run("fuse", str(bad))
+    assert r.returncode == 2 and "'states'" in r.stderr

@@ -1,0 +1,66 @@
+import json
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+from mvmocap import synthetic
+
+from conftest import tracked
+
+
+def test_measure_from_frames(model, standing):
+    rng = np.random.default_rng(0)
+    frames = standing + rng.normal(0, 0.005, size=(120, 25, 3))
+    states = tracked(120, 25)
+    states[:40, model.index("FootLeft")] = int(mm.TrackingState.INFERRED)
+    profile = mm.BodyProfile.measure(frames, states, model)
+    truth = np.array([np.nan] + [np.linalg.norm(standing[c] - standing[p]) for p, c in model.bones])
+    assert np.isnan(profile.bone_lengths[0])
+    np.testing.assert_allclose(profile.bone_lengths[1:], truth[1:], atol=0.006)
+    assert profile.bone_frames[model.index("FootLeft")] == 80
+    assert profile.bone_frames[model.index("KneeLeft")] == 120
+    assert np.all(profile.bone_spread[1:] < 0.01)
+
+
+def test_measure_refuses_too_few_frames(model, standing):
+    states = tracked(8, 25)
+    with pytest.raises(ValueError, match=r"too few frames .*need 10"):
+        mm.BodyProfile.measure(np.broadcast_to(standing, (8, 25, 3)), states, model)
+    with pytest.raises(ValueError, match=r"positions: expected shape \(F, N, 3\)"):
+        mm.BodyProfile.measure(np.zeros((8, 24, 3)), states, model)
+
+
+def test_save_load_is_human_readable(tmp_path, profile):
+    p = mm.BodyProfile(profile.model, profile.bone_lengths)
+    p.set_angle_range("knee_right_flexion", -5, 140)
+    path = tmp_path / "me.profile.json"
+    p.save(str(path))
+    doc = json.loads(path.read_text())
+    assert doc["model"] == "kinect_v2"
+    assert doc["bones"]["KneeRight"]["parent"] == "HipRight"
+    assert doc["range_of_motion"]["knee_right_flexion"] == {"min_deg": -5.0, "max_deg": 140.0}
+    q = mm.BodyProfile.load(str(path))
+    np.testing.assert_array_equal(q.bone_lengths, p.bone_lengths)
+    assert q.angle_ranges["knee_right_flexion"] == (-5.0, 140.0)
+    assert not (tmp_path / "me.profile.json.tmp").exists()
+
+
+def test_bad_profile_files(tmp_path, model):
+    with pytest.raises(OSError, match="cannot open body profile"):
+        mm.BodyProfile.load(str(tmp_path / "missing.json"))
+    path = tmp_path / "bad.json"
+    path.write_text('{"format": "mvmocap-body-profile", "version": 1, "model": "kinect_v2", "bones": {"Tail": {}}}')
+    with pytest.raises(OSError, match="unknown joint 'Tail'"):
+        mm.BodyProfile.load(str(path))
+    path.write_text("not json")
+    with pytest.raises(OSError, match="not valid JSON"):
+        mm.BodyProfile.load(str(path))
+    with pytest.raises(ValueError, match="must be a positive"):
+        mm.BodyProfile(model).set_bone_length("KneeRight", -0.4)
+
+
+def test_profile_from_walking_sequence(model):
+    truth = synthetic.walking(90)
+    profile = mm.BodyProfile.measure(truth, tracked(90, 25), model)
+    assert abs(profile.bone_lengths[model.index("AnkleRight")] - 0.40) < 1e-9
