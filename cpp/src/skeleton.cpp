@@ -216,13 +216,14 @@ SkeletonModel SkeletonModel::load(const std::string& path) {
 }
 
 SkeletonModel SkeletonModel::builtin(std::string_view name) {
-  const char* text = detail::builtin_model_json(name);
-  if (text == nullptr) {
-    std::string known;
-    for (const auto& n : builtin_names()) known += (known.empty() ? "" : ", ") + n;
-    throw std::invalid_argument("unknown built-in skeleton model '" + std::string(name) + "' (known: " + known + ")");
-  }
-  return from_json(text);
+  // Parsed once per process; C++11 guarantees thread-safe initialisation of these statics.
+  static const SkeletonModel kinect = from_json(detail::builtin_model_json("kinect_v2"));
+  static const SkeletonModel azure = from_json(detail::builtin_model_json("azure_kinect"));
+  if (name == "kinect_v2") return kinect;
+  if (name == "azure_kinect") return azure;
+  std::string known;
+  for (const auto& n : builtin_names()) known += (known.empty() ? "" : ", ") + n;
+  throw std::invalid_argument("unknown built-in skeleton model '" + std::string(name) + "' (known: " + known + ")");
 }
 
 std::vector<std::string> SkeletonModel::builtin_names() { return {"kinect_v2", "azure_kinect"}; }
