@@ -7,21 +7,6 @@
 
 using namespace mvmocap;
 
-namespace {
-
-BodyProfile exact_profile(const SkeletonModel& m) {
-  const std::vector<double> p = test::standing(m);
-  std::vector<double> lengths(m.num_joints(), std::nan(""));
-  for (const auto& [parent, child] : m.bones()) {
-    const double dx = p[3 * child] - p[3 * parent], dy = p[3 * child + 1] - p[3 * parent + 1],
-                 dz = p[3 * child + 2] - p[3 * parent + 2];
-    lengths[child] = std::sqrt(dx * dx + dy * dy + dz * dz);
-  }
-  return BodyProfile(m, lengths);
-}
-
-}  // namespace
-
 TEST(Confidence, KernelsAreDecreasingAndOneAtZero) {
   for (Kernel k : {Kernel::Inverse, Kernel::Cauchy, Kernel::Gaussian}) {
     EXPECT_DOUBLE_EQ(kernel_value(k, 0.0, 0.03), 1.0);
@@ -51,7 +36,7 @@ TEST(Confidence, BoneLengthTermPropagatesDownTheChain) {
   std::vector<double> p = test::standing(m);
   // Stretch the right shin by exactly bone_scale (3 cm): own term at the ankle 1/(1+1) = 0.5.
   for (const char* name : {"AnkleRight", "FootRight"}) p[3 * m.index(name) + 1] -= 0.03;
-  ConfidenceModel c(m, exact_profile(m), {});
+  ConfidenceModel c(m, test::exact_profile(m), {});
   std::vector<std::uint8_t> s(25, 2);
   std::vector<double> out(25);
   c.bone_length_term(p.data(), s.data(), out.data());
@@ -89,7 +74,7 @@ TEST(Confidence, JointAnglesOfAStandingAndABentKnee) {
 
 TEST(Confidence, RangeOfMotionTermInsideAndPastTheBounds) {
   const SkeletonModel m = kinect_v2();
-  ConfidenceModel c(m, exact_profile(m), {});  // knee range [-10, 135], scales 10 deg, Cauchy
+  ConfidenceModel c(m, test::exact_profile(m), {});  // knee range [-10, 135], scales 10 deg, Cauchy
   std::vector<std::uint8_t> s(25, 2);
   std::vector<double> out(25);
   const int knee = m.index("KneeRight"), ankle = m.index("AnkleRight"), hip = m.index("HipRight");
@@ -101,7 +86,7 @@ TEST(Confidence, RangeOfMotionTermInsideAndPastTheBounds) {
   EXPECT_DOUBLE_EQ(out[hip], 1.0);
   ConfidenceOptions steep;
   steep.rom_scale_below_deg = 5.0;
-  ConfidenceModel c2(m, exact_profile(m), steep);
+  ConfidenceModel c2(m, test::exact_profile(m), steep);
   c2.range_of_motion_term(test::standing(m, -30.0).data(), s.data(), out.data());
   EXPECT_NEAR(out[knee], 1.0 / (1.0 + 16.0), 1e-9);  // the lower bound has its own constant
 }

@@ -9,15 +9,6 @@ using namespace mvmocap;
 
 namespace {
 
-BodyProfile exact_profile(const SkeletonModel& m) {
-  const std::vector<double> p = test::standing(m);
-  std::vector<double> lengths(m.num_joints(), std::nan(""));
-  for (const auto& [parent, child] : m.bones())
-    lengths[child] = std::sqrt(std::pow(p[3 * child] - p[3 * parent], 2) + std::pow(p[3 * child + 1] - p[3 * parent + 1], 2) +
-                               std::pow(p[3 * child + 2] - p[3 * parent + 2], 2));
-  return BodyProfile(m, lengths);
-}
-
 struct Views {
   std::vector<double> positions;
   std::vector<std::uint8_t> states;
@@ -84,7 +75,7 @@ TEST(Fusion, StretchedShinLosesWeightUnderBoneLength) {
   for (const char* name : {"AnkleRight", "FootRight"}) bad[3 * m.index(name) + 1] -= 0.10;
   v.add(bad);
   Fuser state(m, std::nullopt, FusionMethod::State);
-  Fuser bone(m, exact_profile(m), FusionMethod::BoneLength);
+  Fuser bone(m, test::exact_profile(m), FusionMethod::BoneLength);
   const FusedSkeleton s = state.fuse(v.input()), b = bone.fuse(v.input());
   for (const char* name : {"AnkleRight", "FootRight"}) {
     const int j = m.index(name);
@@ -100,8 +91,8 @@ TEST(Fusion, KneeBentTheImpossibleWayLosesWeightUnderPhysical) {
   Views v;
   v.add(test::standing(m, 20.0));
   v.add(test::standing(m, -40.0));  // same bone lengths, knee bent forwards
-  Fuser bone(m, exact_profile(m), FusionMethod::BoneLength);
-  Fuser phys(m, exact_profile(m), FusionMethod::Physical);
+  Fuser bone(m, test::exact_profile(m), FusionMethod::BoneLength);
+  Fuser phys(m, test::exact_profile(m), FusionMethod::Physical);
   const FusedSkeleton b = bone.fuse(v.input()), p = phys.fuse(v.input());
   const int ankle = m.index("AnkleRight"), knee = m.index("KneeRight");
   EXPECT_NEAR(b.weights[25 + ankle], 0.5, 1e-12);
@@ -159,7 +150,7 @@ TEST(Fusion, BatchEqualsFrameByFrame) {
       states.insert(states.end(), 25, static_cast<std::uint8_t>(s == 2 ? 1 : 2));
     }
   for (FusionMethod method : {FusionMethod::Physical, FusionMethod::Motion}) {
-    Fuser batch(m, exact_profile(m), method), single(m, exact_profile(m), method);
+    Fuser batch(m, test::exact_profile(m), method), single(m, test::exact_profile(m), method);
     std::vector<double> bp(4 * 75), bw(4 * 75);
     std::vector<std::uint8_t> bs(4 * 25);
     batch.fuse_batch({positions.data(), states.data(), nullptr, 3}, 4, {bp.data(), bs.data(), bw.data()});

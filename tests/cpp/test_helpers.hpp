@@ -1,5 +1,6 @@
 #pragma once
 // A standing Kinect v2 skeleton (metres, +Y up, facing -Z, right side at +X) for the unit tests.
+#include <mvmocap/profile.hpp>
 #include <mvmocap/skeleton.hpp>
 
 #include <array>
@@ -38,6 +39,16 @@ inline std::vector<double> standing(const SkeletonModel& m, double knee_flexion_
         2.5 + 0.40 * std::sin(a) - 0.10);
   }
   return p;
+}
+
+/// The exact profile of standing(): every bone at its length in that pose.
+inline BodyProfile exact_profile(const SkeletonModel& m) {
+  const std::vector<double> p = standing(m);
+  std::vector<double> lengths(m.num_joints(), std::nan(""));
+  for (const auto& [parent, child] : m.bones())
+    lengths[child] = std::sqrt(std::pow(p[3 * child] - p[3 * parent], 2) + std::pow(p[3 * child + 1] - p[3 * parent + 1], 2) +
+                               std::pow(p[3 * child + 2] - p[3 * parent + 2], 2));
+  return BodyProfile(m, lengths);
 }
 
 }  // namespace mvmocap::test

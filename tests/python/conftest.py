@@ -27,3 +27,15 @@ def profile(model, standing):
 
 def tracked(*shape):
     return np.full(shape, int(mm.TrackingState.TRACKED), dtype=np.uint8)
+
+
+def random_rotation(rng):
+    """A uniformly random proper rotation (3, 3), from a random unit quaternion."""
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])

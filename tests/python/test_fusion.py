@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 import mvmocap as mm
 from mvmocap import reference, synthetic
 
-from conftest import tracked
+from conftest import random_rotation, tracked
 
 ALL = ["average", "state", "bone_length", "physical", "best_view", "motion"]
 
@@ -84,13 +84,7 @@ def test_batch_equals_frame_by_frame(model, profile, method):
 
 
 def random_rigid(rng):
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-    return rot, rng.normal(size=3) * 3
+    return random_rotation(rng), rng.normal(size=3) * 3
 
 
 @settings(max_examples=25, deadline=None)
