@@ -1,5 +1,6 @@
 #include "mvmocap/confidence.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -154,61 +155,79 @@ void ConfidenceModel::state_term(const std::uint8_t* states, double* out) const 
 }
 
 template <Kernel K>
-void ConfidenceModel::bone_length_loop(const double* __restrict p, const std::uint8_t* __restrict s,
-                                       double* __restrict out) const {
+void ConfidenceModel::own_bone_terms(const double* __restrict p, const std::uint8_t* __restrict s,
+                                     double* __restrict out) const {
   const double inv_scale = 1.0 / options_.bone_scale;
-  out[order_[0]] = 1.0;
-  for (std::size_t i = 1; i < order_.size(); ++i) {
-    const int j = order_[i], parent = parents_[j];
+  const int n = static_cast<int>(parents_.size());
+  for (int j = 0; j < n; ++j) {
+    const int parent = parents_[j];
     const double expected = expected_[j];
     double own = 1.0;
-    if (s[j] != 0 && s[parent] != 0 && expected > 0.0) {
+    if (parent >= 0 && s[j] != 0 && s[parent] != 0 && expected > 0.0) {
       const double dx = p[3 * j] - p[3 * parent], dy = p[3 * j + 1] - p[3 * parent + 1],
                    dz = p[3 * j + 2] - p[3 * parent + 2];
       own = kernel_t<K>(std::abs(expected - std::sqrt(dx * dx + dy * dy + dz * dz)) * inv_scale);
     }
-    out[j] = out[parent] * own;
+    out[j] = own;
   }
+}
+
+void ConfidenceModel::bone_terms(const double* p, const std::uint8_t* s, double* out) const {
+  switch (options_.bone_kernel) {
+    case Kernel::Inverse: return own_bone_terms<Kernel::Inverse>(p, s, out);
+    case Kernel::Cauchy: return own_bone_terms<Kernel::Cauchy>(p, s, out);
+    case Kernel::Gaussian: return own_bone_terms<Kernel::Gaussian>(p, s, out);
+  }
+}
+
+void ConfidenceModel::multiply_rom_terms(const double* __restrict p, const std::uint8_t* __restrict s,
+                                         double* __restrict out) const {
+  if (arcs_.empty()) return;
+  detail::BodyFrame frames[kMaxFrames];
+  make_frames(model_, p, s, frames);
+  const auto& defs = model_.angles();
+  for (std::size_t i = 0; i < defs.size(); ++i) {
+    const Arc& arc = arcs_[i];
+    if (arc.full) continue;
+    double x = 0.0, y = 0.0;
+    if (!angle_xy(defs[i], p, s, frames, x, y)) continue;
+    // Inside test without trigonometry: the direction (x, y) against the bounds' directions.
+    const double after_lo = arc.lo_x * y - arc.lo_y * x, before_hi = x * arc.hi_y - y * arc.hi_x;
+    const bool inside = arc.short_arc ? (after_lo >= 0.0 && before_hi >= 0.0) : (after_lo >= 0.0 || before_hi >= 0.0);
+    if (inside) continue;
+    // Outside: the distance to the nearer bound, the shorter way round the circle.
+    double wrapped = std::atan2(y, x);
+    while (wrapped < arc.lo) wrapped += kTwoPi;
+    while (wrapped >= arc.lo + kTwoPi) wrapped -= kTwoPi;
+    const double above = wrapped - arc.hi, below = arc.lo + kTwoPi - wrapped;
+    if (above <= 0.0) continue;  // on the boundary to rounding
+    out[defs[i].joint] *= above <= below
+                              ? kernel_value(options_.rom_kernel, above * kDeg, options_.rom_scale_above_deg)
+                              : kernel_value(options_.rom_kernel, below * kDeg, options_.rom_scale_below_deg);
+  }
+}
+
+void ConfidenceModel::propagate(double* out) const {
+  // Eq. 4: a joint's term is its parent's term times its own.
+  for (std::size_t i = 1; i < order_.size(); ++i) out[order_[i]] *= out[parents_[order_[i]]];
 }
 
 void ConfidenceModel::bone_length_term(const double* p, const std::uint8_t* s, double* out) const {
-  switch (options_.bone_kernel) {
-    case Kernel::Inverse: return bone_length_loop<Kernel::Inverse>(p, s, out);
-    case Kernel::Cauchy: return bone_length_loop<Kernel::Cauchy>(p, s, out);
-    case Kernel::Gaussian: return bone_length_loop<Kernel::Gaussian>(p, s, out);
-  }
+  bone_terms(p, s, out);
+  propagate(out);
 }
 
-void ConfidenceModel::range_of_motion_term(const double* __restrict p, const std::uint8_t* __restrict s,
-                                           double* __restrict out) const {
-  const int n = model_.num_joints();
-  for (int j = 0; j < n; ++j) out[j] = 1.0;
-  if (!arcs_.empty()) {
-    detail::BodyFrame frames[kMaxFrames];
-    make_frames(model_, p, s, frames);
-    const auto& defs = model_.angles();
-    for (std::size_t i = 0; i < defs.size(); ++i) {
-      const Arc& arc = arcs_[i];
-      if (arc.full) continue;
-      double x = 0.0, y = 0.0;
-      if (!angle_xy(defs[i], p, s, frames, x, y)) continue;
-      // Inside test without trigonometry: the direction (x, y) against the bounds' directions.
-      const double after_lo = arc.lo_x * y - arc.lo_y * x, before_hi = x * arc.hi_y - y * arc.hi_x;
-      const bool inside = arc.short_arc ? (after_lo >= 0.0 && before_hi >= 0.0) : (after_lo >= 0.0 || before_hi >= 0.0);
-      if (inside) continue;
-      // Outside: the distance to the nearer bound, the shorter way round the circle.
-      const double theta = std::atan2(y, x);
-      double wrapped = theta;
-      while (wrapped < arc.lo) wrapped += kTwoPi;
-      while (wrapped >= arc.lo + kTwoPi) wrapped -= kTwoPi;
-      const double above = wrapped - arc.hi, below = arc.lo + kTwoPi - wrapped;
-      if (above <= 0.0) continue;  // on the boundary to rounding
-      out[defs[i].joint] *= above <= below
-                                ? kernel_value(options_.rom_kernel, above * kDeg, options_.rom_scale_above_deg)
-                                : kernel_value(options_.rom_kernel, below * kDeg, options_.rom_scale_below_deg);
-    }
-  }
-  for (std::size_t i = 1; i < order_.size(); ++i) out[order_[i]] *= out[parents_[order_[i]]];
+void ConfidenceModel::range_of_motion_term(const double* p, const std::uint8_t* s, double* out) const {
+  std::fill(out, out + model_.num_joints(), 1.0);
+  multiply_rom_terms(p, s, out);
+  propagate(out);
+}
+
+void ConfidenceModel::physical_term(const double* p, const std::uint8_t* s, double* out) const {
+  // Both terms propagate multiplicatively down the same chain, so their product propagates as one.
+  bone_terms(p, s, out);
+  multiply_rom_terms(p, s, out);
+  propagate(out);
 }
 
 }  // namespace mvmocap

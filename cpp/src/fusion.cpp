@@ -67,7 +67,6 @@ Fuser::Fuser(SkeletonModel model, std::optional<BodyProfile> profile, FusionMeth
     if (!c.allFinite()) throw std::invalid_argument("sensor_positions contains NaN or inf");
   const int n = confidence_.model().num_joints();
   term_.resize(n);
-  term2_.resize(n);
 }
 
 void Fuser::reset() {
@@ -183,9 +182,8 @@ void Fuser::compute_weights(const SensorSkeletons& in, double* raw) {
         for (int j = 0; j < n; ++j) w[j] = sw[st[j]] * term_[j];
         break;
       case FusionMethod::Physical:
-        confidence_.bone_length_term(p, st, term_.data());
-        confidence_.range_of_motion_term(p, st, term2_.data());
-        for (int j = 0; j < n; ++j) w[j] = sw[st[j]] * term_[j] * term2_[j];
+        confidence_.physical_term(p, st, term_.data());
+        for (int j = 0; j < n; ++j) w[j] = sw[st[j]] * term_[j];
         break;
       case FusionMethod::Motion: {
         const double* q = have_previous ? previous_positions_.data() + static_cast<std::size_t>(s) * n * 3 : nullptr;
@@ -246,26 +244,19 @@ void Fuser::fuse_unchecked(const SensorSkeletons& in, const FusedSkeletonView& o
   std::uint8_t* __restrict os = out.states;
   for (int j = 0; j < n; ++j) {
     const double total = acc[4 * j];
-    if (total > 0.0) {
-      const double inv = 1.0 / total;
-      op[3 * j] = acc[4 * j + 1] * inv;
-      op[3 * j + 1] = acc[4 * j + 2] * inv;
-      op[3 * j + 2] = acc[4 * j + 3] * inv;
-      os[j] = best[j];
-    } else {
-      op[3 * j] = op[3 * j + 1] = op[3 * j + 2] = kNaN;
-      os[j] = 0;
-    }
+    const double inv = total > 0.0 ? 1.0 / total : 0.0;
+    acc[4 * j] = inv;  // reused below for the weights
+    op[3 * j] = total > 0.0 ? acc[4 * j + 1] * inv : kNaN;
+    op[3 * j + 1] = total > 0.0 ? acc[4 * j + 2] * inv : kNaN;
+    op[3 * j + 2] = total > 0.0 ? acc[4 * j + 3] * inv : kNaN;
+    os[j] = total > 0.0 ? best[j] : 0;
   }
   if (out.weights) {
     for (int s = 0; s < k; ++s) {
       const double* __restrict w = raw + static_cast<std::size_t>(s) * n;
       const std::uint8_t* __restrict st = in.states + static_cast<std::size_t>(s) * n;
       double* __restrict ow = out.weights + static_cast<std::size_t>(s) * n;
-      for (int j = 0; j < n; ++j) {
-        const double total = acc[4 * j];
-        ow[j] = total > 0.0 && w[j] > 0.0 && st[j] != 0 ? w[j] / total : 0.0;
-      }
+      for (int j = 0; j < n; ++j) ow[j] = st[j] != 0 && w[j] > 0.0 ? w[j] * acc[4 * j] : 0.0;
     }
   }
 }

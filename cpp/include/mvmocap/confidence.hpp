@@ -54,6 +54,8 @@ class ConfidenceModel {
   void bone_length_term(const double* positions, const std::uint8_t* states, double* out) const;
   /// Product of the joint's own angles' terms and its parent's term; 1 inside every range.
   void range_of_motion_term(const double* positions, const std::uint8_t* states, double* out) const;
+  /// bone_length_term x range_of_motion_term, in one pass.
+  void physical_term(const double* positions, const std::uint8_t* states, double* out) const;
 
   const SkeletonModel& model() const { return model_; }
   const std::optional<BodyProfile>& profile() const { return profile_; }
@@ -71,7 +73,10 @@ class ConfidenceModel {
   std::vector<int> order_, parents_;  // flat copies for the hot loops
   std::vector<double> expected_;      // bone lengths, 0 where unknown
   template <Kernel K>
-  void bone_length_loop(const double* positions, const std::uint8_t* states, double* out) const;
+  void own_bone_terms(const double* positions, const std::uint8_t* states, double* out) const;
+  void bone_terms(const double* positions, const std::uint8_t* states, double* out) const;
+  void multiply_rom_terms(const double* positions, const std::uint8_t* states, double* out) const;
+  void propagate(double* terms) const;
 };
 
 }  // namespace mvmocap

@@ -92,7 +92,7 @@ class Fuser {
   FusionMethod method_;
   FuserOptions options_;
   ConfidenceModel confidence_;
-  std::vector<double> raw_weights_, term_, term2_, accumulator_;
+  std::vector<double> raw_weights_, term_, accumulator_;
   std::vector<std::uint8_t> best_state_;
   std::vector<double> previous_positions_;   // Motion: K x N x 3 of the last frame
   std::vector<std::uint8_t> previous_states_;
