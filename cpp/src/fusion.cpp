@@ -22,9 +22,9 @@ constexpr MethodName kMethods[] = {
     {FusionMethod::BestView, "best_view"},    {FusionMethod::Motion, "motion"},
 };
 
-std::string position_label(int f, int k, int n, int num_frames) {
+std::string position_label(int f, int k, int n, bool batch) {
   std::string s = "[";
-  if (num_frames > 1) s += std::to_string(f) + ", ";
+  if (batch) s += std::to_string(f) + ", ";
   return s + std::to_string(k) + ", " + std::to_string(n) + "]";
 }
 
@@ -67,6 +67,8 @@ Fuser::Fuser(SkeletonModel model, std::optional<BodyProfile> profile, FusionMeth
     if (!c.allFinite()) throw std::invalid_argument("sensor_positions contains NaN or inf");
   const int n = confidence_.model().num_joints();
   term_.resize(n);
+  accumulator_.resize(static_cast<std::size_t>(4) * n);
+  best_state_.resize(n);
 }
 
 void Fuser::reset() {
@@ -75,7 +77,7 @@ void Fuser::reset() {
   previous_sensors_ = -1;
 }
 
-void Fuser::validate(const SensorSkeletons& in, int num_frames) const {
+void Fuser::validate(const SensorSkeletons& in, int num_frames, int first_frame) const {
   if (in.sensors < 1) throw std::invalid_argument("positions: at least one sensor is needed");
   if (num_frames < 0) throw std::invalid_argument("number of frames must be >= 0");
   if (in.positions == nullptr || in.states == nullptr) throw std::invalid_argument("positions and states are required");
@@ -87,31 +89,38 @@ void Fuser::validate(const SensorSkeletons& in, int num_frames) const {
     throw std::invalid_argument("positions: the sensor count changed from " + std::to_string(previous_sensors_) +
                                 " to " + std::to_string(k) + " (call reset() first)");
   const std::size_t count = static_cast<std::size_t>(num_frames) * k * n;
-  // Fast pass without branches; the slow pass below only runs to name what is wrong.
-  bool suspicious = false;
+  // Fast branch-free passes; the slow pass below only runs to name what is wrong.
+  // (x - x is 0 for a finite x and NaN for NaN or inf.)
+  const std::uint8_t* __restrict st = in.states;
+  const double* __restrict p = in.positions;
+  bool bad_state = false;
+  for (std::size_t i = 0; i < count; ++i) bad_state |= st[i] >= kNumTrackingStates;
+  double sum = 0.0;
   for (std::size_t i = 0; i < count; ++i) {
-    const double* p = in.positions + 3 * i;
-    const double zero = p[0] * 0.0 + p[1] * 0.0 + p[2] * 0.0;  // NaN unless all three are finite
-    const double c = in.confidence ? in.confidence[i] * 0.0 + (in.confidence[i] < 0.0) : 0.0;
-    suspicious |= (in.states[i] >= kNumTrackingStates) | ((in.states[i] != 0) & !(zero == 0.0 && c == 0.0));
+    const double z = (p[3 * i] - p[3 * i]) + (p[3 * i + 1] - p[3 * i + 1]) + (p[3 * i + 2] - p[3 * i + 2]);
+    sum += st[i] != 0 ? z : 0.0;
   }
-  if (!suspicious) return;
+  bool bad_confidence = false;
+  if (in.confidence)
+    for (std::size_t i = 0; i < count; ++i) {
+      const double c = in.confidence[i];
+      bad_confidence |= st[i] != 0 && !(c - c == 0.0 && c >= 0.0);
+    }
+  if (!bad_state && sum == 0.0 && !bad_confidence) return;
   for (std::size_t i = 0; i < count; ++i) {
     const std::uint8_t s = in.states[i];
-    if (s >= kNumTrackingStates) {
-      const int f = static_cast<int>(i / (static_cast<std::size_t>(k) * n)), kk = static_cast<int>(i / n % k),
-                nn = static_cast<int>(i % n);
-      throw std::invalid_argument("states" + position_label(f, kk, nn, num_frames) + " = " + std::to_string(s) +
+    const int f = first_frame + static_cast<int>(i / (static_cast<std::size_t>(k) * n)),
+              kk = static_cast<int>(i / n % k), nn = static_cast<int>(i % n);
+    const bool batch = first_frame >= 0;
+    if (s >= kNumTrackingStates)
+      throw std::invalid_argument("states" + position_label(f, kk, nn, batch) + " = " + std::to_string(s) +
                                   " is not a tracking state (0 NotTracked, 1 Inferred, 2 Tracked)");
-    }
     if (s == 0) continue;
-    const double* p = in.positions + 3 * i;
+    const double* q = in.positions + 3 * i;
     const bool bad_conf = in.confidence != nullptr && !(std::isfinite(in.confidence[i]) && in.confidence[i] >= 0.0);
-    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]) || bad_conf) {
-      const int f = static_cast<int>(i / (static_cast<std::size_t>(k) * n)), kk = static_cast<int>(i / n % k),
-                nn = static_cast<int>(i % n);
-      const std::string where = position_label(f, kk, nn, num_frames) + " (joint " +
-                                confidence_.model().joint_names()[nn] + ")";
+    if (!std::isfinite(q[0]) || !std::isfinite(q[1]) || !std::isfinite(q[2]) || bad_conf) {
+      const std::string where =
+          position_label(f, kk, nn, batch) + " (joint " + confidence_.model().joint_names()[nn] + ")";
       if (bad_conf)
         throw std::invalid_argument("confidence" + where + " must be finite and >= 0 where the joint is tracked");
       throw std::invalid_argument("positions" + where + " is NaN or inf but its state is " +
@@ -215,54 +224,75 @@ void Fuser::compute_weights(const SensorSkeletons& in, double* raw) {
   }
 }
 
-void Fuser::fuse_unchecked(const SensorSkeletons& in, const FusedSkeletonView& out) {
-  const int k = in.sensors, n = confidence_.model().num_joints();
-  raw_weights_.resize(static_cast<std::size_t>(k) * n);
-  double* raw = raw_weights_.data();
-  compute_weights(in, raw);
-  // Eq. 2, accumulated sensor by sensor; a NotTracked joint's position is never read.
-  // (__restrict: the uint8 states could otherwise alias every double and defeat registers.)
-  accumulator_.assign(static_cast<std::size_t>(4) * n, 0.0);
-  best_state_.assign(n, 0);
-  double* __restrict acc = accumulator_.data();
-  std::uint8_t* __restrict best = best_state_.data();
-  for (int s = 0; s < k; ++s) {
-    const double* __restrict w = raw + static_cast<std::size_t>(s) * n;
-    const std::uint8_t* __restrict st = in.states + static_cast<std::size_t>(s) * n;
-    const double* __restrict p = in.positions + static_cast<std::size_t>(s) * n * 3;
-    for (int j = 0; j < n; ++j) {
-      const double wj = st[j] != 0 && w[j] > 0.0 ? w[j] : 0.0;
-      if (wj == 0.0) continue;
-      acc[4 * j] += wj;
-      acc[4 * j + 1] += wj * p[3 * j];
-      acc[4 * j + 2] += wj * p[3 * j + 1];
-      acc[4 * j + 3] += wj * p[3 * j + 2];
-      best[j] = st[j] > best[j] ? st[j] : best[j];
-    }
-  }
-  double* __restrict op = out.positions;
-  std::uint8_t* __restrict os = out.states;
+namespace {
+
+template <bool First>
+void accumulate_sensor(int n, double* __restrict w, const std::uint8_t* __restrict st, const double* __restrict p,
+                       double* __restrict acc, std::uint8_t* __restrict best) {
+  // Branch-free so that it vectorises; a NotTracked joint's position (maybe NaN) is never used.
+  // w: the sensor's raw weights in, the weights used (0 where the joint is not used) out.
   for (int j = 0; j < n; ++j) {
-    const double total = acc[4 * j];
-    const double inv = total > 0.0 ? 1.0 / total : 0.0;
-    acc[4 * j] = inv;  // reused below for the weights
-    op[3 * j] = total > 0.0 ? acc[4 * j + 1] * inv : kNaN;
-    op[3 * j + 1] = total > 0.0 ? acc[4 * j + 2] * inv : kNaN;
-    op[3 * j + 2] = total > 0.0 ? acc[4 * j + 3] * inv : kNaN;
-    os[j] = total > 0.0 ? best[j] : 0;
-  }
-  if (out.weights) {
-    for (int s = 0; s < k; ++s) {
-      const double* __restrict w = raw + static_cast<std::size_t>(s) * n;
-      const std::uint8_t* __restrict st = in.states + static_cast<std::size_t>(s) * n;
-      double* __restrict ow = out.weights + static_cast<std::size_t>(s) * n;
-      for (int j = 0; j < n; ++j) ow[j] = st[j] != 0 && w[j] > 0.0 ? w[j] * acc[4 * j] : 0.0;
+    const double wr = w[j], px = p[3 * j], py = p[3 * j + 1], pz = p[3 * j + 2];
+    const std::uint8_t sr = st[j];
+    const bool use = (sr != 0) & (wr > 0.0);
+    const double wj = use ? wr : 0.0, x = use ? px : 0.0, y = use ? py : 0.0, z = use ? pz : 0.0;
+    const std::uint8_t sj = use ? sr : 0;
+    w[j] = wj;
+    if constexpr (First) {
+      acc[j] = wj;
+      acc[n + j] = wj * x;
+      acc[2 * n + j] = wj * y;
+      acc[3 * n + j] = wj * z;
+      best[j] = sj;
+    } else {
+      acc[j] += wj;
+      acc[n + j] += wj * x;
+      acc[2 * n + j] += wj * y;
+      acc[3 * n + j] += wj * z;
+      best[j] = sj > best[j] ? sj : best[j];
     }
   }
 }
 
+}  // namespace
+
+void Fuser::fuse_unchecked(const SensorSkeletons& in, const FusedSkeletonView& out) {
+  const int k = in.sensors, n = confidence_.model().num_joints();
+  const std::size_t kn = static_cast<std::size_t>(k) * n;
+  if (raw_weights_.size() < kn) raw_weights_.resize(kn);
+  double* raw = raw_weights_.data();
+  compute_weights(in, raw);
+  // Eq. 2, accumulated sensor by sensor into W, W x, W y, W z (each N long).
+  double* __restrict acc = accumulator_.data();
+  std::uint8_t* __restrict best = best_state_.data();
+  for (int s = 0; s < k; ++s) {
+    double* w = raw + static_cast<std::size_t>(s) * n;
+    const std::uint8_t* st = in.states + static_cast<std::size_t>(s) * n;
+    const double* p = in.positions + static_cast<std::size_t>(s) * n * 3;
+    if (s == 0) accumulate_sensor<true>(n, w, st, p, acc, best);
+    else accumulate_sensor<false>(n, w, st, p, acc, best);
+  }
+  double* __restrict op = out.positions;
+  std::uint8_t* __restrict os = out.states;
+  for (int j = 0; j < n; ++j) {
+    const double total = acc[j];
+    const double inv = total > 0.0 ? 1.0 / total : kNaN;  // NaN positions where nobody gives the joint
+    acc[j] = total > 0.0 ? inv : 0.0;                      // reused below for the weights
+    op[3 * j] = acc[n + j] * inv;
+    op[3 * j + 1] = acc[2 * n + j] * inv;
+    op[3 * j + 2] = acc[3 * n + j] * inv;
+    os[j] = total > 0.0 ? best[j] : 0;
+  }
+  if (out.weights)
+    for (int s = 0; s < k; ++s) {
+      const double* __restrict w = raw + static_cast<std::size_t>(s) * n;
+      double* __restrict ow = out.weights + static_cast<std::size_t>(s) * n;
+      for (int j = 0; j < n; ++j) ow[j] = w[j] * acc[j];
+    }
+}
+
 void Fuser::fuse(const SensorSkeletons& input, const FusedSkeletonView& output) {
-  validate(input, 1);
+  validate(input, 1, -1);
   fuse_unchecked(input, output);
 }
 
@@ -277,19 +307,40 @@ FusedSkeleton Fuser::fuse(const SensorSkeletons& input) {
 }
 
 void Fuser::fuse_batch(const SensorSkeletons& frames, int num_frames, const FusedSkeletonView& output) {
-  validate(frames, num_frames);
+  validate(frames, 0, 0);  // the shape checks, even for zero frames
   const int k = frames.sensors, n = confidence_.model().num_joints();
   const std::size_t in_stride = static_cast<std::size_t>(k) * n;
-  for (int f = 0; f < num_frames; ++f) {
-    SensorSkeletons one = frames;
-    one.positions = frames.positions + 3 * in_stride * f;
-    one.states = frames.states + in_stride * f;
-    if (frames.confidence) one.confidence = frames.confidence + in_stride * f;
-    FusedSkeletonView o;
-    o.positions = output.positions + static_cast<std::size_t>(3) * n * f;
-    o.states = output.states + static_cast<std::size_t>(n) * f;
-    o.weights = output.weights ? output.weights + in_stride * f : nullptr;
-    fuse_unchecked(one, o);
+  // Validated block by block just before fusing, while the block is in cache; a bad frame
+  // leaves the fuser as it was before the call (Motion's previous frame).
+  const auto saved_positions = previous_positions_;
+  const auto saved_states = previous_states_;
+  const int saved_sensors = previous_sensors_;
+  constexpr int kBlock = 64;
+  try {
+    for (int first = 0; first < num_frames; first += kBlock) {
+      const int count = num_frames - first < kBlock ? num_frames - first : kBlock;
+      SensorSkeletons block = frames;
+      block.positions = frames.positions + 3 * in_stride * first;
+      block.states = frames.states + in_stride * first;
+      if (frames.confidence) block.confidence = frames.confidence + in_stride * first;
+      validate(block, count, first);
+      for (int f = first; f < first + count; ++f) {
+        SensorSkeletons one = frames;
+        one.positions = frames.positions + 3 * in_stride * f;
+        one.states = frames.states + in_stride * f;
+        if (frames.confidence) one.confidence = frames.confidence + in_stride * f;
+        FusedSkeletonView o;
+        o.positions = output.positions + static_cast<std::size_t>(3) * n * f;
+        o.states = output.states + static_cast<std::size_t>(n) * f;
+        o.weights = output.weights ? output.weights + in_stride * f : nullptr;
+        fuse_unchecked(one, o);
+      }
+    }
+  } catch (...) {
+    previous_positions_ = saved_positions;
+    previous_states_ = saved_states;
+    previous_sensors_ = saved_sensors;
+    throw;
   }
 }
 

@@ -73,7 +73,8 @@ class Fuser {
   void fuse(const SensorSkeletons& input, const FusedSkeletonView& output);
   FusedSkeleton fuse(const SensorSkeletons& input);
   /// F consecutive frames: input arrays F x K x N x 3 / F x K x N, outputs F x N x 3 / F x N /
-  /// F x K x N. Validates every frame before fusing any.
+  /// F x K x N. When a frame is invalid it throws naming the frame; the fuser's state is then
+  /// as before the call and the outputs' contents are unspecified.
   void fuse_batch(const SensorSkeletons& frames, int num_frames, const FusedSkeletonView& output);
   /// Forgets the previous frame (Motion is stateful across frames).
   void reset();
@@ -84,7 +85,8 @@ class Fuser {
   const FuserOptions& options() const { return options_; }
 
  private:
-  void validate(const SensorSkeletons& input, int num_frames) const;
+  // first_frame: the batch index of the input's first frame for messages, -1 for a single frame.
+  void validate(const SensorSkeletons& input, int num_frames, int first_frame) const;
   void fuse_unchecked(const SensorSkeletons& input, const FusedSkeletonView& output);
   void compute_weights(const SensorSkeletons& input, double* raw_weights);
   void best_view_weights(const SensorSkeletons& input, double* raw_weights) const;
