@@ -185,3 +185,28 @@ TEST(Fusion, InvalidInputIsRejectedWithContext) {
   EXPECT_THROW(Fuser(m, std::nullopt, FusionMethod::Physical), std::invalid_argument);
   EXPECT_THROW(method_from_name("median"), std::invalid_argument);
 }
+
+TEST(Fusion, ABadFrameInABatchNamesItAndLeavesTheFuserAsItWas) {
+  const SkeletonModel m = kinect_v2();
+  const int frames = 150;  // more than one validation block
+  std::vector<double> positions;
+  std::vector<std::uint8_t> states(static_cast<std::size_t>(frames) * 2 * 25, 2);
+  for (int f = 0; f < frames * 2; ++f) {
+    const std::vector<double> p = test::standing(m, f % 40);
+    positions.insert(positions.end(), p.begin(), p.end());
+  }
+  positions[(static_cast<std::size_t>(130) * 50 + 25 + 7) * 3] = std::numeric_limits<double>::quiet_NaN();
+  Fuser motion(m, std::nullopt, FusionMethod::Motion), fresh(m, std::nullopt, FusionMethod::Motion);
+  std::vector<double> op(frames * 75), ow(frames * 50);
+  std::vector<std::uint8_t> os(frames * 25);
+  try {
+    motion.fuse_batch({positions.data(), states.data(), nullptr, 2}, frames, {op.data(), os.data(), ow.data()});
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("[130, 1, 7]"), std::string::npos) << e.what();
+  }
+  // The failed call did not become Motion's previous frame: the next frame fuses as on a fresh fuser.
+  const FusedSkeleton a = motion.fuse({positions.data(), states.data(), nullptr, 2});
+  const FusedSkeleton b = fresh.fuse({positions.data(), states.data(), nullptr, 2});
+  for (int i = 0; i < 50; ++i) EXPECT_DOUBLE_EQ(a.weights[i], b.weights[i]);
+}
