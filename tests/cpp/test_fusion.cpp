@@ -205,8 +205,12 @@ TEST(Fusion, ABadFrameInABatchNamesItAndLeavesTheFuserAsItWas) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("[130, 1, 7]"), std::string::npos) << e.what();
   }
-  // The failed call did not become Motion's previous frame: the next frame fuses as on a fresh fuser.
-  const FusedSkeleton a = motion.fuse({positions.data(), states.data(), nullptr, 2});
-  const FusedSkeleton b = fresh.fuse({positions.data(), states.data(), nullptr, 2});
+  // The blocks fused before the bad one did not become Motion's previous frame: frame 127 again,
+  // with sensor 1 moved by 30 cm, fuses as on a fresh fuser (equal weights), not as a jump.
+  std::vector<double> next(positions.begin() + 127 * 150, positions.begin() + 128 * 150);
+  for (int i = 75; i < 150; i += 3) next[i] += 0.30;
+  const FusedSkeleton a = motion.fuse({next.data(), states.data(), nullptr, 2});
+  const FusedSkeleton b = fresh.fuse({next.data(), states.data(), nullptr, 2});
   for (int i = 0; i < 50; ++i) EXPECT_DOUBLE_EQ(a.weights[i], b.weights[i]);
+  EXPECT_DOUBLE_EQ(a.weights[25], 0.5);
 }
