@@ -46,6 +46,10 @@ add_library(mvmocap
   cpp/src/profile.cpp
   cpp/src/confidence.cpp
   cpp/src/fusion.cpp
+  cpp/src/protocol.cpp
+  cpp/src/recording.cpp
+  cpp/src/rig.cpp
+  cpp/src/server.cpp
   ${MVMOCAP_EMBEDDED_MODELS})
 add_library(mvmocap::mvmocap ALIAS mvmocap)
 target_include_directories(mvmocap PUBLIC
@@ -57,6 +61,16 @@ target_link_libraries(mvmocap PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohma
 target_compile_options(mvmocap PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -fno-math-errno -fno-trapping-math>)
 set_target_properties(mvmocap PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 
+# The native fusion server. In the wheel it goes to the environment's bin/ (on PATH).
+add_executable(mvmocap-server cpp/apps/server_main.cpp)
+target_link_libraries(mvmocap-server PRIVATE mvmocap nlohmann_json::nlohmann_json)
+target_compile_options(mvmocap-server PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
+if(MVMOCAP_BUILD_PYTHON)
+  install(TARGETS mvmocap-server RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR} COMPONENT python)
+else()
+  install(TARGETS mvmocap-server RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT dev)
+endif()
+
 if(MVMOCAP_BUILD_PYTHON)
   find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
   find_package(pybind11 2.13 CONFIG REQUIRED)
@@ -65,7 +79,8 @@ if(MVMOCAP_BUILD_PYTHON)
     bindings/skeleton.cpp
     bindings/geometry.cpp
     bindings/profile.cpp
-    bindings/fusion.cpp)
+    bindings/fusion.cpp
+    bindings/protocol.cpp)
   target_link_libraries(_core PRIVATE mvmocap)
   install(TARGETS _core LIBRARY DESTINATION mvmocap COMPONENT python)
 endif()

@@ -19,6 +19,7 @@ void define_skeleton(py::module_& m);
 void define_geometry(py::module_& m);
 void define_profile(py::module_& m);
 void define_fusion(py::module_& m);
+void define_protocol(py::module_& m);
 
 std::string shape_text(const py::array& a);
 

@@ -2,13 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <fstream>
 #include <limits>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <stdexcept>
 
+#include "file_io.hpp"
 #include "mvmocap/error.hpp"
 
 namespace mvmocap {
@@ -136,21 +134,7 @@ std::string BodyProfile::to_json() const {
   return doc.dump(2) + "\n";
 }
 
-void BodyProfile::save(const std::string& path) const {
-  const std::string text = to_json();
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw IoError("cannot write body profile '" + tmp + "'");
-    out << text;
-    out.flush();
-    if (!out) throw IoError("cannot write body profile '" + tmp + "' (disk full?)");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw IoError("cannot replace body profile '" + path + "'");
-  }
-}
+void BodyProfile::save(const std::string& path) const { detail::write_file_atomic(path, to_json(), "body profile"); }
 
 BodyProfile BodyProfile::from_json(const std::string& text, const SkeletonModel* model) {
   json doc;
@@ -198,12 +182,9 @@ BodyProfile BodyProfile::from_json(const std::string& text, const SkeletonModel*
 }
 
 BodyProfile BodyProfile::load(const std::string& path, const SkeletonModel* model) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError("cannot open body profile '" + path + "'");
-  std::stringstream buffer;
-  buffer << in.rdbuf();
+  const std::string text = detail::read_text_file(path, "body profile");
   try {
-    return from_json(buffer.str(), model);
+    return from_json(text, model);
   } catch (const std::invalid_argument& e) {
     throw IoError("'" + path + "': " + e.what());
   }

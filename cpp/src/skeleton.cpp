@@ -2,11 +2,10 @@
 
 #include <algorithm>
 #include <cctype>
-#include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <stdexcept>
 
+#include "file_io.hpp"
 #include "mvmocap/error.hpp"
 
 namespace mvmocap {
@@ -204,12 +203,9 @@ SkeletonModel SkeletonModel::from_json(const std::string& text) {
 }
 
 SkeletonModel SkeletonModel::load(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError("cannot open skeleton model file '" + path + "'");
-  std::stringstream buffer;
-  buffer << in.rdbuf();
+  const std::string text = detail::read_text_file(path, "skeleton model file");
   try {
-    return from_json(buffer.str());
+    return from_json(text);
   } catch (const std::invalid_argument& e) {
     throw IoError("'" + path + "': " + e.what());
   }

@@ -9,15 +9,21 @@ joints, tracking states (K, N) with 0 NotTracked, 1 Inferred, 2 Tracked.
 
 try:
     from ._core import (
+        FUSED_SENSOR_ID,
         BodyProfile,
+        Frame,
         FusionResult,
         Fuser,
+        RecordingWriter,
+        Rig,
         SkeletonModel,
         TrackingState,
         Transform,
         __version__,
         azure_kinect,
         confidence_terms,
+        decode_frame,
+        encode_frame,
         joint_angles,
         kinect_v2,
         method_needs_profile,
@@ -31,19 +37,31 @@ except ImportError as exc:  # pragma: no cover - only when the package was not b
         "(see README.md), which builds it."
     ) from exc
 
+from .net import Recording, SensorClient, Server, read_recording
+
 __all__ = [
+    "FUSED_SENSOR_ID",
     "BodyProfile",
+    "Frame",
     "FusionResult",
     "Fuser",
+    "Recording",
+    "RecordingWriter",
+    "Rig",
+    "SensorClient",
+    "Server",
     "SkeletonModel",
     "TrackingState",
     "Transform",
     "__version__",
     "azure_kinect",
     "confidence_terms",
+    "decode_frame",
+    "encode_frame",
     "joint_angles",
     "kinect_v2",
     "method_needs_profile",
     "methods",
+    "read_recording",
     "rigid_transform",
 ]

@@ -1,7 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-foreach(area skeleton geometry profile confidence fusion)
+foreach(area skeleton geometry profile confidence fusion protocol recording server)
   add_executable(test_${area} test_${area}.cpp)
   target_link_libraries(test_${area} PRIVATE mvmocap GTest::gtest_main)
   gtest_discover_tests(test_${area} DISCOVERY_TIMEOUT 30)

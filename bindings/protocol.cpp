@@ -1,0 +1,178 @@
+// The wire protocol, recordings and rigs (docs/protocol.md).
+#include "mvmocap/protocol.hpp"
+
+#include <pybind11/eigen.h>
+
+#include "common.hpp"
+#include "mvmocap/error.hpp"
+#include "mvmocap/recording.hpp"
+#include "mvmocap/rig.hpp"
+
+namespace mvmocap::bindings {
+namespace {
+
+py::array_t<double> positions_of(const Frame& f) {
+  py::array_t<double> out({static_cast<py::ssize_t>(f.bodies()), static_cast<py::ssize_t>(f.joints), py::ssize_t{3}});
+  std::copy(f.positions.begin(), f.positions.end(), out.mutable_data());
+  return out;
+}
+
+py::array_t<std::uint8_t> states_of(const Frame& f) {
+  py::array_t<std::uint8_t> out({static_cast<py::ssize_t>(f.bodies()), static_cast<py::ssize_t>(f.joints)});
+  std::copy(f.states.begin(), f.states.end(), out.mutable_data());
+  return out;
+}
+
+py::array_t<std::uint64_t> ids_of(const Frame& f) {
+  py::array_t<std::uint64_t> out(static_cast<py::ssize_t>(f.bodies()));
+  std::copy(f.body_ids.begin(), f.body_ids.end(), out.mutable_data());
+  return out;
+}
+
+py::bytes encode(int sensor_id, long long sequence, long long timestamp_us, const py::object& positions,
+                 const py::object& states, const py::object& body_ids, const py::object& confidence) {
+  if (sensor_id < 0 || sensor_id > 65535) throw py::value_error("sensor_id: must be 0..65535");
+  if (sequence < 0 || sequence > 0xFFFFFFFFLL) throw py::value_error("sequence: must be 0..2**32-1");
+  DoubleArray p = float_array(positions, "positions", {{{-1, -1, 3}, "(B, N, 3)"}});
+  auto s = state_array(states, "states", {p.shape(0), p.shape(1)});
+  Frame f;
+  f.sensor_id = static_cast<std::uint16_t>(sensor_id);
+  f.sequence = static_cast<std::uint32_t>(sequence);
+  f.timestamp_us = timestamp_us;
+  f.joints = static_cast<int>(p.shape(1));
+  f.positions.assign(p.data(), p.data() + p.size());
+  f.states.assign(s.data(), s.data() + s.size());
+  if (body_ids.is_none()) {
+    for (py::ssize_t b = 0; b < p.shape(0); ++b) f.body_ids.push_back(static_cast<std::uint64_t>(b));
+  } else {
+    py::array ids = py::module_::import("numpy").attr("asarray")(body_ids);
+    if (ids.ndim() != 1 || ids.shape(0) != p.shape(0) || (ids.dtype().kind() != 'i' && ids.dtype().kind() != 'u'))
+      throw py::value_error("body_ids: expected " + std::to_string(p.shape(0)) + " integers (one per body), got " +
+                            shape_text(ids));
+    const py::module_ np = py::module_::import("numpy");
+    if (ids.dtype().kind() == 'i' && np.attr("any")(np.attr("less")(ids, 0)).cast<bool>())
+      throw py::value_error("body_ids: must be >= 0");
+    auto u = py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast>::ensure(ids);
+    f.body_ids.assign(u.data(), u.data() + u.size());
+  }
+  if (!confidence.is_none()) {
+    DoubleArray c = float_array(confidence, "confidence", {{{p.shape(0), p.shape(1)}, "(B, N)"}});
+    f.confidence.assign(c.data(), c.data() + c.size());
+  }
+  const std::vector<std::uint8_t> bytes = encode_frame(f);
+  return py::bytes(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+}
+
+Frame decode(const py::buffer& data) {
+  const py::buffer_info info = data.request();
+  if (info.ndim != 1 || info.itemsize != 1) throw py::value_error("data: expected bytes");
+  std::string reason;
+  Frame f;
+  if (!decode_frame(static_cast<const std::uint8_t*>(info.ptr), static_cast<std::size_t>(info.size), f, reason))
+    throw py::value_error("datagram: " + reason);
+  return f;
+}
+
+}  // namespace
+
+void define_protocol(py::module_& m) {
+  py::class_<Frame>(m, "Frame", "One decoded skeleton frame: B bodies of N joints.")
+      .def_readonly("sensor_id", &Frame::sensor_id, "sender's sensor id (65535: a server's fused frame)")
+      .def_readonly("sequence", &Frame::sequence)
+      .def_readonly("timestamp_us", &Frame::timestamp_us, "capture time, microseconds on the sender's clock")
+      .def_property_readonly("body_ids", &ids_of, "(B,) uint64 tracking ids")
+      .def_property_readonly("positions", &positions_of, "(B, N, 3) metres; NaN where NotTracked")
+      .def_property_readonly("states", &states_of, "(B, N) uint8 tracking states")
+      .def_property_readonly("confidence",
+                             [](const Frame& f) -> py::object {
+                               if (f.confidence.empty()) return py::none();
+                               py::array_t<double> out({static_cast<py::ssize_t>(f.bodies()), static_cast<py::ssize_t>(f.joints)});
+                               std::copy(f.confidence.begin(), f.confidence.end(), out.mutable_data());
+                               return std::move(out);
+                             },
+                             "(B, N) per-joint confidence, or None")
+      .def("__repr__", [](const Frame& f) {
+        return "<Frame sensor " + std::to_string(f.sensor_id) + " seq " + std::to_string(f.sequence) + " t " +
+               std::to_string(f.timestamp_us) + " us, " + std::to_string(f.bodies()) + " bodies x " +
+               std::to_string(f.joints) + " joints>";
+      });
+
+  m.def("encode_frame", &encode, py::arg("sensor_id"), py::arg("sequence"), py::arg("timestamp_us"),
+        py::arg("positions"), py::arg("states"), py::arg("body_ids") = py::none(), py::arg("confidence") = py::none(),
+        R"doc(
+Encodes one sensor frame as a datagram (docs/protocol.md).
+
+positions: (B, N, 3) metres in the sensor's camera space; states: (B, N); body_ids: (B,) integers
+(default 0..B-1); confidence: optional (B, N). ValueError naming what is wrong (shapes, states,
+NaN/inf where a joint is tracked, more than the protocol's 8192 bytes).
+)doc");
+  m.def("decode_frame", &decode, py::arg("data"), "Decodes a datagram; ValueError with the reason for a bad one.");
+  m.attr("FUSED_SENSOR_ID") = protocol::kFusedSensorId;
+  m.attr("MAX_DATAGRAM") = protocol::kMaxDatagram;
+
+  py::class_<RecordingContents>(m, "RecordingContents")
+      .def_readonly("frames", &RecordingContents::frames)
+      .def_readonly("valid_bytes", &RecordingContents::valid_bytes)
+      .def_readonly("file_bytes", &RecordingContents::file_bytes)
+      .def_readonly("damage", &RecordingContents::damage);
+  py::class_<RecordedFrame>(m, "RecordedFrame")
+      .def_readonly("received_us", &RecordedFrame::received_us)
+      .def_readonly("frame", &RecordedFrame::frame);
+  m.def("_read_recording", [](const std::string& path) {
+    py::gil_scoped_release release;
+    return read_recording(path);
+  });
+  py::class_<RecordingWriter>(m, "RecordingWriter", "Appends datagrams to a recording (created if missing).")
+      .def(py::init<const std::string&>(), py::arg("path"))
+      .def(
+          "append",
+          [](RecordingWriter& w, const py::bytes& datagram, long long received_us) {
+            const std::string s = datagram;
+            std::string reason;
+            Frame f;
+            if (!decode_frame(reinterpret_cast<const std::uint8_t*>(s.data()), s.size(), f, reason))
+              throw py::value_error("datagram: " + reason);
+            w.append(reinterpret_cast<const std::uint8_t*>(s.data()), s.size(), received_us);
+          },
+          py::arg("datagram"), py::arg("received_us"))
+      .def("flush", &RecordingWriter::flush)
+      .def("close", &RecordingWriter::close)
+      .def("__enter__", [](RecordingWriter& w) -> RecordingWriter& { return w; })
+      .def("__exit__", [](RecordingWriter& w, const py::args&) { w.close(); });
+
+  py::class_<Rig>(m, "Rig", R"doc(
+The sensors of a capture set-up and their poses: ``rig.poses[sensor_id]`` is T_world_sensor.
+``world`` is "reference" (the reference sensor's camera space) or "floor" (Y up, origin on the floor).
+)doc")
+      .def(py::init([](const py::dict& poses, const std::string& world, int reference) {
+             Rig r;
+             r.world = world;
+             r.reference = reference;
+             for (const auto& [key, value] : poses) {
+               const py::object matrix = py::hasattr(value, "matrix") ? value.attr("matrix") : py::reinterpret_borrow<py::object>(value);
+               DoubleArray a = float_array(matrix, "poses", {{{4, 4}, "(4, 4)"}});
+               r.sensors[key.cast<int>()] = Transform::from_matrix(Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(a.data()));
+             }
+             try {
+               return Rig::from_json(r.to_json());  // the same checks as a file gets
+             } catch (const IoError& e) {
+               throw py::value_error(e.what());
+             }
+           }),
+           py::arg("poses"), py::arg("world") = "reference", py::arg("reference") = -1)
+      .def_readonly("world", &Rig::world)
+      .def_readonly("reference", &Rig::reference)
+      .def_property_readonly("poses",
+                             [](const Rig& r) {
+                               py::dict out;
+                               const py::object transform = py::module_::import("mvmocap._core").attr("Transform");
+                               for (const auto& [id, t] : r.sensors) out[py::int_(id)] = transform(t.matrix());
+                               return out;
+                             },
+                             "{sensor id: Transform T_world_sensor}")
+      .def("save", &Rig::save, py::arg("path"))
+      .def_static("load", &Rig::load, py::arg("path"))
+      .def("to_json", &Rig::to_json);
+}
+
+}  // namespace mvmocap::bindings

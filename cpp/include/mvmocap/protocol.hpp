@@ -1,0 +1,54 @@
+#pragma once
+// The wire format of skeleton frames (docs/protocol.md): one UDP datagram per sensor frame,
+// little-endian, version 1. Encoding checks its input; decoding checks everything and never
+// allocates more than the datagram's own size implies.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace mvmocap {
+
+namespace protocol {
+constexpr std::uint8_t kVersion = 1;
+constexpr std::size_t kHeaderSize = 24;
+constexpr std::size_t kChecksumSize = 4;
+constexpr std::size_t kMaxDatagram = 8192;       ///< bytes; larger frames are refused
+constexpr int kMaxBodies = 16;
+constexpr int kMaxJoints = 64;
+constexpr std::uint16_t kFusedSensorId = 0xFFFF;  ///< the sensor id of a server's fused frames
+constexpr std::uint8_t kFlagConfidence = 0x01;   ///< per-joint confidence follows each body's states
+constexpr std::uint8_t kFlagAuthTag = 0x02;      ///< reserved for an authentication tag (not in v1)
+/// Size of a datagram with this content.
+std::size_t datagram_size(int bodies, int joints, bool confidence);
+}  // namespace protocol
+
+/// One sensor frame: B bodies of N joints in the sensor's camera space (metres).
+struct Frame {
+  std::uint16_t sensor_id = 0;
+  std::uint32_t sequence = 0;
+  std::int64_t timestamp_us = 0;          ///< capture time on the sender's own clock
+  int joints = 0;                         ///< N
+  std::vector<std::uint64_t> body_ids;    ///< B
+  std::vector<double> positions;          ///< B x N x 3 (float32 on the wire)
+  std::vector<std::uint8_t> states;       ///< B x N
+  std::vector<double> confidence;         ///< empty, or B x N
+  int bodies() const { return static_cast<int>(body_ids.size()); }
+};
+
+/// Encodes a frame. Throws std::invalid_argument naming what is wrong: sizes that disagree,
+/// counts past the limits, a state outside 0..2, NaN/inf or a coordinate beyond float range
+/// where a joint is tracked, or a datagram that would exceed protocol::kMaxDatagram.
+std::vector<std::uint8_t> encode_frame(const Frame& frame);
+/// Appends the encoding to `out` (no allocation when it has the capacity).
+void encode_frame(const Frame& frame, std::vector<std::uint8_t>& out);
+
+/// Decodes a datagram into `frame`; returns false and sets `reason` for a bad one (bad magic,
+/// version, flags, counts, length, checksum, state or coordinates). Never throws for bad data.
+bool decode_frame(const std::uint8_t* data, std::size_t size, Frame& frame, std::string& reason);
+/// Throws std::invalid_argument with the reason.
+Frame decode_frame(const std::uint8_t* data, std::size_t size);
+
+/// CRC-32 (IEEE 802.3, the one zlib.crc32 computes).
+std::uint32_t crc32(const std::uint8_t* data, std::size_t size, std::uint32_t crc = 0);
+
+}  // namespace mvmocap

@@ -1,0 +1,27 @@
+#pragma once
+// A rig: the sensors and their poses in the world frame (T_world_sensor), as a small JSON file.
+#include <map>
+#include <string>
+
+#include "mvmocap/geometry.hpp"
+
+namespace mvmocap {
+
+class Rig {
+ public:
+  /// "reference": the world is the reference sensor's camera space; "floor": Y up, origin on the floor.
+  std::string world = "reference";
+  int reference = -1;  ///< the reference sensor's id, -1 when unknown
+  std::map<int, Transform> sensors;  ///< sensor id -> T_world_sensor
+
+  /// nullptr when the sensor is not in the rig.
+  const Transform* pose(int sensor_id) const;
+  std::string to_json() const;
+  /// Written atomically (temporary file + rename): an existing rig is never left half-written.
+  void save(const std::string& path) const;
+  /// IoError naming the file and what is wrong (bad JSON, missing keys, a matrix that is not rigid).
+  static Rig from_json(const std::string& text, const std::string& origin = "rig");
+  static Rig load(const std::string& path);
+};
+
+}  // namespace mvmocap

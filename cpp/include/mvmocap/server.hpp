@@ -1,0 +1,90 @@
+#pragma once
+// The integration server (paper section 4.1): receives sensor frames over UDP, synchronises the
+// sensors' clocks, brings the bodies into the world frame with the rig, associates them across
+// sensors, fuses them and sends the fused frames on (docs/server.md).
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "mvmocap/fusion.hpp"
+#include "mvmocap/profile.hpp"
+#include "mvmocap/protocol.hpp"
+#include "mvmocap/rig.hpp"
+#include "mvmocap/skeleton.hpp"
+
+namespace mvmocap {
+
+struct ServerOptions {
+  std::string listen = "0.0.0.0:9750";  ///< HOST:PORT (port 0: any free port)
+  std::optional<Rig> rig;               ///< none: every sensor's frame is the world frame
+  std::optional<BodyProfile> profile;
+  std::string model = "kinect_v2";      ///< built-in model name or a model JSON file
+  FusionMethod method = FusionMethod::State;
+  FuserOptions fuser;                   ///< sensor_positions are taken from the rig
+  std::vector<std::string> outputs;     ///< "udp://HOST:PORT" or "HOST:PORT"
+  std::string record;                   ///< recording file (raw and fused frames), empty: none
+  double stats_interval_s = 0.0;        ///< 0: no periodic statistics
+  bool stats_json = false;              ///< statistics as JSON lines instead of text
+  double sync_window_ms = 12.0;         ///< frames captured within this of each other are one group
+  double max_wait_ms = 30.0;            ///< a group waits at most this long for a late sensor
+  double sensor_timeout_s = 1.0;        ///< a silent sensor leaves fusion after this
+  double association_distance_m = 0.5;  ///< bodies closer than this are one person
+  double offset_window_s = 10.0;        ///< clock offsets: minimum delay over this window
+  /// Throws std::invalid_argument naming the bad option.
+  void validate() const;
+};
+
+struct SensorStats {
+  int sensor_id = 0;
+  std::uint64_t received = 0, malformed = 0, duplicate = 0, out_of_order = 0, late = 0, rejected = 0;
+  std::uint64_t dropouts = 0;  ///< times it went silent past the timeout
+  bool live = false;
+  std::int64_t clock_offset_us = 0;  ///< server clock - sensor clock (incl. the minimum delay)
+};
+
+struct ServerStats {
+  std::vector<SensorStats> sensors;
+  std::uint64_t malformed_unattributed = 0;  ///< bad datagrams whose sensor id could not be read
+  std::uint64_t fused_frames = 0, fused_bodies = 0;
+  double latency_p50_us = 0.0, latency_p99_us = 0.0, latency_max_us = 0.0;  ///< last contributing datagram in -> fused out
+  std::string to_json() const;
+  std::string to_text() const;
+};
+
+class Server {
+ public:
+  /// Binds the sockets and opens the recording; throws std::invalid_argument / IoError /
+  /// std::runtime_error with the reason.
+  explicit Server(ServerOptions options);
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  /// The bound address, e.g. "127.0.0.1:9750".
+  std::string address() const;
+  /// Serves until `stop` becomes true (checked at least every 100 ms and after a signal), then
+  /// emits what is pending and closes the recording.
+  void run(const std::atomic<bool>& stop);
+
+  /// The engine without sockets (tests): a datagram as received at now_us (server clock).
+  void handle_datagram(const std::uint8_t* data, std::size_t size, std::int64_t now_us);
+  /// Emits groups whose wait is over and drops silent sensors.
+  void handle_timers(std::int64_t now_us);
+  /// Emits everything pending.
+  void flush(std::int64_t now_us);
+  /// Called with every fused frame (before it is sent).
+  void on_fused(std::function<void(const Frame&)> callback);
+  ServerStats stats() const;
+  /// Monotonic clock in microseconds, the server's clock.
+  static std::int64_t now_us();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace mvmocap

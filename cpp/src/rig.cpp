@@ -1,0 +1,88 @@
+#include "mvmocap/rig.hpp"
+
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "file_io.hpp"
+#include "mvmocap/error.hpp"
+
+namespace mvmocap {
+
+using json = nlohmann::json;
+
+const Transform* Rig::pose(int sensor_id) const {
+  const auto it = sensors.find(sensor_id);
+  return it == sensors.end() ? nullptr : &it->second;
+}
+
+std::string Rig::to_json() const {
+  json doc;
+  doc["format"] = "mvmocap-rig";
+  doc["version"] = 1;
+  doc["world"] = world;
+  doc["reference"] = reference;
+  json list = json::array();
+  for (const auto& [id, t] : sensors) {
+    const Eigen::Matrix4d m = t.matrix();
+    json rows = json::array();
+    for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+    list.push_back({{"id", id}, {"T_world_sensor", rows}, {"rms", t.rms()}});
+  }
+  doc["sensors"] = list;
+  return doc.dump(2) + "\n";
+}
+
+void Rig::save(const std::string& path) const { detail::write_file_atomic(path, to_json(), "rig"); }
+
+Rig Rig::from_json(const std::string& text, const std::string& origin) {
+  auto bad = [&](const std::string& what) -> IoError { return IoError(origin + ": " + what); };
+  json doc;
+  try {
+    doc = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw bad(std::string("not valid JSON: ") + e.what());
+  }
+  if (!doc.is_object() || doc.value("format", "") != "mvmocap-rig")
+    throw bad("not an mvmocap rig (expected \"format\": \"mvmocap-rig\")");
+  if (doc.value("version", 0) != 1) throw bad("unsupported rig version (this build reads version 1)");
+  Rig rig;
+  rig.world = doc.value("world", "reference");
+  if (rig.world != "reference" && rig.world != "floor") throw bad("world must be \"reference\" or \"floor\"");
+  if (doc.contains("reference") && !doc["reference"].is_number_integer()) throw bad("reference must be a sensor id");
+  rig.reference = doc.value("reference", -1);
+  if (!doc.contains("sensors") || !doc["sensors"].is_array() || doc["sensors"].empty())
+    throw bad("\"sensors\" must be a non-empty list");
+  for (std::size_t i = 0; i < doc["sensors"].size(); ++i) {
+    const json& s = doc["sensors"][i];
+    const std::string at = "sensors[" + std::to_string(i) + "]";
+    if (!s.is_object() || !s.contains("id") || !s["id"].is_number_integer() || s["id"].get<long long>() < 0 ||
+        s["id"].get<long long>() > 65534)
+      throw bad(at + ": \"id\" must be an integer sensor id 0..65534");
+    const int id = s["id"].get<int>();
+    if (rig.sensors.count(id)) throw bad(at + ": sensor " + std::to_string(id) + " appears twice");
+    const json& m = s.value("T_world_sensor", json());
+    Eigen::Matrix4d matrix;
+    bool ok = m.is_array() && m.size() == 4;
+    for (int r = 0; ok && r < 4; ++r) {
+      ok = m[r].is_array() && m[r].size() == 4;
+      for (int c = 0; ok && c < 4; ++c) {
+        ok = m[r][c].is_number();
+        if (ok) matrix(r, c) = m[r][c].get<double>();
+      }
+    }
+    if (!ok) throw bad(at + ": \"T_world_sensor\" must be a 4x4 matrix of numbers");
+    try {
+      const Transform t = Transform::from_matrix(matrix);
+      rig.sensors[id] = Transform(t.rotation(), t.translation(), s.value("rms", 0.0));
+    } catch (const std::invalid_argument& e) {
+      throw bad(at + ": " + e.what());
+    }
+  }
+  if (rig.reference >= 0 && !rig.sensors.count(rig.reference))
+    throw bad("reference sensor " + std::to_string(rig.reference) + " is not among the sensors");
+  return rig;
+}
+
+Rig Rig::load(const std::string& path) { return from_json(detail::read_text_file(path, "rig"), "'" + path + "'"); }
+
+}  // namespace mvmocap

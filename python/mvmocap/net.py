@@ -1,0 +1,252 @@
+"""The live system from Python: sensor clients, the native server, recordings.
+
+``SensorClient`` streams one sensor's skeletons to a server; ``Server`` runs the native
+``mvmocap-server`` binary and yields its fused frames; ``read_recording`` reads a recording back.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import sysconfig
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import numpy as np
+
+from . import _core
+from ._core import FUSED_SENSOR_ID, Frame, decode_frame, encode_frame
+
+__all__ = ["Recording", "SensorClient", "Server", "read_recording", "server_binary", "parse_endpoint"]
+
+
+def parse_endpoint(text: str, what: str = "address") -> tuple[str, int]:
+    """'HOST:PORT' (or 'udp://HOST:PORT', '[v6]:PORT') -> (host, port); ValueError naming `what`."""
+    spec = text[len("udp://"):] if text.startswith("udp://") else text
+    host, sep, port = spec.rpartition(":")
+    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"{what}: expected HOST:PORT, got {text!r}")
+    return host.strip("[]") or "127.0.0.1", int(port)
+
+
+class SensorClient:
+    """One sensor PC's stream: ``send`` encodes a frame and sends it as one UDP datagram.
+
+    ``timestamp_us`` defaults to this machine's clock (microseconds); ``sequence`` counts up from 0.
+    """
+
+    def __init__(self, host: str, port: int, sensor_id: int):
+        if not 0 <= int(sensor_id) < FUSED_SENSOR_ID:
+            raise ValueError(f"sensor_id: must be 0..{FUSED_SENSOR_ID - 1}, got {sensor_id}")
+        self.sensor_id = int(sensor_id)
+        self.sequence = 0
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        self._address = (host, int(port))
+        self._sock = socket.socket(family, socket.SOCK_DGRAM)
+
+    def send(self, positions, states, timestamp_us: int | None = None, body_ids=None, confidence=None) -> bytes:
+        """positions (B, N, 3) metres in the sensor's camera space, states (B, N). Returns the datagram."""
+        if timestamp_us is None:
+            timestamp_us = time.time_ns() // 1000
+        data = encode_frame(self.sensor_id, self.sequence & 0xFFFFFFFF, int(timestamp_us), positions, states,
+                            body_ids, confidence)
+        self._sock.sendto(data, self._address)
+        self.sequence += 1
+        return data
+
+    def send_raw(self, data: bytes) -> None:
+        """Sends bytes as they are (tests, relays)."""
+        self._sock.sendto(data, self._address)
+
+    def close(self) -> None:
+        self._sock.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def server_binary() -> str:
+    """Path of the native mvmocap-server: $MVMOCAP_SERVER, this environment's bin/, or PATH."""
+    env = os.environ.get("MVMOCAP_SERVER")
+    if env:
+        return env
+    here = Path(sysconfig.get_path("scripts")) / "mvmocap-server"
+    if here.is_file():
+        return str(here)
+    beside = Path(sys.executable).parent / "mvmocap-server"
+    if beside.is_file():
+        return str(beside)
+    found = shutil.which("mvmocap-server")
+    if found:
+        return found
+    raise FileNotFoundError("mvmocap-server not found (install the package, or set MVMOCAP_SERVER)")
+
+
+def server_arguments(listen: str = "127.0.0.1:9750", rig: str | None = None, profile: str | None = None,
+                     method: str = "state", outputs: Sequence[str] = (), record: str | None = None,
+                     stats_interval: float = 0.0, model: str | None = None, config: str | None = None,
+                     extra: Sequence[str] = ()) -> list[str]:
+    args = [server_binary()]
+    if config:
+        args += ["--config", str(config)]
+    args += ["--listen", listen, "--method", method, "--stats-format", "json"]
+    for flag, value in (("--rig", rig), ("--profile", profile), ("--record", record), ("--model", model)):
+        if value is not None:
+            args += [flag, str(value)]
+    if stats_interval:
+        args += ["--stats-interval", str(stats_interval)]
+    for out in outputs:
+        args += ["--output", out]
+    return args + list(extra)
+
+
+class Server:
+    """The native server as a child process, fused frames delivered to this process.
+
+    >>> with Server(method="physical", profile="me.json") as server:   # doctest: +SKIP
+    ...     client = SensorClient(*server.address, sensor_id=0)
+    ...     for frame in server.frames(timeout=1.0): ...
+
+    ``listen`` defaults to a free port on 127.0.0.1 (``address`` says which). Besides sending to
+    ``outputs``, the server sends every fused frame to a socket of this object; ``frames()``
+    iterates them and ``stats`` holds the latest statistics line.
+    """
+
+    def __init__(self, listen: str = "127.0.0.1:0", *, rig=None, profile=None, method: str = "state",
+                 outputs: Sequence[str] = (), record=None, stats_interval: float = 0.0, model=None,
+                 config=None, extra: Sequence[str] = (), start: bool = True):
+        self._inbox = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._inbox.bind(("127.0.0.1", 0))
+        self._inbox.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+        inbox = f"udp://127.0.0.1:{self._inbox.getsockname()[1]}"
+        self.args = server_arguments(listen, rig, profile, method, [*outputs, inbox], record, stats_interval,
+                                     model, config, extra)
+        self.process: subprocess.Popen | None = None
+        self.address: tuple[str, int] | None = None
+        self.stats: dict | None = None
+        self.log: list[str] = []
+        self._lines: queue.Queue = queue.Queue()
+        if start:
+            self.start()
+
+    def start(self, timeout: float = 10.0) -> "Server":
+        import json
+
+        self.process = subprocess.Popen(self.args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                        stderr=subprocess.PIPE, text=True)
+
+        def pump():
+            for line in self.process.stderr:
+                line = line.rstrip("\n")
+                if line.startswith(("stats ", "final ")):
+                    self.stats = json.loads(line.split(" ", 1)[1])
+                else:
+                    self.log.append(line)
+                self._lines.put(line)
+
+        self._pump = threading.Thread(target=pump, daemon=True)
+        self._pump.start()
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                line = self._lines.get(timeout=0.05)
+            except queue.Empty:
+                if self.process.poll() is not None:
+                    break
+                continue
+            if "listening on " in line:
+                host, port = parse_endpoint(line.split("listening on ", 1)[1].split(" ")[0], "server address")
+                self.address = (host, port)
+                return self
+        self.stop()
+        raise RuntimeError("mvmocap-server did not start: " + " | ".join(self.log[-5:]))
+
+    def frames(self, timeout: float = 1.0, count: int | None = None) -> Iterator[Frame]:
+        """Fused frames as they arrive; ends after `timeout` seconds without one or after `count`."""
+        self._inbox.settimeout(timeout)
+        got = 0
+        while count is None or got < count:
+            try:
+                data = self._inbox.recv(65536)
+            except socket.timeout:
+                return
+            got += 1
+            yield decode_frame(data)
+
+    def stop(self, timeout: float = 10.0) -> int:
+        """SIGINT, then wait: the server fuses what is pending and closes its recording."""
+        if self.process is None:
+            return 0
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        self._pump.join(2.0)  # it has read the final statistics once stderr closes
+        return self.process.returncode
+
+    def close(self) -> None:
+        self.stop()
+        self._inbox.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+@dataclass
+class Recording:
+    """A recording read back: every whole record, and what is wrong past them (if anything)."""
+
+    frames: list
+    received_us: np.ndarray
+    valid_bytes: int
+    file_bytes: int
+    damage: str | None = None
+
+    @property
+    def sensor_ids(self) -> np.ndarray:
+        return np.array([f.sensor_id for f in self.frames], dtype=np.int64)
+
+    def stack(self, sensor_id: int = FUSED_SENSOR_ID):
+        """One sensor's frames (default: the fused ones) as arrays padded to the most bodies:
+        timestamps_us (F,), body_ids (F, B) (-1 padding), positions (F, B, N, 3) (NaN), states (F, B, N)."""
+        frames = [f for f in self.frames if f.sensor_id == sensor_id]
+        if not frames:
+            raise ValueError(f"sensor_id: no frames of sensor {sensor_id} in the recording")
+        b = max(f.positions.shape[0] for f in frames)
+        n = frames[0].positions.shape[1]
+        ids = np.full((len(frames), b), -1, dtype=np.int64)
+        pos = np.full((len(frames), b, n, 3), np.nan)
+        st = np.zeros((len(frames), b, n), dtype=np.uint8)
+        for i, f in enumerate(frames):
+            k = f.positions.shape[0]
+            ids[i, :k] = f.body_ids.astype(np.int64)
+            pos[i, :k] = f.positions
+            st[i, :k] = f.states
+        return np.array([f.timestamp_us for f in frames], dtype=np.int64), ids, pos, st
+
+
+def read_recording(path) -> Recording:
+    """Reads a recording; a damaged or cut tail is reported in ``.damage``, never raised.
+    OSError when the file is missing or not a recording."""
+    contents = _core._read_recording(str(path))
+    return Recording(frames=[r.frame for r in contents.frames],
+                     received_us=np.array([r.received_us for r in contents.frames], dtype=np.int64),
+                     valid_bytes=contents.valid_bytes, file_bytes=contents.file_bytes,
+                     damage=contents.damage or None)

@@ -1,0 +1,203 @@
+// The server's engine (synchronisation, association, fusion, counters), driven without the network:
+// datagrams are handed to it with the arrival times a test chooses.
+#include <gtest/gtest.h>
+#include <mvmocap/server.hpp>
+
+#include <cmath>
+
+#include "test_helpers.hpp"
+
+using namespace mvmocap;
+
+namespace {
+
+constexpr std::int64_t kPeriod = 33333;  // 30 Hz
+
+std::vector<std::uint8_t> datagram(int sensor, std::uint32_t seq, std::int64_t timestamp, double dx,
+                                   int bodies = 1) {
+  const SkeletonModel m = kinect_v2();
+  Frame f;
+  f.sensor_id = static_cast<std::uint16_t>(sensor);
+  f.sequence = seq;
+  f.timestamp_us = timestamp;
+  f.joints = 25;
+  for (int b = 0; b < bodies; ++b) {
+    std::vector<double> p = test::standing(m);
+    for (int j = 0; j < 25; ++j) p[3 * j] += dx + 2.0 * b;  // a second person 2 m to the side
+    f.positions.insert(f.positions.end(), p.begin(), p.end());
+    f.body_ids.push_back(100 * sensor + (bodies - 1 - b));  // each sensor numbers them its own way
+  }
+  f.states.assign(25 * bodies, 2);
+  return encode_frame(f);
+}
+
+struct Harness {
+  Server server;
+  std::vector<Frame> fused;
+  explicit Harness(ServerOptions o = make_options()) : server(std::move(o)) {
+    server.on_fused([this](const Frame& f) { fused.push_back(f); });
+  }
+  static ServerOptions make_options() {
+    ServerOptions o;
+    o.listen = "127.0.0.1:0";
+    return o;
+  }
+  void deliver(const std::vector<std::uint8_t>& d, std::int64_t now) {
+    server.handle_datagram(d.data(), d.size(), now);
+    server.handle_timers(now);
+  }
+  const SensorStats& sensor(int id) {
+    static ServerStats last;
+    last = server.stats();
+    for (const auto& s : last.sensors)
+      if (s.sensor_id == id) return s;
+    throw std::runtime_error("no such sensor");
+  }
+};
+
+// Sensor clocks: sensor k reads server time + k x 2.7 s (seconds apart, as unsynchronised PCs are).
+std::int64_t clock_of(int sensor, std::int64_t server_time) { return server_time + sensor * 2700000; }
+
+}  // namespace
+
+TEST(Server, GroupsFramesOfSensorsWithClockOffsetsOfSeconds) {
+  Harness h;
+  const std::int64_t t0 = 10000000;
+  for (int frame = 0; frame < 40; ++frame)
+    for (int s = 0; s < 3; ++s) {
+      const std::int64_t capture = t0 + frame * kPeriod;
+      const std::int64_t arrival = capture + 2000 + 300 * s + (frame * 37 % 5) * 100;  // delay and jitter
+      h.deliver(datagram(s, frame, clock_of(s, capture), 0.01 * s), arrival);
+    }
+  // The first frame is fused as soon as sensor 0 alone is live; from then on all three join in.
+  ASSERT_GE(h.fused.size(), 39u);
+  int full = 0;
+  for (const Frame& f : h.fused) {
+    ASSERT_EQ(f.bodies(), 1);
+    full += std::abs(f.positions[0] - 0.01) < 1e-6;  // the mean of dx = 0, 0.01, 0.02
+  }
+  EXPECT_GE(full, 38);
+  for (int s = 0; s < 3; ++s) {
+    EXPECT_EQ(h.sensor(s).received, 40u);
+    EXPECT_NEAR(static_cast<double>(h.sensor(s).clock_offset_us), -s * 2700000.0 + 2000 + 300 * s, 500.0);
+  }
+}
+
+TEST(Server, FusesWithoutASilentSensorAndTakesItBack) {
+  Harness h;
+  std::int64_t now = 0;
+  std::uint32_t seq[3] = {0, 0, 0};
+  auto frame = [&](std::initializer_list<int> sensors) {
+    now += kPeriod;
+    for (int s : sensors) h.deliver(datagram(s, seq[s]++, clock_of(s, now), 0.03 * s), now + 1000);
+    h.server.handle_timers(now + 1000);
+  };
+  for (int i = 0; i < 10; ++i) frame({0, 1, 2});
+  const std::size_t before = h.fused.size();
+  for (int i = 0; i < 60; ++i) frame({0, 1});  // 2 s without sensor 2
+  EXPECT_EQ(h.sensor(2).dropouts, 1u);
+  EXPECT_FALSE(h.sensor(2).live);
+  // Every frame still fused; after the timeout without waiting for sensor 2 (mean of 0 and 0.03).
+  EXPECT_GE(h.fused.size(), before + 59);
+  EXPECT_NEAR(h.fused.back().positions[0], 0.015, 1e-6);
+  for (int i = 0; i < 10; ++i) frame({0, 1, 2});
+  EXPECT_TRUE(h.sensor(2).live);
+  EXPECT_NEAR(h.fused.back().positions[0], 0.03, 1e-6);
+}
+
+TEST(Server, CountsDuplicatesReorderingAndLateFrames) {
+  Harness h;
+  std::int64_t now = 1000000;
+  for (int i = 0; i < 5; ++i, now += kPeriod)
+    for (int s = 0; s < 2; ++s) h.deliver(datagram(s, i, now, 0.0), now + 500);
+  const auto dup = datagram(1, 4, now - kPeriod, 0.0);
+  h.deliver(dup, now);  // the same datagram again
+  EXPECT_EQ(h.sensor(1).duplicate, 1u);
+  // Sensor 0 sends frames 6 and 5 in swapped order, sensor 1 both in order.
+  const std::int64_t c5 = now, c6 = now + kPeriod;
+  h.deliver(datagram(0, 6, c6, 0.0), c6 + 400);
+  h.deliver(datagram(0, 5, c5, 0.0), c6 + 500);
+  h.deliver(datagram(1, 5, c5, 0.0), c6 + 600);
+  h.deliver(datagram(1, 6, c6, 0.0), c6 + 700);
+  EXPECT_EQ(h.sensor(0).out_of_order, 1u);
+  EXPECT_EQ(h.sensor(0).late, 0u);
+  // A frame of an instant that was fused long ago is late, and is not fused again.
+  const std::size_t fused = h.fused.size();
+  const std::uint64_t late_before = h.sensor(1).late;  // 1: its first frame came after sensor 0's was fused
+  h.deliver(datagram(1, 7, 1000000 + 3 * kPeriod, 0.0), c6 + 1000);
+  EXPECT_EQ(h.sensor(1).late, late_before + 1);
+  EXPECT_EQ(h.sensor(1).duplicate, 1u);
+  EXPECT_EQ(h.fused.size(), fused);
+  EXPECT_EQ(fused, 7u);
+}
+
+TEST(Server, MalformedDatagramsAreCountedAndChangeNothing) {
+  Harness h;
+  std::int64_t now = 0;
+  const std::vector<std::uint8_t> junk = {'M', 'V', 'M', 'C', 1, 0, 1, 0, 9, 9, 9};
+  for (int i = 0; i < 20; ++i, now += kPeriod) {
+    for (int s = 0; s < 2; ++s) h.deliver(datagram(s, i, now, 0.0), now + 100);
+    auto bad = datagram(1, 1000 + i, now, 0.0);
+    bad[50] ^= 0xFF;  // checksum fails; the header still names sensor 1
+    h.deliver(bad, now + 200);
+    h.deliver(junk, now + 300);
+  }
+  EXPECT_EQ(h.sensor(1).malformed, 20u);
+  EXPECT_EQ(h.server.stats().malformed_unattributed, 20u);
+  EXPECT_EQ(h.sensor(1).received, 20u);
+  EXPECT_GE(h.fused.size(), 19u);
+}
+
+TEST(Server, TwoPeopleSeenByThreeSensorsKeepTheirIds) {
+  Harness h;
+  std::int64_t now = 0;
+  for (int i = 0; i < 30; ++i, now += kPeriod)
+    for (int s = 0; s < 3; ++s) h.deliver(datagram(s, i, clock_of(s, now), 0.01 * s, 2), now + 800);
+  ASSERT_GE(h.fused.size(), 29u);
+  const Frame& last = h.fused.back();
+  ASSERT_EQ(last.bodies(), 2);
+  // Which id belongs to the person at x ~ 0 and which to the one at x ~ 2 never changes.
+  auto id_near = [](const Frame& f, double x) {
+    for (int b = 0; b < f.bodies(); ++b)
+      if (std::abs(f.positions[75 * b] - x) < 0.5) return f.body_ids[b];
+    return std::uint64_t{0};
+  };
+  const std::uint64_t a = id_near(last, 0.0), b = id_near(last, 2.0);
+  EXPECT_NE(a, b);
+  for (std::size_t i = 3; i < h.fused.size(); ++i) {
+    EXPECT_EQ(id_near(h.fused[i], 0.0), a);
+    EXPECT_EQ(id_near(h.fused[i], 2.0), b);
+  }
+}
+
+TEST(Server, RigMovesSensorsIntoTheWorldAndRejectsUnknownSensors) {
+  ServerOptions o = Harness::make_options();
+  Rig rig;
+  rig.sensors[0] = Transform();
+  rig.sensors[1] = Transform(Eigen::Matrix3d::Identity(), Eigen::Vector3d(1.0, 0.0, 0.0));
+  o.rig = rig;
+  Harness h(o);
+  for (int i = 0; i < 5; ++i) {
+    h.deliver(datagram(0, i, i * kPeriod, 0.0), i * kPeriod + 100);
+    h.deliver(datagram(1, i, i * kPeriod, -1.0), i * kPeriod + 200);  // 1 m left in its own frame
+    h.deliver(datagram(5, i, i * kPeriod, 0.0), i * kPeriod + 300);   // not in the rig
+  }
+  EXPECT_EQ(h.sensor(5).rejected, 5u);
+  EXPECT_NEAR(h.fused.back().positions[0], 0.0, 1e-6);
+  EXPECT_EQ(h.fused.back().bodies(), 1);
+}
+
+TEST(Server, OptionsAreChecked) {
+  ServerOptions o = Harness::make_options();
+  o.method = FusionMethod::Physical;
+  EXPECT_THROW(Server s(o), std::invalid_argument);
+  o = Harness::make_options();
+  o.listen = "127.0.0.1";
+  EXPECT_THROW(Server s(o), std::invalid_argument);
+  o = Harness::make_options();
+  o.outputs = {"tcp://127.0.0.1:5"};
+  EXPECT_THROW(Server s(o), std::invalid_argument);
+  o = Harness::make_options();
+  o.max_wait_ms = -1;
+  EXPECT_THROW(Server s(o), std::invalid_argument);
+}
