@@ -45,15 +45,33 @@ py::bytes encode(int sensor_id, long long sequence, long long timestamp_us, cons
   if (body_ids.is_none()) {
     for (py::ssize_t b = 0; b < p.shape(0); ++b) f.body_ids.push_back(static_cast<std::uint64_t>(b));
   } else {
-    py::array ids = py::module_::import("numpy").attr("asarray")(body_ids);
-    if (ids.ndim() != 1 || ids.shape(0) != p.shape(0) || (ids.dtype().kind() != 'i' && ids.dtype().kind() != 'u'))
-      throw py::value_error("body_ids: expected " + std::to_string(p.shape(0)) + " integers (one per body), got " +
-                            shape_text(ids));
     const py::module_ np = py::module_::import("numpy");
-    if (ids.dtype().kind() == 'i' && np.attr("any")(np.attr("less")(ids, 0)).cast<bool>())
-      throw py::value_error("body_ids: must be >= 0");
-    auto u = py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast>::ensure(ids);
-    f.body_ids.assign(u.data(), u.data() + u.size());
+    if (!py::isinstance<py::array>(body_ids)) {  // a list of Python ints: exact, even past int64
+      if (!py::isinstance<py::sequence>(body_ids) || py::isinstance<py::str>(body_ids))
+        throw py::value_error("body_ids: expected a sequence of integers, one per body");
+      const py::sequence seq = py::reinterpret_borrow<py::sequence>(body_ids);
+      if (static_cast<py::ssize_t>(seq.size()) != p.shape(0))
+        throw py::value_error("body_ids: " + std::to_string(seq.size()) + " ids for " + std::to_string(p.shape(0)) +
+                              " bodies");
+      for (const auto& item : seq) {
+        if (!py::isinstance<py::int_>(item) && !py::isinstance(item, np.attr("integer")))
+          throw py::value_error("body_ids: expected integers, got " + std::string(py::str(py::type::of(item))));
+        try {
+          f.body_ids.push_back(py::int_(item).cast<unsigned long long>());
+        } catch (const py::cast_error&) {
+          throw py::value_error("body_ids: " + std::string(py::str(item)) + " is not in 0..2**64-1");
+        }
+      }
+    } else {
+      py::array ids = py::reinterpret_borrow<py::array>(body_ids);
+      if (ids.ndim() != 1 || ids.shape(0) != p.shape(0) || (ids.dtype().kind() != 'i' && ids.dtype().kind() != 'u'))
+        throw py::value_error("body_ids: expected " + std::to_string(p.shape(0)) + " integers (one per body), got " +
+                              shape_text(ids) + " of dtype " + std::string(py::str(ids.dtype())));
+      if (ids.dtype().kind() == 'i' && np.attr("any")(np.attr("less")(ids, 0)).cast<bool>())
+        throw py::value_error("body_ids: must be >= 0");
+      auto u = py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast>::ensure(ids);
+      f.body_ids.assign(u.data(), u.data() + u.size());
+    }
   }
   if (!confidence.is_none()) {
     DoubleArray c = float_array(confidence, "confidence", {{{p.shape(0), p.shape(1)}, "(B, N)"}});

@@ -139,6 +139,44 @@ def cmd_profile(args) -> int:
     return 0
 
 
+def cmd_serve(args) -> int:
+    import os
+
+    from .net import server_binary
+
+    binary = server_binary()
+    os.execv(binary, [binary, *args.server_args])
+    return 0  # not reached
+
+
+def cmd_replay(args) -> int:
+    from .net import parse_endpoint
+    from .replay import load_tracks, replay
+
+    host, port = parse_endpoint(args.to, "--to")
+    model = mm.SkeletonModel.builtin(args.model) if args.model in ("kinect_v2", "azure_kinect") else \
+        mm.SkeletonModel.load(args.model)
+    tracks = load_tracks(args.files, model)
+    frames = sum(len(t.times_us) for t in tracks)
+    duration = max(float(t.times_us[-1] - t.times_us[0]) for t in tracks) / 1e6 / args.speed * args.loop
+    print(f"replaying {len(tracks)} sensors ({', '.join(str(t.sensor_id) for t in tracks)}), {frames} frames, "
+          f"to {host}:{port} at {args.speed:g}x: about {duration:.1f} s", file=sys.stderr)
+
+    def progress(done: int, total: int) -> None:
+        if done == total or done % 50 == 0:
+            width = 30
+            filled = width * done // total
+            print(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} datagrams", end="",
+                  file=sys.stderr, flush=True)
+
+    sent = replay(tracks, host, port, speed=args.speed, loops=args.loop, keep_timestamps=args.keep_timestamps,
+                  progress=None if args.quiet else progress)
+    if not args.quiet:
+        print(file=sys.stderr)
+    print(f"sent {sent} datagrams")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mvmocap",
@@ -173,14 +211,47 @@ def build_parser() -> argparse.ArgumentParser:
     prof.add_argument("--min-frames", type=int, default=10, help="Tracked frames required per bone")
     prof.add_argument("--out", required=True, help="profile JSON to write")
     prof.set_defaults(func=cmd_profile)
+
+    serve = sub.add_parser(
+        "serve", add_help=False, help="run the native fusion server (mvmocap-server) with these options",
+        description="Runs mvmocap-server with the options given; `mvmocap serve --help` lists them.")
+    serve.add_argument("server_args", nargs=argparse.REMAINDER)
+    serve.set_defaults(func=cmd_serve)
+
+    rep = sub.add_parser(
+        "replay", help="stream recorded skeletons to a server as one client per sensor",
+        description="Streams skeleton files to a server in real time (or scaled by --speed), one UDP client "
+                    "per sensor: mvmocap recordings (.rec; every sensor in it), NTU RGB+D .skeleton files (one "
+                    "sensor each, numbered by their camera Cxxx) and CSV (sensor_id,timestamp_us,body_id, then "
+                    "<joint>_x,_y,_z,_state per joint).",
+        epilog="Example: mvmocap replay S001C001P001R001A001.skeleton S001C002P001R001A001.skeleton --to 127.0.0.1:9750",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    rep.add_argument("files", nargs="+", help="recordings, .skeleton or .csv files")
+    rep.add_argument("--to", default="127.0.0.1:9750", help="the server, HOST:PORT")
+    rep.add_argument("--speed", type=float, default=1.0, help="x real time")
+    rep.add_argument("--loop", type=int, default=1, help="play it this many times")
+    rep.add_argument("--keep-timestamps", action="store_true", help="send the recorded timestamps, not this clock's")
+    rep.add_argument("--model", default="kinect_v2", help="skeleton model of CSV files (name or JSON file)")
+    rep.add_argument("--quiet", action="store_true", help="no progress bar")
+    rep.set_defaults(func=cmd_replay)
     return parser
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["serve"]:  # everything after it, --help included, is the server's
+        try:
+            return cmd_serve(argparse.Namespace(server_args=argv[1:]))
+        except FileNotFoundError as exc:
+            print(f"mvmocap serve: error: {exc}", file=sys.stderr)
+            return 2
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        print(f"mvmocap {args.command}: interrupted", file=sys.stderr)
+        return 130
     except (CliError, ValueError, OSError) as exc:
         if args.debug:
             raise

@@ -1,0 +1,147 @@
+"""Readers and writers of skeleton files from elsewhere: NTU RGB+D ``.skeleton`` (Kinect v2 SDK
+body frames as text) and a plain CSV layout of our own.
+
+Each returns a :class:`SkeletonTrack`: one sensor's frames as arrays padded to the most bodies
+seen in any frame (NaN positions, NotTracked states and body id -1 where a frame has fewer).
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["SkeletonTrack", "read_ntu_skeleton", "read_skeleton_csv", "write_skeleton_csv"]
+
+
+@dataclass
+class SkeletonTrack:
+    """One sensor's skeleton frames: times_us (F,) int64, body_ids (F, B) int64 (-1: no body),
+    positions (F, B, N, 3) metres in the sensor's camera space, states (F, B, N) uint8."""
+
+    times_us: np.ndarray
+    body_ids: np.ndarray
+    positions: np.ndarray
+    states: np.ndarray
+    sensor_id: int = 0
+
+
+def _pad(frames: list[list[tuple[int, np.ndarray, np.ndarray]]], joints: int):
+    b = max((len(f) for f in frames), default=0)
+    ids = np.full((len(frames), b), -1, dtype=np.int64)
+    pos = np.full((len(frames), b, joints, 3), np.nan)
+    st = np.zeros((len(frames), b, joints), dtype=np.uint8)
+    for i, bodies in enumerate(frames):
+        for k, (body_id, p, s) in enumerate(bodies):
+            ids[i, k], pos[i, k], st[i, k] = body_id, p, s
+    return ids, pos, st
+
+
+def read_ntu_skeleton(path, fps: float = 30.0, sensor_id: int = 0) -> SkeletonTrack:
+    """Reads an NTU RGB+D ``.skeleton`` file (25 joints, Kinect v2 JointType order).
+    ValueError naming the line where the file is not in that format."""
+    path = Path(path)
+    lines = path.read_text().split("\n")
+    at = 0
+
+    def take(count: int | None = None, what: str = "a value") -> list[str]:
+        nonlocal at
+        while at < len(lines) and not lines[at].strip():
+            at += 1
+        if at >= len(lines):
+            raise ValueError(f"{path}: ended early, expected {what}")
+        fields = lines[at].split()
+        at += 1
+        if count is not None and len(fields) < count:
+            raise ValueError(f"{path}:{at}: expected {count} fields ({what}), got {len(fields)}")
+        return fields
+
+    try:
+        frame_count = int(take(1, "the frame count")[0])
+        frames = []
+        for _ in range(frame_count):
+            bodies = []
+            for _ in range(int(take(1, "a body count")[0])):
+                body_id = int(take(10, "a body line")[0])
+                joints = int(take(1, "a joint count")[0])
+                if joints != 25:
+                    raise ValueError(f"{path}:{at}: {joints} joints, NTU files have 25")
+                rows = [take(12, "a joint line") for _ in range(joints)]
+                p = np.array([[float(r[0]), float(r[1]), float(r[2])] for r in rows])
+                s = np.array([int(r[11]) for r in rows])
+                if np.any((s < 0) | (s > 2)):
+                    raise ValueError(f"{path}:{at}: tracking state outside 0..2")
+                if not np.all(np.isfinite(p[s > 0])):
+                    raise ValueError(f"{path}:{at}: NaN or inf coordinates for tracked joints")
+                bodies.append((body_id, p, s.astype(np.uint8)))
+            frames.append(bodies)
+    except ValueError as exc:
+        if str(exc).startswith(str(path)):
+            raise
+        raise ValueError(f"{path}:{at}: not an NTU .skeleton file ({exc})") from exc
+    ids, pos, st = _pad(frames, 25)
+    times = np.round(np.arange(frame_count) * 1e6 / fps).astype(np.int64)
+    return SkeletonTrack(times, ids, pos, st, sensor_id)
+
+
+def _csv_header(joint_names) -> list[str]:
+    head = ["sensor_id", "timestamp_us", "body_id"]
+    for name in joint_names:
+        head += [f"{name}_x", f"{name}_y", f"{name}_z", f"{name}_state"]
+    return head
+
+
+def write_skeleton_csv(path, tracks, joint_names) -> None:
+    """One row per (sensor, frame, body): sensor_id, timestamp_us, body_id, then x, y, z, state
+    per joint (metres; NotTracked joints written as empty coordinates)."""
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(_csv_header(joint_names))
+        for t in tracks:
+            for i, time_us in enumerate(t.times_us):
+                for k in range(t.body_ids.shape[1]):
+                    if t.body_ids[i, k] < 0:
+                        continue
+                    row = [t.sensor_id, int(time_us), int(t.body_ids[i, k])]
+                    for j in range(t.positions.shape[2]):
+                        s = int(t.states[i, k, j])
+                        row += ([f"{v:.6f}" for v in t.positions[i, k, j]] if s else ["", "", ""]) + [s]
+                    w.writerow(row)
+
+
+def read_skeleton_csv(path, joint_names) -> list[SkeletonTrack]:
+    """Reads the CSV layout of :func:`write_skeleton_csv`: one track per sensor_id, frames grouped
+    by timestamp. ValueError naming the row and column of a bad value."""
+    path = Path(path)
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows or rows[0] != _csv_header(joint_names):
+        raise ValueError(f"{path}: the header must be sensor_id,timestamp_us,body_id and then "
+                         f"<joint>_x,_y,_z,_state for the {len(joint_names)} joints of the model")
+    n = len(joint_names)
+    per_sensor: dict[int, dict[int, list]] = {}
+    for line, row in enumerate(rows[1:], start=2):
+        if not row:
+            continue
+        if len(row) != 3 + 4 * n:
+            raise ValueError(f"{path}:{line}: {len(row)} columns, expected {3 + 4 * n}")
+        try:
+            sensor, time_us, body = int(row[0]), int(row[1]), int(row[2])
+            states = np.array([int(row[3 + 4 * j + 3]) for j in range(n)])
+            p = np.array([[float(row[3 + 4 * j + c]) if row[3 + 4 * j + c] else np.nan for c in range(3)]
+                          for j in range(n)])
+        except ValueError as exc:
+            raise ValueError(f"{path}:{line}: {exc}") from exc
+        if np.any((states < 0) | (states > 2)):
+            raise ValueError(f"{path}:{line}: a state outside 0..2")
+        if not np.all(np.isfinite(p[states > 0])):
+            raise ValueError(f"{path}:{line}: a tracked joint without finite coordinates")
+        per_sensor.setdefault(sensor, {}).setdefault(time_us, []).append((body, p, states.astype(np.uint8)))
+    tracks = []
+    for sensor, by_time in sorted(per_sensor.items()):
+        times = sorted(by_time)
+        ids, pos, st = _pad([by_time[t] for t in times], n)
+        tracks.append(SkeletonTrack(np.array(times, dtype=np.int64), ids, pos, st, sensor))
+    return tracks

@@ -1,0 +1,97 @@
+"""Streams recorded skeletons to a server as K sensor clients, at real time or faster."""
+
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import _core
+from .formats import SkeletonTrack, read_ntu_skeleton, read_skeleton_csv
+from .net import FUSED_SENSOR_ID, SensorClient, read_recording
+
+__all__ = ["load_tracks", "replay"]
+
+
+def _from_recording(path: Path) -> list[SkeletonTrack]:
+    rec = read_recording(path)
+    tracks = []
+    for sensor in sorted({f.sensor_id for f in rec.frames} - {FUSED_SENSOR_ID}):
+        frames = [f for f in rec.frames if f.sensor_id == sensor]
+        b = max(f.positions.shape[0] for f in frames)
+        n = frames[0].positions.shape[1]
+        ids = np.full((len(frames), b), -1, dtype=np.int64)
+        pos = np.full((len(frames), b, n, 3), np.nan)
+        st = np.zeros((len(frames), b, n), dtype=np.uint8)
+        for i, f in enumerate(frames):
+            k = f.positions.shape[0]
+            ids[i, :k], pos[i, :k], st[i, :k] = f.body_ids.astype(np.int64), f.positions, f.states
+        times = np.array([f.timestamp_us for f in frames], dtype=np.int64)
+        tracks.append(SkeletonTrack(times, ids, pos, st, sensor))
+    if not tracks:
+        raise ValueError(f"{path}: the recording holds no sensor frames (only fused ones?)")
+    return tracks
+
+
+def load_tracks(paths: Sequence[str | Path], model=None) -> list[SkeletonTrack]:
+    """Our recordings (.rec: every sensor in it), NTU RGB+D .skeleton files (one sensor each, its id
+    from the camera number Cxxx in the name when there is one, else its position in the list) and
+    CSV files (see mvmocap.formats)."""
+    model = model or _core.kinect_v2()
+    tracks: list[SkeletonTrack] = []
+    for index, raw in enumerate(paths):
+        path = Path(raw)
+        if not path.is_file():
+            raise ValueError(f"replay: no such file: {path}")
+        suffix = path.suffix.lower()
+        if suffix == ".skeleton":
+            camera = re.search(r"C(\d{3})", path.name)
+            tracks.append(read_ntu_skeleton(path, sensor_id=int(camera.group(1)) if camera else index))
+        elif suffix == ".csv":
+            tracks += read_skeleton_csv(path, model.joint_names)
+        else:
+            tracks += _from_recording(path)
+    ids = [t.sensor_id for t in tracks]
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"replay: two sources give the same sensor id ({sorted(ids)}); "
+                         "NTU files of one camera, or recordings of the same sensors, cannot be mixed")
+    return tracks
+
+
+def replay(tracks: Sequence[SkeletonTrack], host: str, port: int, speed: float = 1.0, loops: int = 1,
+           keep_timestamps: bool = False, progress: Callable[[int, int], None] | None = None) -> int:
+    """Sends every frame of every track as its own sensor's datagram, in time order, paced at
+    `speed` x real time. Timestamps are this machine's clock at the frame's scheduled time unless
+    `keep_timestamps` (the recorded ones). Faster than real time, frames come closer together than
+    the server's --sync-window may allow: keep it under half the replayed frame interval.
+    Returns the number of datagrams sent."""
+    if not speed > 0:
+        raise ValueError("speed: must be > 0")
+    clients = {t.sensor_id: SensorClient(host, port, t.sensor_id) for t in tracks}
+    events = sorted((int(t.times_us[i] - t.times_us[0]), t.sensor_id, i, t) for t in tracks
+                    for i in range(len(t.times_us)))
+    span = max((e[0] for e in events), default=0) + 33333
+    total, sent = len(events) * loops, 0
+    try:
+        start_wall = time.time_ns() // 1000
+        start = time.monotonic()
+        for loop in range(loops):
+            for rel, sensor, i, t in events:
+                due = (loop * span + rel) / 1e6 / speed  # seconds after the start
+                delay = start + due - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                keep = t.body_ids[i] >= 0
+                stamp = int(t.times_us[i]) if keep_timestamps else start_wall + int(due * 1e6)
+                clients[sensor].send(t.positions[i][keep], t.states[i][keep], timestamp_us=stamp,
+                                     body_ids=t.body_ids[i][keep].astype(np.uint64))
+                sent += 1
+                if progress:
+                    progress(sent, total)
+    finally:
+        for c in clients.values():
+            c.close()
+    return sent

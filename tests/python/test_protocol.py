@@ -1,0 +1,154 @@
+"""The wire protocol, recordings, rigs and skeleton file formats from Python."""
+
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+from mvmocap import formats, synthetic
+
+from conftest import tracked
+
+SHARED = Path(__file__).resolve().parents[3] / "shared" / "data"
+
+
+def test_round_trip(standing):
+    two = np.stack([standing, standing + [1.0, 0.0, 0.0]])
+    states = tracked(2, 25)
+    states[1, 4] = 0
+    data = mm.encode_frame(9, 41, 1_700_000_000_000_000, two, states, body_ids=[2**63 + 5, 7])
+    assert isinstance(data, bytes) and len(data) == 24 + 2 * (8 + 25 * 13) + 4
+    # The checksum is zlib's CRC-32 over everything before it: any sender can produce it.
+    assert struct.unpack("<I", data[-4:])[0] == zlib.crc32(data[:-4])
+    f = mm.decode_frame(data)
+    assert (f.sensor_id, f.sequence, f.timestamp_us) == (9, 41, 1_700_000_000_000_000)
+    assert f.body_ids.tolist() == [2**63 + 5, 7]
+    np.testing.assert_array_equal(f.states, states)
+    assert np.isnan(f.positions[1, 4]).all()
+    mask = states > 0
+    np.testing.assert_allclose(f.positions[mask], two[mask], atol=1e-6)
+    assert f.confidence is None
+    conf = mm.decode_frame(mm.encode_frame(1, 0, 0, two, states, confidence=np.full((2, 25), 0.5))).confidence
+    np.testing.assert_allclose(conf[mask], 0.5)
+
+
+def test_encode_errors_name_the_argument(standing):
+    with pytest.raises(ValueError, match="positions"):
+        mm.encode_frame(0, 0, 0, standing, tracked(25))  # (N, 3) instead of (B, N, 3)
+    with pytest.raises(ValueError, match="states"):
+        mm.encode_frame(0, 0, 0, standing[None], np.full((1, 25), 3))
+    bad = standing[None].copy()
+    bad[0, 3, 1] = np.nan
+    with pytest.raises(ValueError, match=r"positions\[0, 3\]"):
+        mm.encode_frame(0, 0, 0, bad, tracked(1, 25))
+    with pytest.raises(ValueError, match="sensor_id"):
+        mm.encode_frame(70000, 0, 0, standing[None], tracked(1, 25))
+    with pytest.raises(ValueError, match="body_ids"):
+        mm.encode_frame(0, 0, 0, standing[None], tracked(1, 25), body_ids=[1, 2])
+    with pytest.raises(ValueError, match="8192"):
+        mm.encode_frame(0, 0, 0, np.zeros((16, 64, 3)), tracked(16, 64), confidence=np.ones((16, 64)))
+
+
+@pytest.mark.parametrize("mutate, reason", [
+    (lambda d: d[:20], "truncated"),
+    (lambda d: b"XXXX" + d[4:], "magic"),
+    (lambda d: d[:4] + b"\x07" + d[5:], "version"),
+    (lambda d: d[:-1], "length"),
+    (lambda d: d[:60] + bytes([d[60] ^ 1]) + d[61:], "checksum"),
+])
+def test_decode_rejects_with_a_reason(standing, mutate, reason):
+    data = mm.encode_frame(0, 0, 0, standing[None], tracked(1, 25))
+    with pytest.raises(ValueError, match=reason):
+        mm.decode_frame(mutate(data))
+
+
+def test_a_recording_cut_at_random_offsets_reads_back_every_whole_record(tmp_path, standing):
+    path = tmp_path / "session.rec"
+    ends = []
+    with mm.RecordingWriter(str(path)) as w:
+        for i in range(40):
+            bodies = 1 + i % 3  # records of different sizes
+            data = mm.encode_frame(i % 4, i, 1000 * i, np.repeat(standing[None], bodies, 0), tracked(bodies, 25))
+            w.append(data, 123 + i)
+            ends.append((ends[-1] if ends else 16) + 20 + len(data))
+    whole = mm.read_recording(path)
+    assert len(whole.frames) == 40 and whole.damage is None and whole.file_bytes == ends[-1]
+    assert whole.received_us[7] == 130 and whole.frames[7].sequence == 7
+    raw = path.read_bytes()
+    rng = np.random.default_rng(3)
+    for cut in rng.integers(0, len(raw), size=60):
+        part = tmp_path / "part.rec"
+        part.write_bytes(raw[:cut])
+        if cut < 16:
+            rec = mm.read_recording(part) if raw[:cut] == raw[:16][:cut] else None
+            assert rec is not None and rec.frames == [] and rec.damage
+            continue
+        rec = mm.read_recording(part)
+        expected = sum(e <= cut for e in ends)
+        assert len(rec.frames) == expected, cut
+        assert (rec.damage is None) == (cut in [16, *ends]), cut
+        assert [f.sequence for f in rec.frames] == list(range(expected))
+
+
+def test_read_recording_errors(tmp_path):
+    with pytest.raises(OSError, match="cannot open"):
+        mm.read_recording(tmp_path / "missing.rec")
+    other = tmp_path / "notes.txt"
+    other.write_text("not a recording at all")
+    with pytest.raises(OSError, match="not an mvmocap recording"):
+        mm.read_recording(other)
+
+
+def test_rig_round_trip_and_checks(tmp_path):
+    t = mm.Transform(np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]]), [2.0, 0.0, 2.0])
+    rig = mm.Rig({0: mm.Transform(), 1: t}, reference=0)
+    rig.save(str(tmp_path / "rig.json"))
+    back = mm.Rig.load(str(tmp_path / "rig.json"))
+    assert back.reference == 0 and back.world == "reference"
+    np.testing.assert_allclose(back.poses[1].matrix, t.matrix)
+    with pytest.raises(ValueError):
+        mm.Rig({0: np.diag([1.0, 1.0, -1.0, 1.0])})  # a reflection is not a pose
+    (tmp_path / "bad.json").write_text('{"format": "mvmocap-rig", "version": 1, "sensors": []}')
+    with pytest.raises(OSError, match="non-empty"):
+        mm.Rig.load(str(tmp_path / "bad.json"))
+
+
+def test_csv_round_trip(tmp_path, model):
+    walk = synthetic.walking(10)
+    states = tracked(10, 1, 25)
+    states[3, 0, 5] = 0
+    tracks = [formats.SkeletonTrack(np.arange(10) * 33333, np.full((10, 1), 4), walk[:, None] + 0.01 * s,
+                                    states, sensor_id=s) for s in (2, 5)]
+    formats.write_skeleton_csv(tmp_path / "s.csv", tracks, model.joint_names)
+    back = formats.read_skeleton_csv(tmp_path / "s.csv", model.joint_names)
+    assert [t.sensor_id for t in back] == [2, 5]
+    np.testing.assert_array_equal(back[1].states, states)
+    np.testing.assert_allclose(back[1].positions[states > 0], (walk[:, None] + 0.01 * 5)[states > 0], atol=1e-6)
+    text = (tmp_path / "s.csv").read_text().splitlines()
+    (tmp_path / "bad.csv").write_text("\n".join([text[0], text[1].replace(",2,", ",7,", 1)]))
+    with pytest.raises(ValueError, match="bad.csv:2"):
+        formats.read_skeleton_csv(tmp_path / "bad.csv", model.joint_names)
+
+
+@pytest.mark.skipif(not (SHARED / "kinect").is_dir(), reason="needs ../shared/data/kinect (NTU RGB+D samples)")
+def test_ntu_skeleton_reader():
+    two = formats.read_ntu_skeleton(SHARED / "kinect" / "S001C003P008R002A058.skeleton")
+    assert two.positions.shape == (70, 2, 25, 3) and two.times_us[1] == 33333
+    one = formats.read_ntu_skeleton(SHARED / "kinect" / "S002C001P003R001A003.skeleton")
+    assert one.positions.shape == (100, 1, 25, 3)
+    # The first joint of the first frame, as in the file.
+    np.testing.assert_allclose(one.positions[0, 0, 0], [0.1264189, -0.08822607, 2.788731])
+    assert one.body_ids[0, 0] == 72057594037932033
+    assert set(np.unique(one.states)) <= {0, 1, 2}
+    # Bones of a real person: the shin is 30-50 cm.
+    shin = np.linalg.norm(one.positions[:, 0, 14] - one.positions[:, 0, 13], axis=-1)
+    assert 0.3 < np.median(shin) < 0.5
+
+
+def test_ntu_reader_names_the_bad_line(tmp_path):
+    (tmp_path / "x.skeleton").write_text("1\n1\n123 0 0 0 0 0 0 0 0 2\n25\n0.1 0.2\n")
+    with pytest.raises(ValueError, match=r"x.skeleton:5"):
+        formats.read_ntu_skeleton(tmp_path / "x.skeleton")
