@@ -25,7 +25,8 @@
 namespace mvmocap {
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// A returning sensor whose clock moved this much against its old offset has been reset.
+constexpr std::int64_t kClockResetUs = 100000;
 
 struct Endpoint {
   sockaddr_storage addr{};
@@ -340,7 +341,8 @@ struct Server::Impl {
       if (!fresh) log("sensor " + std::to_string(id) + " is back");
       s.stats.live = true;
       s.has_sequence = false;
-      s.offset.clear();
+      // Its clock offset is kept (one new sample is a noisy estimate) unless its clock was reset.
+      if (std::llabs(now - scratch.timestamp_us - s.offset.offset()) > kClockResetUs) s.offset.clear();
       if (std::find(known.begin(), known.end(), id) == known.end()) {
         known.insert(std::upper_bound(known.begin(), known.end(), id), id);
         for (Track& t : tracks) t.fuser = make_fuser();  // the sensor count changed; ids stay
@@ -379,7 +381,10 @@ struct Server::Impl {
     if (recording) recording->append(data, size, now + wall_minus_steady);
     const std::int64_t capture = scratch.timestamp_us + s.stats.clock_offset_us;
     if (emitted_any && capture <= last_emitted_ref + sync_half) {
-      ++s.stats.late;
+      if (s.stats.late++ < 3)
+        log("sensor " + std::to_string(id) + ": frame " + std::to_string(seq) + " is late (captured " +
+            std::to_string((last_emitted_ref - capture) / 1000.0) + " ms before the last fused frame); dropped" +
+            (s.stats.late == 3 ? " (further late frames are only counted)" : ""));
       return;
     }
     place(id, capture, now);

@@ -1,0 +1,301 @@
+"""End to end: the real mvmocap-server binary, real UDP sockets on 127.0.0.1, real clients.
+
+Streams run at 60 Hz for about a second each; every test is bounded in frames and time.
+"""
+
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import time
+import zlib
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+from mvmocap import synthetic
+
+from conftest import random_rotation, tracked
+
+FPS = 60.0
+# A generous wait for late sensors: a test client stalled by a busy machine must not split a frame.
+PATIENT = ["--max-wait", "250"]
+CLOCK_OFFSETS_US = (0, 3_500_000, -7_250_000)  # sensor PCs' clocks, seconds apart
+
+
+def sensor_poses(k=3):
+    """Sensors on a circle around the person, looking at it: T_world_sensor."""
+    poses = {}
+    for s in range(k):
+        yaw = 2 * np.pi * s / k
+        c, si = np.cos(yaw), np.sin(yaw)
+        rotation = np.array([[c, 0, si], [0, 1, 0], [-si, 0, c]])
+        poses[s] = mm.Transform(rotation, rotation @ [0.0, 0.0, -2.5] + [0.0, 0.0, 2.5])
+    return poses
+
+
+def views(frames, poses, seed=0, people=1):
+    """Noisy per-sensor camera-space views of a walking person (or two, 2 m apart):
+    world (F, P, 25, 3), camera {sensor: (F, P, 25, 3)}, states {sensor: (F, P, 25)}."""
+    rng = np.random.default_rng(seed)
+    walk = synthetic.walking(frames) + [0.0, 0.0, 2.5]
+    world = np.stack([walk + [2.0 * p, 0.0, 0.0] for p in range(people)], axis=1)
+    camera, states = {}, {}
+    for s, pose in poses.items():
+        noisy = world + rng.normal(0, 0.015, world.shape)
+        camera[s] = pose.inverse().apply(noisy.reshape(-1, 3)).reshape(noisy.shape)
+        st = tracked(frames, people, 25)
+        st[rng.random(st.shape) < 0.1] = 1
+        st[rng.random(st.shape) < 0.02] = 0
+        states[s] = st
+    return world, camera, states
+
+
+def stream(server, camera, states, frames=None, skip=lambda f, s: False, extra=None):
+    """Sends frame f of every sensor at FPS, each with its own clock offset. Returns the datagrams
+    sent per frame: {f: {sensor: bytes}}."""
+    clients = {s: mm.SensorClient(*server.address, sensor_id=s) for s in camera}
+    n = len(next(iter(camera.values())))
+    sent = {}
+    start, start_us = time.monotonic(), time.time_ns() // 1000
+    for f in range(n if frames is None else frames):
+        now = start_us + round(f * 1e6 / FPS)  # a sensor's capture clock ticks regularly
+        sent[f] = {}
+        for s, c in clients.items():
+            if skip(f, s):
+                continue
+            c.sequence = f + 1  # 0 was the warm-up frame
+            sent[f][s] = c.send(camera[s][f], states[s][f], timestamp_us=now + CLOCK_OFFSETS_US[s % 3],
+                                body_ids=np.arange(camera[s].shape[1]) + 10 * s)
+            if extra:
+                extra(f, s, c)
+        time.sleep(max(0.0, start + (f + 1) / FPS - time.monotonic()))
+    for c in clients.values():
+        c.close()
+    return sent
+
+
+def warm_up(server, camera, states):
+    """One frame from every sensor, so that all are live before the measured stream."""
+    clients = {s: mm.SensorClient(*server.address, sensor_id=s) for s in camera}
+    now = time.time_ns() // 1000
+    for s, c in clients.items():
+        c.send(camera[s][0], states[s][0], timestamp_us=now + CLOCK_OFFSETS_US[s % 3])
+        c.close()
+    time.sleep(0.1)
+    list(server.frames(timeout=0.2))
+
+
+def in_process(sent, poses, model, profile, method):
+    """The same decoded datagrams, moved by the same rig and fused by the in-process Fuser."""
+    k = len(poses)
+    positions = np.zeros((len(sent), k, 25, 3))
+    states = np.zeros((len(sent), k, 25), dtype=np.uint8)
+    for i, f in enumerate(sorted(sent)):
+        for s, data in sent[f].items():
+            frame = mm.decode_frame(data)
+            st = frame.states[0]
+            p = np.where(st[:, None] > 0, frame.positions[0], 0.0)
+            positions[i, s] = np.where(st[:, None] > 0, poses[s].apply(p), 0.0)
+            states[i, s] = st
+    return mm.Fuser(model, profile, method).fuse_batch(positions, states)
+
+
+@pytest.fixture
+def rig_file(tmp_path):
+    path = tmp_path / "rig.json"
+    mm.Rig(sensor_poses(), reference=0).save(str(path))
+    return str(path)
+
+
+@pytest.fixture
+def profile_file(tmp_path, profile):
+    path = tmp_path / "profile.json"
+    profile.save(str(path))
+    return str(path)
+
+
+def test_fused_output_equals_the_in_process_fuser(rig_file, profile_file, model, profile, tmp_path):
+    poses = sensor_poses()
+    _, camera, states = views(60, poses)
+    with mm.Server(rig=rig_file, profile=profile_file, method="physical", record=str(tmp_path / "s.rec"),
+                   extra=PATIENT) as srv:
+        warm_up(srv, camera, states)
+        sent = stream(srv, camera, states)
+        fused = list(srv.frames(timeout=0.5))
+    assert srv.process.returncode == 0
+    expected = in_process(sent, poses, model, profile, "physical")
+    assert len(fused) == 60
+    for i, frame in enumerate(fused):
+        assert frame.sensor_id == mm.FUSED_SENSOR_ID and frame.positions.shape == (1, 25, 3)
+        ok = expected.states[i] > 0
+        np.testing.assert_array_equal(frame.states[0], expected.states[i])
+        np.testing.assert_allclose(frame.positions[0][ok], expected.positions[i][ok], atol=1e-6)
+    for s in srv.stats["sensors"]:
+        # late: at most the warm-up frame, which came after sensor 0's had been fused alone
+        assert s["received"] == 61 and s["malformed"] == 0 and s["late"] <= 1
+    # Clock offsets of seconds were estimated (server clock - sensor clock, incl. the delay).
+    offsets = {s["id"]: s["clock_offset_us"] for s in srv.stats["sensors"]}
+    assert abs((offsets[1] - offsets[0]) + 3_500_000) < 5_000
+    assert abs((offsets[2] - offsets[0]) - 7_250_000) < 5_000
+    # The recording holds every raw frame and every fused one, and they read back.
+    rec = mm.read_recording(tmp_path / "s.rec")
+    assert rec.damage is None
+    ids = rec.sensor_ids
+    assert (ids == mm.FUSED_SENSOR_ID).sum() >= 60 and all((ids == s).sum() == 61 for s in range(3))
+
+
+def test_two_people_three_sensors_two_bodies_with_stable_ids(rig_file):
+    poses = sensor_poses()
+    world, camera, states = views(50, poses, seed=1, people=2)
+    with mm.Server(rig=rig_file, method="state", extra=PATIENT) as srv:
+        warm_up(srv, camera, states)
+        stream(srv, camera, states)
+        fused = list(srv.frames(timeout=0.5))
+    assert len(fused) == 50
+    ids_by_person = [set(), set()]
+    for frame in fused:
+        assert frame.positions.shape[0] == 2
+        for b in range(2):
+            person = int(np.nanmean(frame.positions[b, :, 0]) > 1.0)  # the second one is 2 m to +X
+            ids_by_person[person].add(int(frame.body_ids[b]))
+    assert len(ids_by_person[0]) == 1 and len(ids_by_person[1]) == 1
+    assert ids_by_person[0] != ids_by_person[1]
+
+
+def test_a_sensor_that_drops_out_and_returns(rig_file):
+    poses = sensor_poses()
+    _, camera, states = views(150, poses, seed=2)
+    gone = range(30, 110)  # sensor 2 silent for 80 frames = 1.33 s > the 1 s timeout
+    with mm.Server(rig=rig_file, method="state", stats_interval=0.2) as srv:
+        warm_up(srv, camera, states)
+        stream(srv, camera, states, skip=lambda f, s: s == 2 and f in gone)
+        fused = list(srv.frames(timeout=0.5))
+    sensor2 = next(s for s in srv.stats["sensors"] if s["id"] == 2)
+    assert sensor2["dropouts"] == 1 and sensor2["live"]
+    assert sensor2["received"] == 1 + 150 - len(gone)
+    # Fusion went on without it: a fused frame for every instant (the first ones of the gap wait
+    # for it up to --max-wait, until the timeout drops it).
+    assert len(fused) == 150
+    assert any("went silent" in line for line in srv.log) and any("is back" in line for line in srv.log)
+
+
+def test_duplicates_reordering_and_late_frames(rig_file):
+    poses = sensor_poses()
+    _, camera, states = views(60, poses, seed=3)
+    with mm.Server(rig=rig_file, method="state", extra=PATIENT) as srv:
+        warm_up(srv, camera, states)
+        clients = {s: mm.SensorClient(*srv.address, sensor_id=s) for s in range(3)}
+        start, start_us = time.monotonic(), time.time_ns() // 1000
+        datagram = {s: [mm.encode_frame(s, f + 1, start_us + round(f * 1e6 / FPS) + CLOCK_OFFSETS_US[s],
+                                        camera[s][f], states[s][f]) for f in range(60)] for s in range(3)}
+        swapped = {7, 22, 37, 52}  # sensor 2 sends these one frame late, after the next one
+        for f in range(60):
+            clients[0].send_raw(datagram[0][f])
+            clients[1].send_raw(datagram[1][f])
+            if f % 10 == 5:
+                clients[1].send_raw(datagram[1][f])  # a duplicate
+            if f in swapped:
+                pass
+            elif f - 1 in swapped:
+                clients[2].send_raw(datagram[2][f])
+                clients[2].send_raw(datagram[2][f - 1])
+            else:
+                clients[2].send_raw(datagram[2][f])
+            time.sleep(max(0.0, start + (f + 1) / FPS - time.monotonic()))
+        fused = list(srv.frames(timeout=0.5))
+    by_id = {s["id"]: s for s in srv.stats["sensors"]}
+    assert by_id[1]["duplicate"] == 6 and by_id[1]["out_of_order"] == 0
+    assert by_id[2]["out_of_order"] == 4 and by_id[2]["duplicate"] == 0
+    # Its frame f+1 completed group f+1, so group f went out without it: f came too late.
+    assert 4 <= by_id[2]["late"] <= 5
+    assert by_id[0]["late"] == 0 and by_id[0]["received"] == 61
+    assert len(fused) == 60
+
+
+def test_malformed_datagrams_are_rejected_counted_and_change_nothing(rig_file, profile_file, model, profile):
+    poses = sensor_poses()
+    _, camera, states = views(60, poses, seed=4)
+    rng = np.random.default_rng(5)
+    good = mm.encode_frame(1, 999, 0, camera[1][0], states[1][0])
+    nan_frame = bytearray(good)
+    nan_frame[32:36] = struct.pack("<f", float("nan"))
+    nan_frame[-4:] = struct.pack("<I", zlib.crc32(bytes(nan_frame[:-4])))
+    huge = bytearray(good)
+    huge[20] = 255  # 255 bodies
+    huge[-4:] = struct.pack("<I", zlib.crc32(bytes(huge[:-4])))
+    bad = [good[:30], bytes(rng.integers(0, 256, 200, dtype=np.uint8)), bytes(nan_frame), bytes(huge), b"", b"MVMC"]
+
+    def junk(f, s, client):
+        if s == 1:
+            client.send_raw(bad[f % len(bad)])
+
+    with mm.Server(rig=rig_file, profile=profile_file, method="physical", extra=PATIENT) as srv:
+        warm_up(srv, camera, states)
+        sent = stream(srv, camera, states, extra=junk)
+        fused = list(srv.frames(timeout=0.5))
+    stats = srv.stats
+    total_bad = stats["malformed_unattributed"] + sum(s["malformed"] for s in stats["sensors"])
+    assert total_bad == 60
+    # NaN and huge counts keep a readable header naming sensor 1: counted against it.
+    assert next(s for s in stats["sensors"] if s["id"] == 1)["malformed"] >= 20
+    expected = in_process(sent, poses, model, profile, "physical")
+    assert len(fused) == 60
+    for i, frame in enumerate(fused):
+        ok = expected.states[i] > 0
+        np.testing.assert_allclose(frame.positions[0][ok], expected.positions[i][ok], atol=1e-6)
+
+
+def test_cli_serve_and_replay_a_csv(tmp_path, model):
+    from mvmocap import formats
+
+    walk = synthetic.walking(40) + [0.0, 0.0, 2.5]
+    tracks = [formats.SkeletonTrack(np.arange(40) * 33333, np.zeros((40, 1), dtype=np.int64), walk[:, None] + 0.01 * s,
+                                    tracked(40, 1, 25), sensor_id=s) for s in range(3)]
+    formats.write_skeleton_csv(tmp_path / "three.csv", tracks, model.joint_names)
+    exe = [sys.executable, "-m", "mvmocap.cli"]
+    server = subprocess.Popen([*exe, "serve", "--listen", "127.0.0.1:0", "--record", str(tmp_path / "out.rec")],
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        line = server.stderr.readline()
+        assert "listening on 127.0.0.1:" in line, line
+        port = line.split("listening on 127.0.0.1:")[1].split()[0]
+        done = subprocess.run([*exe, "replay", str(tmp_path / "three.csv"), "--to", f"127.0.0.1:{port}",
+                               "--speed", "2", "--quiet"], capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, done.stderr
+        assert "sent 120 datagrams" in done.stdout
+        time.sleep(0.2)
+    finally:
+        server.send_signal(signal.SIGINT)
+        _, err = server.communicate(timeout=10)
+    assert server.returncode == 0, err
+    rec = mm.read_recording(tmp_path / "out.rec")
+    t, ids, positions, states = rec.stack()
+    assert len(t) >= 39 and np.all(np.diff(t) > 0)
+    # The three sensors' mean (each offset by 0, 1 or 2 cm) once all three are live.
+    np.testing.assert_allclose(positions[-1, 0, 0], walk[-1, 0] + 0.01, atol=1e-5)
+
+
+def test_server_flags_and_files_are_checked(tmp_path):
+    exe = mm.net.server_binary()
+    for args, message in [
+        (["--method", "physical"], "needs --profile"),
+        (["--method", "median"], "unknown fusion method"),
+        (["--rig", str(tmp_path / "none.json")], "cannot open rig"),
+        (["--listen", "nowhere"], "expected HOST:PORT"),
+        (["--output", "tcp://127.0.0.1:1"], "only udp://"),
+        (["--stats-interval", "soon"], "not a number"),
+        (["--frobnicate", "1"], "unknown option"),
+    ]:
+        done = subprocess.run([exe, *args], capture_output=True, text=True, timeout=10)
+        assert done.returncode != 0 and message in done.stderr, (args, done.stderr)
+    (tmp_path / "c.json").write_text('{"method": "average", "listen": "127.0.0.1:0", "stats_interval": 0.1}')
+    proc = subprocess.Popen([exe, "--config", str(tmp_path / "c.json"), "--stats-format", "json"],
+                            stderr=subprocess.PIPE, text=True)
+    assert "method average" in proc.stderr.readline()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0 and "final {" in err
