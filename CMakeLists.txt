@@ -93,6 +93,8 @@ endif()
 if(MVMOCAP_BUILD_BENCH)
   add_executable(mvmocap-bench-fusion bench/fusion_bench.cpp)
   target_link_libraries(mvmocap-bench-fusion PRIVATE mvmocap)
+  add_executable(mvmocap-latency-probe bench/latency_probe.cpp)
+  target_link_libraries(mvmocap-latency-probe PRIVATE mvmocap)
 endif()
 
 # C++ users: headers, library and an exported CMake package (find_package(mvmocap)).

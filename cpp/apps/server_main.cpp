@@ -39,6 +39,8 @@ options:
   --max-wait MS             how long a frame waits for a late sensor (default 30)
   --sensor-timeout SECONDS  a silent sensor leaves fusion after this (default 1)
   --association-distance M  bodies closer than this are the same person (default 0.5)
+  --spin                    poll without sleeping: the lowest latency (no wake-up delay of a
+                            sleeping thread), at the cost of one busy core
   --config FILE             a JSON object with any of these options (keys as above without
                             the dashes, e.g. {"method": "physical", "output": ["udp://..."]});
                             flags given after it override it
@@ -82,6 +84,10 @@ void apply(Settings& s, const std::string& key, const std::string& value) {
   else if (key == "max-wait") o.max_wait_ms = number("--" + key, value);
   else if (key == "sensor-timeout") o.sensor_timeout_s = number("--" + key, value);
   else if (key == "association-distance") o.association_distance_m = number("--" + key, value);
+  else if (key == "spin") {
+    if (value != "true" && value != "false") throw Usage("spin: true or false");
+    o.spin = value == "true";
+  }
   else throw Usage("unknown option --" + key + " (see --help)");
 }
 
@@ -105,7 +111,8 @@ void apply_config(Settings& s, const std::string& path) {
     const auto values = value.is_array() ? value : nlohmann::json::array({value});
     if (value.is_array() && key != "output") throw Usage("--config: only \"output\" may be a list");
     for (const auto& v : values) {
-      if (!(v.is_string() || v.is_number())) throw Usage("--config: \"" + raw_key + "\" must be a string or number");
+      if (!(v.is_string() || v.is_number() || v.is_boolean()))
+        throw Usage("--config: \"" + raw_key + "\" must be a string, number or boolean");
       try {
         apply(s, key, v.is_string() ? v.get<std::string>() : v.dump());
       } catch (const Usage& e) {
@@ -132,6 +139,10 @@ int main(int argc, char** argv) {
         return 0;
       }
       if (arg.rfind("--", 0) != 0) throw Usage("unexpected argument '" + arg + "' (see --help)");
+      if (arg == "--spin") {  // the one flag without a value
+        s.options.spin = true;
+        continue;
+      }
       std::string key = arg.substr(2), value;
       const auto eq = key.find('=');
       if (eq != std::string::npos) {

@@ -647,7 +647,7 @@ void Server::run(const std::atomic<bool>& stop) {
     wait = std::min(wait, s.next_deadline() - now);
     if (stats_every > 0) wait = std::min(wait, next_stats - now);
     pollfd pfd{s.sock, POLLIN, 0};
-    const int timeout_ms = wait <= 0 ? 0 : static_cast<int>((wait + 999) / 1000);
+    const int timeout_ms = wait <= 0 || s.opt.spin ? 0 : static_cast<int>((wait + 999) / 1000);
     const int ready = ::poll(&pfd, 1, timeout_ms);
     if (ready < 0 && errno != EINTR) throw std::runtime_error(std::string("poll: ") + std::strerror(errno));
     if (ready > 0) {

@@ -34,6 +34,8 @@ struct ServerOptions {
   double sensor_timeout_s = 1.0;        ///< a silent sensor leaves fusion after this
   double association_distance_m = 0.5;  ///< bodies closer than this are one person
   double offset_window_s = 10.0;        ///< clock offsets: minimum delay over this window
+  /// Poll the socket without sleeping: lowest latency (no wake-up delay), one core kept busy.
+  bool spin = false;
   /// Throws std::invalid_argument naming the bad option.
   void validate() const;
 };

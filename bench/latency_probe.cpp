@@ -1,0 +1,82 @@
+// Native sender/receiver for bench/server.py: K sensors' datagrams per frame at a fixed rate to a
+// server, each frame's fused datagram awaited (busy-polling, so that this process's own wake-up
+// is not measured). Prints one JSON line with the latencies in microseconds.
+// Usage: mvmocap-latency-probe SERVER_PORT LISTEN_PORT SENSORS BODIES FPS FRAMES
+#include <mvmocap/protocol.hpp>
+#include <mvmocap/skeleton.hpp>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <thread>
+#include <vector>
+
+int main(int argc, char** argv) {
+  if (argc != 7) {
+    std::fprintf(stderr, "usage: %s SERVER_PORT LISTEN_PORT SENSORS BODIES FPS FRAMES\n", argv[0]);
+    return 2;
+  }
+  const int server_port = std::atoi(argv[1]), listen_port = std::atoi(argv[2]), sensors = std::atoi(argv[3]),
+            bodies = std::atoi(argv[4]), frames = std::atoi(argv[6]);
+  const double fps = std::atof(argv[5]);
+  const int send_sock = ::socket(AF_INET, SOCK_DGRAM, 0), recv_sock = ::socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in server{}, here{};
+  server.sin_family = here.sin_family = AF_INET;
+  server.sin_addr.s_addr = here.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  server.sin_port = htons(static_cast<std::uint16_t>(server_port));
+  here.sin_port = htons(static_cast<std::uint16_t>(listen_port));
+  if (::bind(recv_sock, reinterpret_cast<sockaddr*>(&here), sizeof here) != 0) {
+    std::perror("bind");
+    return 1;
+  }
+  using clock = std::chrono::steady_clock;
+  const auto wall0 = std::chrono::duration_cast<std::chrono::microseconds>(
+                         std::chrono::system_clock::now().time_since_epoch()).count();
+  const auto start = clock::now();
+  std::vector<double> latencies;
+  int missing = 0;
+  std::vector<std::uint8_t> buffer(65536);
+  for (int f = 0; f < frames; ++f) {
+    const auto due = start + std::chrono::microseconds(static_cast<long long>(f * 1e6 / fps));
+    std::this_thread::sleep_until(due);
+    for (int s = 0; s < sensors; ++s) {
+      mvmocap::Frame fr;
+      fr.sensor_id = static_cast<std::uint16_t>(s);
+      fr.sequence = static_cast<std::uint32_t>(f);
+      fr.timestamp_us = wall0 + static_cast<long long>(f * 1e6 / fps);
+      fr.joints = 25;
+      for (int b = 0; b < bodies; ++b) {
+        fr.body_ids.push_back(b);
+        for (int j = 0; j < 25; ++j)
+          fr.positions.insert(fr.positions.end(), {1.5 * b + 0.01 * s, 0.5 + 0.05 * j + 0.02 * std::sin(f * 0.1), 2.5});
+      }
+      fr.states.assign(25 * bodies, 2);
+      const auto d = mvmocap::encode_frame(fr);
+      ::sendto(send_sock, d.data(), d.size(), 0, reinterpret_cast<sockaddr*>(&server), sizeof server);
+    }
+    const auto sent = clock::now();
+    for (;;) {
+      const ssize_t got = ::recv(recv_sock, buffer.data(), buffer.size(), MSG_DONTWAIT);
+      const auto now = clock::now();
+      if (got > 0) {
+        latencies.push_back(std::chrono::duration<double, std::micro>(now - sent).count());
+        break;
+      }
+      if (now - sent > std::chrono::milliseconds(500)) {
+        ++missing;
+        break;
+      }
+    }
+  }
+  std::string list;
+  for (double l : latencies) list += (list.empty() ? "" : ",") + std::to_string(l);
+  std::printf("{\"missing\": %d, \"latencies_us\": [%s]}\n", missing, list.c_str());
+  return 0;
+}

@@ -1,0 +1,160 @@
+"""The native server under load, over real UDP on 127.0.0.1.
+
+1. Latency at the nominal load: 8 sensors x 30 Hz x 2 bodies. For each frame the 8 datagrams are
+   sent back to back by a native probe (bench/latency_probe.cpp, built on first use); latency = the
+   last one sent -> the fused datagram received, by the probe's clock. With the server sleeping in
+   poll() (the default) and with --spin. The server's CPU use comes from /proc/PID/stat.
+2. Ingest: datagrams/s offered at increasing rates (8 sensors, 1 body each, pre-encoded, sent in
+   1 ms bursts); the server's count of received datagrams against the count sent. The highest
+   rate with no loss is reported.
+
+Run: .venv/bin/python bench/server.py [--seconds 10] [--method physical]
+Targets (issue 4): p99 < 1 ms at the nominal load; >= 100,000 datagrams/s ingest on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import mvmocap as mm
+from mvmocap import synthetic
+
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+ROOT = Path(__file__).resolve().parents[1]
+PROBE = ROOT / "build" / "cpp" / "mvmocap-latency-probe"
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK  # utime + stime
+
+
+def bodies(frames: int, people: int, sensor: int, rng) -> np.ndarray:
+    walk = synthetic.walking(frames) + [0.0, 0.0, 2.5]
+    both = np.stack([walk + [1.5 * p, 0.0, 0.0] for p in range(people)], axis=1)
+    return both + rng.normal(0, 0.01, both.shape)
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def ensure_probe() -> Path:
+    subprocess.run(["cmake", "-S", str(ROOT), "-B", str(PROBE.parent), "-G", "Ninja", "-DCMAKE_BUILD_TYPE=Release",
+                    "-DMVMOCAP_BUILD_BENCH=ON"], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(["cmake", "--build", str(PROBE.parent), "--target", "mvmocap-latency-probe"], check=True,
+                   stdout=subprocess.DEVNULL)
+    return PROBE
+
+
+def latency_run(seconds: float, method: str, profile: str | None, sensors: int = 8, fps: float = 30.0,
+                people: int = 2, spin: bool = False):
+    """The native probe (bench/latency_probe.cpp) sends and receives; it busy-polls for the fused
+    datagram, so its own wake-up is not counted."""
+    frames = int(seconds * fps)
+    port = free_port()
+    server = mm.Server(method=method, profile=profile, outputs=[f"udp://127.0.0.1:{port}"],
+                       extra=["--spin"] if spin else [])
+    try:
+        cpu0, wall0 = cpu_seconds(server.process.pid), time.monotonic()
+        done = subprocess.run([str(ensure_probe()), str(server.address[1]), str(port), str(sensors), str(people),
+                               str(fps), str(frames)], check=True, capture_output=True, text=True)
+        cpu = (cpu_seconds(server.process.pid) - cpu0) / (time.monotonic() - wall0)
+    finally:
+        server.close()
+    result = json.loads(done.stdout)
+    steady = np.array(result["latencies_us"][int(fps):])  # the first second: sensors joining
+    inside = server.stats["latency_us"]  # the server's own: last contributing datagram in -> fused out
+    return {"frames": frames, "lost": result["missing"], "p50_us": float(np.percentile(steady, 50)),
+            "p99_us": float(np.percentile(steady, 99)), "max_us": float(steady.max()), "cpu": cpu,
+            "server_p50_us": inside["p50"], "server_p99_us": inside["p99"]}
+
+
+def ingest_run(rate: int, seconds: float, sensors: int = 8):
+    """Offers `rate` datagrams/s for `seconds`; returns (sent, received by the server)."""
+    rng = np.random.default_rng(1)
+    frames = int(rate * seconds / sensors)
+    skeleton = bodies(1, 1, 0, rng)[0]
+    states = np.full((1, 25), 2, dtype=np.uint8)
+    interval_us = 1e6 * sensors / rate
+    # A sync window well under the frame interval, so that the frames group as they should.
+    server = mm.Server(method="state", extra=["--sync-window", f"{interval_us / 3000.0:.4f}"])
+    send = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    send.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4 << 20)
+    try:
+        t0 = time.time_ns() // 1000
+        # Each frame's sensors in a random order: every sensor is sometimes first in a burst, so
+        # the server's clock offsets (minimum delays) come out alike, as for sensors on a LAN.
+        data = [mm.encode_frame(int(s), f, t0 + round(f * interval_us), skeleton, states)
+                for f in range(frames) for s in rng.permutation(sensors)]
+        per_ms = max(1, rate // 1000)
+        address = server.address
+        start = time.monotonic()
+        for i in range(0, len(data), per_ms):
+            for d in data[i:i + per_ms]:
+                send.sendto(d, address)
+            delay = start + (i + per_ms) / rate - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        achieved = len(data) / (time.monotonic() - start)
+        time.sleep(0.3)
+    finally:
+        server.close()
+        send.close()
+    received = sum(s["received"] + s["duplicate"] + s["malformed"] for s in server.stats["sensors"])
+    return len(data), received, achieved, server.stats["fused_frames"]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=20.0, help="length of the latency run")
+    parser.add_argument("--method", default="physical")
+    parser.add_argument("--rates", default="25000,50000,100000,150000,200000,300000")
+    args = parser.parse_args()
+
+    with tempfile.TemporaryDirectory() as tmp:
+        profile = None
+        if mm.method_needs_profile(args.method):
+            profile = str(Path(tmp) / "profile.json")
+            mm.BodyProfile.measure(synthetic.walking(60), np.full((60, 25), 2), mm.kinect_v2()).save(profile)
+        runs = {"sleeping in poll (default)": latency_run(args.seconds, args.method, profile),
+                "--spin": latency_run(args.seconds, args.method, profile, spin=True)}
+    frames = next(iter(runs.values()))["frames"]
+    print(f"latency, 8 sensors x 30 Hz x 2 bodies, method '{args.method}', {frames} frames each "
+          f"(first second left out)")
+    print(f"{'server mode':<28}{'p50 us':>9}{'p99 us':>9}{'max us':>9}{'in-server p50':>15}{'p99':>7}"
+          f"{'CPU':>8}{'missing':>9}")
+    for name, lat in runs.items():
+        print(f"{name:<28}{lat['p50_us']:>9.0f}{lat['p99_us']:>9.0f}{lat['max_us']:>9.0f}"
+              f"{lat['server_p50_us']:>15.0f}{lat['server_p99_us']:>7.0f}{lat['cpu'] * 100:>7.1f}%{lat['lost']:>9}")
+    print("p50/p99/max: last datagram sent -> fused datagram received, by the native probe;")
+    print("in-server: the server's own, from receiving the last datagram to sending. Target: p99 < 1000 us")
+    print()
+    print("ingest, 8 sensors x 1 body, 2 s per rate, one server thread")
+    print(f"{'offered/s':>10}{'achieved/s':>12}{'sent':>9}{'received':>10}{'lost':>7}{'fused':>8}")
+    best = 0
+    for rate in (int(r) for r in args.rates.split(",")):
+        sent, received, achieved, fused = ingest_run(rate, 2.0)
+        print(f"{rate:>10,}{achieved:>12,.0f}{sent:>9}{received:>10}{sent - received:>7}{fused:>8}")
+        if received == sent:
+            best = max(best, int(achieved))
+    print(f"highest rate with no loss: {best:,} datagrams/s (target >= 100,000)")
+    print("(fused: frames out; ideally sent / 8; more where a burst's datagrams spread past the sync window)")
+    print(f"({os.cpu_count()} cores on this machine; the sender is this Python process)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
