@@ -23,6 +23,7 @@ find_package(nlohmann_json 3.9 REQUIRED)
 # PCL (ICP calibration) and OpenNI2 (depth capture) are found here so that the whole
 # dependency set is checked at configure time; only calibration and capture sources use them.
 find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search filters features registration sample_consensus segmentation io)
+find_package(OpenMP REQUIRED COMPONENTS CXX)  # PCL's multithreaded normal estimation
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OpenNI2 REQUIRED IMPORTED_TARGET libopenni2)
 
@@ -50,15 +51,23 @@ add_library(mvmocap
   cpp/src/recording.cpp
   cpp/src/rig.cpp
   cpp/src/server.cpp
+  cpp/src/calibration.cpp
+  cpp/src/pointcloud.cpp
+  cpp/src/capture.cpp
   ${MVMOCAP_EMBEDDED_MODELS})
 add_library(mvmocap::mvmocap ALIAS mvmocap)
 target_include_directories(mvmocap PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(mvmocap PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(mvmocap PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json ${PCL_LIBRARIES} OpenMP::OpenMP_CXX
+  PkgConfig::OpenNI2)
+target_include_directories(mvmocap SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(mvmocap PRIVATE ${PCL_DEFINITIONS})
 # -fno-math-errno -fno-trapping-math: sqrt compiles to one instruction and branch-free loops
 # vectorise (nothing here reads errno or floating-point exception flags).
 target_compile_options(mvmocap PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -fno-math-errno -fno-trapping-math>)
+# GCC 12 misreads Eigen's SSE loads inlined from PCL's templates (-Warray-bounds false positives).
+set_source_files_properties(cpp/src/calibration.cpp PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU>:-Wno-array-bounds>")
 set_target_properties(mvmocap PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 
 # The native fusion server. In the wheel it goes to the environment's bin/ (on PATH).
@@ -80,7 +89,8 @@ if(MVMOCAP_BUILD_PYTHON)
     bindings/geometry.cpp
     bindings/profile.cpp
     bindings/fusion.cpp
-    bindings/protocol.cpp)
+    bindings/protocol.cpp
+    bindings/calibration.cpp)
   target_link_libraries(_core PRIVATE mvmocap)
   install(TARGETS _core LIBRARY DESTINATION mvmocap COMPONENT python)
 endif()

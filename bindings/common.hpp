@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "mvmocap/geometry.hpp"
+
 namespace mvmocap::bindings {
 
 namespace py = pybind11;
@@ -20,6 +22,16 @@ void define_geometry(py::module_& m);
 void define_profile(py::module_& m);
 void define_fusion(py::module_& m);
 void define_protocol(py::module_& m);
+void define_calibration(py::module_& m);
+
+// Transform as Python sees it: the C++ Transform plus, when it comes from a fit, which pairs
+// were inliers (and how many).
+struct PyTransform {
+  Transform transform;
+  py::object inliers = py::none();
+  int num_pairs = 0;
+};
+PyTransform from_fit(const RigidFit& fit);
 
 std::string shape_text(const py::array& a);
 

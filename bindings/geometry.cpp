@@ -7,19 +7,18 @@
 namespace mvmocap::bindings {
 namespace {
 
-// Transform as Python sees it: the C++ Transform plus, when it comes from a fit, which pairs
-// were inliers.
-struct PyTransform {
-  Transform transform;
-  py::object inliers = py::none();
-  int num_pairs = 0;
-};
 
 Points3 to_points(const DoubleArray& a) {
   return Eigen::Map<const Points3>(a.data(), a.shape(0), 3);
 }
 
 }  // namespace
+
+PyTransform from_fit(const RigidFit& fit) {
+  py::array_t<bool> in(static_cast<py::ssize_t>(fit.inliers.size()));
+  for (std::size_t i = 0; i < fit.inliers.size(); ++i) in.mutable_at(i) = fit.inliers[i];
+  return PyTransform{fit.transform, in, fit.num_inliers};
+}
 
 void define_geometry(py::module_& m) {
   py::class_<PyTransform>(m, "Transform", R"doc(
@@ -101,9 +100,7 @@ Named after the frames it maps, e.g. ``T_world_sensor`` maps sensor coordinates 
         opt.max_iterations = max_iterations;
         opt.seed = seed;
         RigidFit fit = fit_rigid(to_points(s), to_points(d), w, opt);
-        py::array_t<bool> in(static_cast<py::ssize_t>(fit.inliers.size()));
-        for (std::size_t i = 0; i < fit.inliers.size(); ++i) in.mutable_at(i) = fit.inliers[i];
-        return PyTransform{fit.transform, in, fit.num_inliers};
+        return from_fit(fit);
       },
       py::arg("src"), py::arg("dst"), py::arg("weights") = py::none(), py::kw_only(), py::arg("ransac") = false,
       py::arg("inlier_threshold") = 0.05, py::arg("max_iterations") = 1000, py::arg("seed") = 0,

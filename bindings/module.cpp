@@ -90,4 +90,5 @@ PYBIND11_MODULE(_core, m) {
   b::define_profile(m);
   b::define_fusion(m);
   b::define_protocol(m);
+  b::define_calibration(m);
 }

@@ -1,12 +1,13 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-foreach(area skeleton geometry profile confidence fusion protocol recording server)
+foreach(area skeleton geometry profile confidence fusion protocol recording server calibration)
   add_executable(test_${area} test_${area}.cpp)
   target_link_libraries(test_${area} PRIVATE mvmocap GTest::gtest_main)
   gtest_discover_tests(test_${area} DISCOVERY_TIMEOUT 30)
 endforeach()
 target_compile_definitions(test_skeleton PRIVATE MVMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(test_calibration PRIVATE MVMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The consumer example: configure, build and run it against an install of this build.
 add_test(NAME consumer_install

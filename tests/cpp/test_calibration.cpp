@@ -1,0 +1,95 @@
+#include <gtest/gtest.h>
+#include <mvmocap/calibration.hpp>
+#include <mvmocap/capture.hpp>
+
+#include <cmath>
+#include <random>
+
+using namespace mvmocap;
+
+namespace {
+
+const std::string kBunny = std::string(MVMOCAP_SOURCE_DIR) + "/tests/data/pointclouds/bun0.pcd";
+
+double angle_deg(const Transform& t) {
+  return std::acos(std::clamp((t.rotation().trace() - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / 3.14159265358979323846;
+}
+
+}  // namespace
+
+TEST(Calibration, IcpRecoversAKnownMotionAndReportsItsQuality) {
+  const Points3 bunny = read_point_cloud(kBunny);
+  ASSERT_EQ(bunny.rows(), 397);
+  const Transform motion(Eigen::AngleAxisd(0.08, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix(),
+                         Eigen::Vector3d(0.01, -0.004, 0.006));
+  IcpOptions o;
+  o.voxel_size = 0.0;
+  o.max_correspondence_distance = 0.05;
+  o.max_iterations = 100;
+  for (IcpMethod method : {IcpMethod::PointToPlane, IcpMethod::PointToPoint}) {
+    o.method = method;
+    const IcpResult r = icp(bunny, motion.apply(bunny), Transform(), o);
+    const Transform error = motion.inverse() * r.transform;
+    EXPECT_TRUE(r.converged);
+    EXPECT_GT(r.fitness, 0.99);
+    EXPECT_LT(angle_deg(error), 0.05);
+    EXPECT_LT(error.translation().norm(), 5e-4);
+    EXPECT_GT(r.iterations, 0);
+  }
+}
+
+TEST(Calibration, IcpRefusesWhatItCannotTrust) {
+  const Points3 bunny = read_point_cloud(kBunny);
+  Points3 far = bunny;
+  far.col(0).array() += 1.0;
+  IcpOptions o;
+  o.voxel_size = 0.0;
+  o.max_correspondence_distance = 0.05;
+  EXPECT_THROW(icp(bunny, far, Transform(), o), CalibrationError);
+  o.max_iterations = 0;
+  EXPECT_THROW(icp(bunny, bunny, Transform(), o), std::invalid_argument);
+  EXPECT_THROW(read_point_cloud("/nonexistent/cloud.pcd"), std::runtime_error);
+}
+
+TEST(Calibration, SkeletonCalibrationFindsTheRelativePose) {
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, 0.02);
+  const Transform b_to_a(Eigen::AngleAxisd(1.2, Eigen::Vector3d::UnitY()).toRotationMatrix(), Eigen::Vector3d(1.0, 0.0, 2.0));
+  const int frames = 100, joints = 25;
+  std::vector<double> a(frames * joints * 3), b(frames * joints * 3);
+  std::vector<std::uint8_t> sa(frames * joints, 2), sb(frames * joints, 2);
+  for (int f = 0; f < frames; ++f)
+    for (int j = 0; j < joints; ++j) {
+      const Eigen::Vector3d p(0.3 * std::sin(0.1 * f + j), 0.06 * j, 2.5 + 0.2 * std::cos(0.07 * f * j));
+      const Eigen::Vector3d q = b_to_a.inverse().apply(p);
+      for (int c = 0; c < 3; ++c) {
+        a[3 * (f * joints + j) + c] = p[c] + noise(rng);
+        b[3 * (f * joints + j) + c] = q[c] + noise(rng);
+      }
+    }
+  const SkeletonCalibration c = calibrate_from_skeletons(a.data(), sa.data(), b.data(), sb.data(), frames, joints);
+  const Transform error = b_to_a.inverse() * c.fit.transform;
+  EXPECT_EQ(c.correspondences, frames * joints);
+  EXPECT_LT(angle_deg(error), 1.0);
+  EXPECT_LT(error.translation().norm(), 0.02);
+  std::fill(sb.begin(), sb.end(), 1);  // only Inferred: nothing to use
+  EXPECT_THROW(calibrate_from_skeletons(a.data(), sa.data(), b.data(), sb.data(), frames, joints), std::invalid_argument);
+}
+
+TEST(Capture, DepthToPointsAndTheDummyDevice) {
+  std::vector<std::uint16_t> wall(40 * 30, 1500);
+  const Intrinsics k{50.0, 50.0, 19.5, 14.5};
+  const Points3 p = depth_to_points(wall.data(), 40, 30, k);
+  ASSERT_EQ(p.rows(), 40 * 30);
+  EXPECT_DOUBLE_EQ(p(0, 2), 1.5);
+  EXPECT_GT(p(0, 0), 0.0);  // top-left pixel: the sensor's left (+x) and up (+y) in Kinect space
+  EXPECT_GT(p(0, 1), 0.0);
+  EXPECT_THROW(depth_to_points(wall.data(), 40, 30, Intrinsics{}), std::invalid_argument);
+  DepthCamera camera("Dummy");
+  const DepthFrame f1 = camera.read(), f2 = camera.read();
+  EXPECT_EQ(f1.width, 320);
+  EXPECT_EQ(f1.height, 240);
+  EXPECT_GT(f2.timestamp_us, f1.timestamp_us);
+  EXPECT_FALSE(camera.intrinsics().valid());
+  EXPECT_THROW(DepthCamera("no-such-device"), std::runtime_error);
+}
