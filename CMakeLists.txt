@@ -70,14 +70,18 @@ target_compile_options(mvmocap PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wex
 set_source_files_properties(cpp/src/calibration.cpp PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU>:-Wno-array-bounds>")
 set_target_properties(mvmocap PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 
-# The native fusion server. In the wheel it goes to the environment's bin/ (on PATH).
+# The native tools: the fusion server and depth capture. In the wheel they go to the
+# environment's bin/ (on PATH).
 add_executable(mvmocap-server cpp/apps/server_main.cpp)
 target_link_libraries(mvmocap-server PRIVATE mvmocap nlohmann_json::nlohmann_json)
 target_compile_options(mvmocap-server PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
+add_executable(mvmocap-capture cpp/apps/capture_main.cpp)
+target_link_libraries(mvmocap-capture PRIVATE mvmocap)
+target_compile_options(mvmocap-capture PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
 if(MVMOCAP_BUILD_PYTHON)
-  install(TARGETS mvmocap-server RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR} COMPONENT python)
+  install(TARGETS mvmocap-server mvmocap-capture RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR} COMPONENT python)
 else()
-  install(TARGETS mvmocap-server RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT dev)
+  install(TARGETS mvmocap-server mvmocap-capture RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT dev)
 endif()
 
 if(MVMOCAP_BUILD_PYTHON)

@@ -16,20 +16,24 @@ const Transform* Rig::pose(int sensor_id) const {
 }
 
 std::string Rig::to_json() const {
-  json doc;
-  doc["format"] = "mvmocap-rig";
-  doc["version"] = 1;
-  doc["world"] = world;
-  doc["reference"] = reference;
-  json list = json::array();
+  // Written by hand so that each matrix row stays on one line.
+  auto number = [](double v) { return json(v).dump(); };
+  std::string out = "{\n  \"format\": \"mvmocap-rig\",\n  \"version\": 1,\n  \"world\": " + json(world).dump() +
+                    ",\n  \"reference\": " + std::to_string(reference) + ",\n  \"sensors\": [";
+  bool first = true;
   for (const auto& [id, t] : sensors) {
     const Eigen::Matrix4d m = t.matrix();
-    json rows = json::array();
-    for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
-    list.push_back({{"id", id}, {"T_world_sensor", rows}, {"rms", t.rms()}});
+    out += std::string(first ? "" : ",") + "\n    {\"id\": " + std::to_string(id) + ", \"rms\": " + number(t.rms()) +
+           ", \"T_world_sensor\": [";
+    for (int r = 0; r < 4; ++r) {
+      out += std::string(r ? ",\n" : "\n") + "      [";
+      for (int c = 0; c < 4; ++c) out += (c ? ", " : "") + number(m(r, c));
+      out += "]";
+    }
+    out += "]}";
+    first = false;
   }
-  doc["sensors"] = list;
-  return doc.dump(2) + "\n";
+  return out + "\n  ]\n}\n";
 }
 
 void Rig::save(const std::string& path) const { detail::write_file_atomic(path, to_json(), "rig"); }

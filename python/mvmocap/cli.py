@@ -177,6 +177,108 @@ def cmd_replay(args) -> int:
     return 0
 
 
+def cmd_capture(args) -> int:
+    from .calibrate import capture_cloud, parse_intrinsics, read_depth_image
+
+    if args.list:
+        devices = mm.list_devices()
+        for d in devices:
+            print(f"{d['uri']}\t{d['vendor']} {d['name']}".rstrip())
+        if not devices:
+            print("no OpenNI2 devices found (recordings and the Dummy device are opened by name)")
+        return 0
+    if (args.device is None) == (args.depth_image is None):
+        raise CliError("give one of --device URI or --depth-image FILE (or --list)")
+    if not args.out:
+        raise CliError("--out FILE.pcd|.ply is required")
+    if Path(args.out).suffix.lower() not in (".pcd", ".ply"):
+        raise CliError(f"--out: {args.out} must end in .pcd or .ply")
+    k = parse_intrinsics(args.intrinsics)
+    if args.depth_image:
+        if k is None:
+            raise CliError("--depth-image needs --intrinsics fx,fy,cx,cy")
+        depth = read_depth_image(args.depth_image)
+        points = mm.depth_to_points(depth, k, args.min_depth, args.max_depth, args.convention)
+        info = {"depth_image": args.depth_image, "size": [depth.shape[1], depth.shape[0]], "points": int(len(points))}
+    else:
+        def progress(done, total):
+            print(f"\rframe {done}/{total}", end="", file=sys.stderr, flush=True)
+        points, info = capture_cloud(args.device, args.frames, k, not args.no_median, args.record,
+                                     args.min_depth, args.max_depth, args.convention, progress)
+        print(file=sys.stderr)
+    if len(points) == 0:
+        raise CliError(f"no depth readings between {args.min_depth} and {args.max_depth} m: nothing written")
+    mm.write_point_cloud(args.out, points)
+    info["out"] = args.out
+    print(json.dumps(info) if args.json else f"{info['points']} points -> {args.out}")
+    return 0
+
+
+def cmd_calibrate(args) -> int:
+    from .calibrate import pair_frames, read_pairs, update_rig
+    from .replay import load_tracks
+
+    report = {"reference": args.reference_id, "sensor": args.sensor_id}
+    if args.skeletons:
+        if len(args.skeletons) != 2:
+            raise CliError("--skeletons takes two recordings: the reference sensor's and the other's")
+        tracks = [load_tracks([path])[0] for path in args.skeletons]
+        pos_a, st_a, pos_b, st_b = pair_frames(*tracks)
+        if len(pos_a) == 0:
+            raise CliError("the two skeleton recordings share no simultaneous frames with a body")
+        t = mm.calibrate_from_skeletons(pos_a, st_a, pos_b, st_b, inlier_threshold=args.inlier_threshold)
+        report.update(method="skeletons", frames=int(len(pos_a)), correspondences=int(len(t.inliers)),
+                      used=int(t.num_inliers), rms_m=float(t.rms))
+        warnings = []
+        if t.rms > 0.06:
+            warnings.append(f"the residual ({t.rms * 100:.1f} cm) is larger than Kinect noise explains")
+        if t.num_inliers < 0.5 * len(t.inliers):
+            warnings.append(f"only {t.num_inliers} of {len(t.inliers)} correspondences agree")
+        floor_world = None
+    else:
+        if not (args.reference_cloud and args.sensor_cloud):
+            raise CliError("give --reference-cloud and --sensor-cloud (point clouds), or --skeletons A B")
+        ref, sen = mm.read_point_cloud(args.reference_cloud), mm.read_point_cloud(args.sensor_cloud)
+        init = None
+        if args.pairs:
+            ref_points, sen_points = read_pairs(args.pairs)
+            init = mm.rigid_transform(sen_points, ref_points)
+            report["pairs"] = {"count": int(len(ref_points)), "rms_m": float(init.rms)}
+        result = mm.icp(sen, ref, init=init, method=args.method, voxel_size=args.voxel_size,
+                        max_correspondence_distance=args.max_distance, min_fitness=args.min_fitness)
+        t = result.transform
+        report.update(method=f"icp {args.method}", fitness=result.fitness, rmse_m=result.rmse,
+                      iterations=result.iterations)
+        warnings = []
+        if result.fitness < 0.5:
+            warnings.append(f"only {result.fitness:.0%} of the sensor's points found a match: check the overlap")
+        if init is not None:
+            moved = np.linalg.norm((init.inverse() @ t).translation)
+            if moved > 0.2:
+                warnings.append(f"ICP moved {moved:.2f} m away from the picked pairs' fit: check the pairs")
+        floor_world = None
+        if args.floor:
+            normal, offset, inliers = mm.find_floor(ref)
+            floor_world = mm.floor_aligned_world(normal, offset)
+            report["floor"] = {"sensor_height_m": float(offset), "inliers": int(inliers)}
+    rig = update_rig(args.out, args.reference_id, args.sensor_id, t, floor_world)
+    angle = float(np.degrees(np.arccos(np.clip((np.trace(t.rotation) - 1) / 2, -1, 1))))
+    report.update(rig=args.out, world=rig.world, rotation_deg=angle, translation_m=t.translation.tolist(),
+                  warnings=warnings)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        quality = (f"fitness {report['fitness']:.2f}, inlier RMSE {report['rmse_m'] * 1000:.1f} mm"
+                   if "fitness" in report else
+                   f"{report['used']} of {report['correspondences']} joint correspondences, RMS {report['rms_m'] * 100:.1f} cm")
+        print(f"sensor {args.sensor_id} in sensor {args.reference_id}'s frame: rotated {angle:.1f} deg, "
+              f"moved {np.linalg.norm(t.translation):.3f} m ({quality})")
+        print(f"rig written to {args.out} (world: {rig.world})")
+        for w in warnings:
+            print(f"warning: the calibration looks wrong: {w}", file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mvmocap",
@@ -234,6 +336,54 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--model", default="kinect_v2", help="skeleton model of CSV files (name or JSON file)")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.set_defaults(func=cmd_replay)
+
+    cap = sub.add_parser(
+        "capture", help="a point cloud from a depth sensor (OpenNI2), an .oni recording or a depth image",
+        description="Reads depth frames from an OpenNI2 device (a sensor's URI, an .oni recording's path, or "
+                    "Dummy, OpenNI2's test device), combines them by per-pixel median and writes the cloud "
+                    "(metres, in the sensor's camera space); or converts a 16-bit depth image (PNG/TIFF, mm).",
+        epilog="Example: mvmocap capture --device Dummy --intrinsics 365.5,365.5,160,120 --frames 30 --out view.pcd",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    cap.add_argument("--device", help="OpenNI2 device URI, .oni file or Dummy")
+    cap.add_argument("--depth-image", help="a 16-bit depth image in millimetres instead of a device")
+    cap.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels (default: from the device's field of view)")
+    cap.add_argument("--frames", type=int, default=30, help="frames to read")
+    cap.add_argument("--no-median", action="store_true", help="keep the last frame instead of the median")
+    cap.add_argument("--min-depth", type=float, default=0.5, help="metres")
+    cap.add_argument("--max-depth", type=float, default=4.5, help="metres")
+    cap.add_argument("--convention", default="kinect", choices=["kinect", "optical"],
+                     help="axes: kinect (x left, y up, like the skeletons) or optical (x right, y down)")
+    cap.add_argument("--record", help="also record the frames read to this .oni file")
+    cap.add_argument("--out", help="the cloud, .pcd or .ply")
+    cap.add_argument("--list", action="store_true", help="list the OpenNI2 devices and exit")
+    cap.add_argument("--json", action="store_true", help="print what was done as JSON")
+    cap.set_defaults(func=cmd_capture)
+
+    cal = sub.add_parser(
+        "calibrate", help="a sensor's pose in the rig: point clouds (+ picked pairs) refined by ICP, or skeletons",
+        description="Puts a sensor into the rig file (created if missing): from its cloud and the reference "
+                    "sensor's, starting from hand-picked point pairs when given, refined by PCL ICP; or, with "
+                    "--skeletons, from two recordings of the same person seen by both. Reports the residuals "
+                    "and the fitness and warns when the result looks wrong; refuses when ICP cannot be trusted.",
+        epilog="Example: mvmocap calibrate --reference-cloud s0.pcd --sensor-cloud s1.pcd --pairs pairs.json "
+               "--sensor-id 1 --out rig.json",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    cal.add_argument("--reference-cloud", help="the reference sensor's cloud (.pcd/.ply)")
+    cal.add_argument("--sensor-cloud", help="the other sensor's cloud")
+    cal.add_argument("--pairs", help="picked corresponding points (JSON or CSV, see docs/calibration.md)")
+    cal.add_argument("--skeletons", nargs="+", metavar="RECORDING",
+                     help="two skeleton recordings (.rec/.skeleton/.csv): the reference sensor's, then the other's")
+    cal.add_argument("--reference-id", type=int, default=0, help="the reference sensor's id")
+    cal.add_argument("--sensor-id", type=int, default=1, help="the calibrated sensor's id")
+    cal.add_argument("--method", default="point_to_plane", choices=["point_to_plane", "point_to_point"])
+    cal.add_argument("--voxel-size", type=float, default=0.01, help="metres")
+    cal.add_argument("--max-distance", type=float, default=0.5, help="coarsest correspondence distance, metres")
+    cal.add_argument("--min-fitness", type=float, default=0.3, help="refuse below this fitness")
+    cal.add_argument("--inlier-threshold", type=float, default=0.08, help="skeletons: RANSAC threshold, metres")
+    cal.add_argument("--floor", action="store_true", help="floor-aligned world (Y up, origin on the floor)")
+    cal.add_argument("--out", required=True, help="the rig file to write or update")
+    cal.add_argument("--json", action="store_true", help="print the report as JSON")
+    cal.set_defaults(func=cmd_calibrate)
     return parser
 
 
@@ -252,7 +402,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"mvmocap {args.command}: interrupted", file=sys.stderr)
         return 130
-    except (CliError, ValueError, OSError) as exc:
+    except (CliError, ValueError, OSError, RuntimeError) as exc:
         if args.debug:
             raise
         print(f"mvmocap {args.command}: error: {exc}", file=sys.stderr)

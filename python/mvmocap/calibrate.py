@@ -1,0 +1,137 @@
+"""Calibration workflows behind `mvmocap capture` and `mvmocap calibrate`: clouds from devices or
+depth images, picked point pairs, skeleton recordings, and rig files."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+
+__all__ = ["capture_cloud", "read_depth_image", "read_pairs", "pair_frames", "update_rig"]
+
+
+def parse_intrinsics(text: str | None):
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 4 or values[0] <= 0 or values[1] <= 0:
+        raise ValueError(f"--intrinsics: expected fx,fy,cx,cy in pixels (fx, fy > 0), got {text!r}")
+    return tuple(values)
+
+
+def read_depth_image(path) -> np.ndarray:
+    """A 16-bit depth image (PNG or TIFF, millimetres) as (H, W) uint16."""
+    from PIL import Image
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"depth image not found: {path}")
+    try:
+        with Image.open(path) as im:
+            depth = np.array(im)
+    except OSError as exc:
+        raise ValueError(f"{path}: not a readable image ({exc})") from exc
+    if depth.ndim != 2 or depth.dtype not in (np.uint16, np.int32, np.uint32, np.int16):
+        raise ValueError(f"{path}: expected a single-channel 16-bit depth image in millimetres, got "
+                         f"{depth.dtype} {depth.shape}")
+    if depth.min() < 0 or depth.max() > 65535:
+        raise ValueError(f"{path}: depth values outside 0..65535 mm")
+    return depth.astype(np.uint16)
+
+
+def capture_cloud(device: str, frames: int, intrinsics=None, median: bool = True, record: str | None = None,
+                  min_depth: float = 0.5, max_depth: float = 4.5, convention: str = "kinect",
+                  progress=None) -> tuple[np.ndarray, dict]:
+    """Reads `frames` depth frames from an OpenNI2 device (URI, .oni path or "Dummy"), combines
+    them (per-pixel median) and converts them to a cloud. Returns (points, info)."""
+    if frames < 1:
+        raise ValueError("--frames: must be >= 1")
+    camera = _core.DepthCamera(device)
+    k = intrinsics or camera.intrinsics
+    if k is None:
+        raise ValueError(f"device {device!r} reports no field of view: give --intrinsics fx,fy,cx,cy")
+    if record:
+        camera.start_recording(record)
+    images = []
+    for i in range(frames):
+        images.append(camera.read()[0])
+        if progress:
+            progress(i + 1, frames)
+    if record:
+        camera.stop_recording()
+    stack = np.stack(images)
+    depth = _core.median_depth(stack) if median and frames > 1 else stack[-1]
+    points = _core.depth_to_points(depth, k, min_depth, max_depth, convention)
+    return points, {"device": device, "frames": frames, "size": [camera.width, camera.height],
+                    "intrinsics": list(k), "points": int(len(points))}
+
+
+def read_pairs(path) -> tuple[np.ndarray, np.ndarray]:
+    """Hand-picked corresponding points: JSON {"pairs": [{"reference": [x,y,z], "sensor": [x,y,z]}, ...]}
+    or CSV with columns ref_x,ref_y,ref_z,sensor_x,sensor_y,sensor_z. Returns (reference, sensor)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"pairs file not found: {path}")
+    rows = []
+    if path.suffix.lower() == ".json":
+        try:
+            doc = json.loads(path.read_text())
+            rows = [list(p["reference"]) + list(p["sensor"]) for p in doc["pairs"]]
+        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise ValueError(f"{path}: expected {{\"pairs\": [{{\"reference\": [x,y,z], \"sensor\": [x,y,z]}}, ...]}}"
+                             f" ({exc})") from exc
+    else:
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            want = ["ref_x", "ref_y", "ref_z", "sensor_x", "sensor_y", "sensor_z"]
+            if reader.fieldnames is None or any(c not in reader.fieldnames for c in want):
+                raise ValueError(f"{path}: the CSV needs the columns {','.join(want)}")
+            try:
+                rows = [[float(r[c]) for c in want] for r in reader]
+            except ValueError as exc:
+                raise ValueError(f"{path}: {exc}") from exc
+    a = np.array(rows, dtype=float).reshape(-1, 6)
+    if len(a) < 3:
+        raise ValueError(f"{path}: {len(a)} pairs; a rigid fit needs at least 3")
+    return a[:, :3], a[:, 3:]
+
+
+def pair_frames(a, b, tolerance_us: int = 16_000):
+    """Frames of two skeleton tracks captured together (nearest timestamps within `tolerance_us`),
+    first body of each: (pos_a, states_a, pos_b, states_b)."""
+    ta, tb = a.times_us - a.times_us[0], b.times_us - b.times_us[0]
+    j = np.clip(np.searchsorted(tb, ta), 1, len(tb) - 1)
+    nearest = np.where(np.abs(tb[j - 1] - ta) <= np.abs(tb[j] - ta), j - 1, j)
+    keep = (np.abs(tb[nearest] - ta) <= tolerance_us) & (a.body_ids[:, 0] >= 0) & (b.body_ids[nearest, 0] >= 0)
+    ia, ib = np.nonzero(keep)[0], nearest[keep]
+    return a.positions[ia, 0], a.states[ia, 0], b.positions[ib, 0], b.states[ib, 0]
+
+
+def update_rig(path, reference: int, sensor: int, t_ref_sensor, floor_world=None) -> "_core.Rig":
+    """Adds (or replaces) `sensor` in the rig at `path` (created if missing) with the reference's
+    frame as world, or the floor-aligned world when `floor_world` (T_world_reference) is given."""
+    path = Path(path)
+    poses, world = {}, "reference"
+    if path.is_file():
+        old = _core.Rig.load(str(path))
+        if old.reference not in (-1, reference):
+            raise ValueError(f"{path}: its reference sensor is {old.reference}, not {reference}")
+        poses, world = dict(old.poses), old.world
+    t_world_ref = poses.get(reference, _core.Transform())
+    if floor_world is not None:
+        # A new floor-aligned world: every pose already in the rig moves with it.
+        change = floor_world @ t_world_ref.inverse()
+        poses = {k: change @ v for k, v in poses.items()}
+        t_world_ref, world = floor_world, "floor"
+    poses[reference] = t_world_ref
+    poses[sensor] = t_world_ref @ t_ref_sensor
+    rig = _core.Rig(poses, world=world, reference=reference)
+    rig.save(str(path))
+    return rig

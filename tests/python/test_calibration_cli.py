@@ -1,0 +1,114 @@
+"""`mvmocap capture`, `mvmocap calibrate` and `mvmocap-capture`, run as a user would."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+from mvmocap import depthsim, formats, synthetic
+
+from conftest import tracked
+
+SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "pointclouds"
+
+
+def run(*args, expect=0):
+    done = subprocess.run([sys.executable, "-m", "mvmocap.cli", *args], capture_output=True, text=True, timeout=300)
+    assert done.returncode == expect, done.stderr
+    return done
+
+
+@pytest.fixture(scope="module")
+def room_pair(tmp_path_factory):
+    d = tmp_path_factory.mktemp("room")
+    room = depthsim.default_room()
+    ta = depthsim.look_at((-1.0, 1.8, 2.5), (1.5, 0.5, -2.0))
+    tb = depthsim.look_at((1.5, 1.7, 2.5), (1.8, 0.6, -2.2))
+    mm.write_point_cloud(d / "ref.pcd", depthsim.view_points(room, ta, noise=False))
+    mm.write_point_cloud(d / "sen.pcd", depthsim.view_points(room, tb, noise=False))
+    corners = np.array([[0.6, 0.75, -0.4], [2.2, 2.0, -1.9], [1.2, 3.0, 1.4], [-0.6, 0.75, 0.4], [2.9, 2.0, -1.9]])
+    rng = np.random.default_rng(0)
+    pairs = [{"reference": (ta.inverse().apply(c) + rng.normal(0, 0.02, 3)).tolist(),
+              "sensor": (tb.inverse().apply(c) + rng.normal(0, 0.02, 3)).tolist()} for c in corners]
+    (d / "pairs.json").write_text(json.dumps({"pairs": pairs}))
+    return d, ta, tb
+
+
+def test_capture_from_the_dummy_device(tmp_path):
+    out = run("capture", "--device", "Dummy", "--intrinsics", "365.5,365.5,160,120", "--frames", "5",
+              "--out", str(tmp_path / "view.pcd"), "--record", str(tmp_path / "view.oni"), "--json")
+    info = json.loads(out.stdout)
+    assert info["frames"] == 5 and info["size"] == [320, 240] and info["points"] > 0
+    assert len(mm.read_point_cloud(tmp_path / "view.pcd")) == info["points"]
+    assert (tmp_path / "view.oni").stat().st_size > 0
+    err = run("capture", "--device", "Dummy", "--out", str(tmp_path / "x.pcd"), expect=2).stderr
+    assert "reports no field of view" in err and "--intrinsics" in err
+    assert "--device" in run("capture", "--out", str(tmp_path / "x.pcd"), expect=2).stderr
+
+
+def test_native_capture_tool(tmp_path):
+    exe = Path(mm.net.server_binary()).with_name("mvmocap-capture")
+    done = subprocess.run([str(exe), "--device", "Dummy", "--intrinsics", "365.5,365.5,160,120", "--frames", "3",
+                           "--out", str(tmp_path / "n.ply")], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert len(mm.read_point_cloud(tmp_path / "n.ply")) > 0
+    bad = subprocess.run([str(exe), "--device", "Dummy", "--out", str(tmp_path / "n.ply")], capture_output=True,
+                         text=True, timeout=60)
+    assert bad.returncode == 2 and "no field of view" in bad.stderr
+
+
+@pytest.mark.skipif(not SHARED.is_dir(), reason="needs ../shared/data/pointclouds (a real raw depth image)")
+def test_capture_from_a_depth_image(tmp_path):
+    out = run("capture", "--depth-image", str(SHARED / "frame_20121214T142255.814212_depth.tiff"),
+              "--intrinsics", "525,525,319.5,239.5", "--convention", "optical", "--out", str(tmp_path / "t.ply"),
+              "--json")
+    assert json.loads(out.stdout)["points"] == 271575
+
+
+def test_calibrate_from_clouds_and_pairs_with_a_floor(room_pair, tmp_path):
+    d, ta, tb = room_pair
+    rig_path = tmp_path / "rig.json"
+    out = run("calibrate", "--reference-cloud", str(d / "ref.pcd"), "--sensor-cloud", str(d / "sen.pcd"),
+              "--pairs", str(d / "pairs.json"), "--out", str(rig_path), "--json")
+    report = json.loads(out.stdout)
+    assert report["fitness"] > 0.5 and report["warnings"] == []
+    rig = mm.Rig.load(str(rig_path))
+    error = (ta.inverse() @ tb).inverse() @ rig.poses[1]
+    assert np.linalg.norm(error.translation) < 0.002
+    # The floor-aligned world: the reference sensor 1.8 m above the origin.
+    run("calibrate", "--reference-cloud", str(d / "ref.pcd"), "--sensor-cloud", str(d / "sen.pcd"),
+        "--pairs", str(d / "pairs.json"), "--out", str(rig_path), "--floor")
+    rig = mm.Rig.load(str(rig_path))
+    assert rig.world == "floor"
+    np.testing.assert_allclose(rig.poses[0].translation, [0.0, 1.8, 0.0], atol=0.01)
+    np.testing.assert_allclose(rig.poses[1].translation[1], 1.7, atol=0.01)
+
+
+def test_calibrate_refuses_without_a_good_start(room_pair, tmp_path):
+    d, _, _ = room_pair
+    err = run("calibrate", "--reference-cloud", str(d / "ref.pcd"), "--sensor-cloud", str(d / "sen.pcd"),
+              "--out", str(tmp_path / "rig.json"), expect=2).stderr
+    assert "overlap too little" in err
+    assert not (tmp_path / "rig.json").exists()
+
+
+def test_calibrate_from_two_skeleton_recordings(tmp_path, model):
+    rng = np.random.default_rng(2)
+    walk = synthetic.walking(240) + [0.0, 0.0, 2.5]
+    b_to_a = mm.Transform(np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]]), [2.0, 0.0, 2.0])
+    views = {0: walk, 1: b_to_a.inverse().apply(walk.reshape(-1, 3)).reshape(walk.shape)}
+    for s, v in views.items():
+        track = formats.SkeletonTrack(np.arange(240) * 33333 + 5000 * s, np.zeros((240, 1), dtype=np.int64),
+                                      (v + rng.normal(0, 0.02, v.shape))[:, None], tracked(240, 1, 25), sensor_id=s)
+        formats.write_skeleton_csv(tmp_path / f"s{s}.csv", [track], model.joint_names)
+    out = run("calibrate", "--skeletons", str(tmp_path / "s0.csv"), str(tmp_path / "s1.csv"),
+              "--out", str(tmp_path / "rig.json"), "--json")
+    report = json.loads(out.stdout)
+    assert report["frames"] == 240 and report["rms_m"] < 0.05
+    pose = mm.Rig.load(str(tmp_path / "rig.json")).poses[1]
+    error = b_to_a.inverse() @ pose
+    assert np.linalg.norm(error.translation) < 0.05
