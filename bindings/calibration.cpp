@@ -207,6 +207,8 @@ device). ``read()`` -> ((H, W) uint16 millimetres, timestamp_us); ``intrinsics``
       .def_property_readonly("width", &DepthCamera::width)
       .def_property_readonly("height", &DepthCamera::height)
       .def_property_readonly("uri", &DepthCamera::uri)
+      .def_property_readonly("recorded_frames", &DepthCamera::recorded_frames,
+                             "depth frames in an .oni recording; -1 for a live device")
       .def("start_recording", [](DepthCamera& c, const std::filesystem::path& p) { c.start_recording(p.string()); },
            py::arg("path"), "Records every frame read from now on into an .oni file.")
       .def("stop_recording", &DepthCamera::stop_recording);

@@ -5,7 +5,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <chrono>
 #include <mutex>
+#include <thread>
 #include <stdexcept>
 
 namespace mvmocap {
@@ -16,7 +19,12 @@ constexpr double kPi = 3.14159265358979323846;
 void initialise() {
   static std::once_flag once;
   static openni::Status status = openni::STATUS_OK;
-  std::call_once(once, [] { status = openni::OpenNI::initialize(); });
+  std::call_once(once, [] {
+    status = openni::OpenNI::initialize();
+    // Stop OpenNI2's driver threads before the process tears down its libraries: left running,
+    // the file player's thread can crash a process at exit.
+    if (status == openni::STATUS_OK) std::atexit([] { openni::OpenNI::shutdown(); });
+  });
   if (status != openni::STATUS_OK)
     throw std::runtime_error(std::string("OpenNI2 could not be initialised: ") + openni::OpenNI::getExtendedError());
 }
@@ -105,6 +113,9 @@ DepthCamera::~DepthCamera() {
   if (impl_->recording) impl_->recorder.stop();
   impl_->recorder.destroy();
   impl_->stream.stop();
+  // OpenNI2's Dummy driver keeps producing a frame for a moment after stop(); closing the device
+  // under it crashes that thread later. One frame period lets it finish.
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
   impl_->stream.destroy();
   impl_->device.close();
 }
@@ -143,6 +154,11 @@ Intrinsics DepthCamera::intrinsics() const {
 int DepthCamera::width() const { return impl_->stream.getVideoMode().getResolutionX(); }
 int DepthCamera::height() const { return impl_->stream.getVideoMode().getResolutionY(); }
 const std::string& DepthCamera::uri() const { return impl_->uri; }
+
+int DepthCamera::recorded_frames() const {
+  openni::PlaybackControl* playback = impl_->device.getPlaybackControl();
+  return impl_->device.isFile() && playback ? playback->getNumberOfFrames(impl_->stream) : -1;
+}
 
 void DepthCamera::start_recording(const std::string& path) {
   if (impl_->recording) throw std::invalid_argument("already recording");

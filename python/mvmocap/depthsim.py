@@ -63,8 +63,9 @@ def look_at(position, target, up=(0.0, 1.0, 0.0)) -> _core.Transform:
     return _core.Transform(np.column_stack([x, y, z]), position)
 
 
-def render_depth(room: Room, T_world_sensor, rng=None, noise: bool = True) -> np.ndarray:
-    """(HEIGHT, WIDTH) uint16 depth image in millimetres, 0 where nothing lies in range."""
+def render_depth(room: Room, T_world_sensor, rng=None, noise: bool = True, depth_range=RANGE_M) -> np.ndarray:
+    """(HEIGHT, WIDTH) uint16 depth image in millimetres, 0 where nothing lies in `depth_range`
+    (Kinect v2: 0.5-4.5 m specified; it reports up to 8 m)."""
     fx, fy, cx, cy = _core.intrinsics_from_fov(WIDTH, HEIGHT, *FOV_DEG)
     u, v = np.meshgrid(np.arange(WIDTH), np.arange(HEIGHT))
     # Unnormalised rays with z = 1: the ray parameter is the depth itself.
@@ -85,11 +86,11 @@ def render_depth(room: Room, T_world_sensor, rng=None, noise: bool = True) -> np
     if noise:
         rng = rng if rng is not None else np.random.default_rng()
         depth = depth + rng.normal(size=depth.shape) * (0.0010 + 0.0004 * depth**2)
-    depth = np.where((depth >= RANGE_M[0]) & (depth <= RANGE_M[1]), depth, 0.0)
+    depth = np.where((depth >= depth_range[0]) & (depth <= depth_range[1]), depth, 0.0)
     return np.round(depth * 1000.0).astype(np.uint16).reshape(HEIGHT, WIDTH)
 
 
-def view_points(room: Room, T_world_sensor, rng=None, noise: bool = True) -> np.ndarray:
+def view_points(room: Room, T_world_sensor, rng=None, noise: bool = True, depth_range=RANGE_M) -> np.ndarray:
     """The view as an (P, 3) cloud in the sensor's camera space (what the sensor would report)."""
     intrinsics = _core.intrinsics_from_fov(WIDTH, HEIGHT, *FOV_DEG)
-    return _core.depth_to_points(render_depth(room, T_world_sensor, rng, noise), intrinsics, *RANGE_M)
+    return _core.depth_to_points(render_depth(room, T_world_sensor, rng, noise, depth_range), intrinsics, *depth_range)

@@ -68,11 +68,17 @@ def test_icp_refuses_clouds_that_do_not_overlap():
         mm.icp(bunny[:10], bunny, voxel_size=0.0)
 
 
-def test_icp_on_a_synthetic_room_pair_from_10_degrees_and_10_cm():
+@pytest.mark.parametrize("seed", [0, 1])
+def test_icp_on_a_noisy_synthetic_room_pair_from_10_degrees_and_10_cm(seed):
+    # Full-resolution Kinect v2 views (every pixel a reading, up to the 8 m the sensor reports),
+    # depth noise growing with distance: the issue's target is 0.1 degree and 2 mm.
     room = depthsim.default_room()
     ta = depthsim.look_at((-1.0, 1.8, 2.5), (1.5, 0.5, -2.0))
     tb = depthsim.look_at((1.5, 1.7, 2.5), (1.8, 0.6, -2.2))
-    a, b = depthsim.view_points(room, ta, noise=False), depthsim.view_points(room, tb, noise=False)
+    rng = np.random.default_rng(seed)
+    a = depthsim.view_points(room, ta, rng, depth_range=(0.3, 8.0))
+    b = depthsim.view_points(room, tb, rng, depth_range=(0.3, 8.0))
+    assert len(a) == len(b) == 512 * 424
     truth = ta.inverse() @ tb
     init = truth @ mm.Transform(rotation_about((1, 2, 0.5), 10.0), [0.06, -0.05, 0.06])  # 10 deg, 9.9 cm
     r = mm.icp(b, a, init=init)
@@ -169,5 +175,12 @@ def test_depth_capture_from_openni2_dummy_device(tmp_path):
     times = [t for _, t in frames]
     assert np.all(np.diff(times) > 0)
     assert (tmp_path / "dummy.oni").stat().st_size > 10_000
+    assert camera.recorded_frames == -1
+    del camera
+    playback = mm.DepthCamera(str(tmp_path / "dummy.oni"))  # the recording opens as a device
+    assert (playback.width, playback.height) == (320, 240)
+    assert 3 <= playback.recorded_frames <= 4  # OpenNI2 may miss the frame in flight at start
+    # Not tested: reading those frames back. OpenNI2 2.2's file player delivers none from a
+    # recording of the Dummy device here (its wait times out); see the issue's note.
     with pytest.raises(RuntimeError, match="cannot open depth device"):
         mm.DepthCamera("no-such-device")

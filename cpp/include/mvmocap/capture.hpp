@@ -58,6 +58,8 @@ class DepthCamera {
   void start_recording(const std::string& path);
   void stop_recording();
   const std::string& uri() const;
+  /// For an .oni recording: the number of depth frames in it; -1 for a live device.
+  int recorded_frames() const;
 
  private:
   struct Impl;
