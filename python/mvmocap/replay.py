@@ -18,22 +18,10 @@ __all__ = ["load_tracks", "replay"]
 
 def _from_recording(path: Path) -> list[SkeletonTrack]:
     rec = read_recording(path)
-    tracks = []
-    for sensor in sorted({f.sensor_id for f in rec.frames} - {FUSED_SENSOR_ID}):
-        frames = [f for f in rec.frames if f.sensor_id == sensor]
-        b = max(f.positions.shape[0] for f in frames)
-        n = frames[0].positions.shape[1]
-        ids = np.full((len(frames), b), -1, dtype=np.int64)
-        pos = np.full((len(frames), b, n, 3), np.nan)
-        st = np.zeros((len(frames), b, n), dtype=np.uint8)
-        for i, f in enumerate(frames):
-            k = f.positions.shape[0]
-            ids[i, :k], pos[i, :k], st[i, :k] = f.body_ids.astype(np.int64), f.positions, f.states
-        times = np.array([f.timestamp_us for f in frames], dtype=np.int64)
-        tracks.append(SkeletonTrack(times, ids, pos, st, sensor))
-    if not tracks:
+    sensors = sorted({f.sensor_id for f in rec.frames} - {FUSED_SENSOR_ID})
+    if not sensors:
         raise ValueError(f"{path}: the recording holds no sensor frames (only fused ones?)")
-    return tracks
+    return [SkeletonTrack(*rec.stack(sensor), sensor_id=sensor) for sensor in sensors]
 
 
 def load_tracks(paths: Sequence[str | Path], model=None) -> list[SkeletonTrack]:

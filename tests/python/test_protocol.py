@@ -152,3 +152,21 @@ def test_ntu_reader_names_the_bad_line(tmp_path):
     (tmp_path / "x.skeleton").write_text("1\n1\n123 0 0 0 0 0 0 0 0 2\n25\n0.1 0.2\n")
     with pytest.raises(ValueError, match=r"x.skeleton:5"):
         formats.read_ntu_skeleton(tmp_path / "x.skeleton")
+
+
+def test_replay_reads_the_sensor_frames_of_a_recording(tmp_path, standing):
+    from mvmocap.replay import load_tracks
+
+    path = tmp_path / "two.rec"
+    with mm.RecordingWriter(str(path)) as w:
+        for f in range(5):
+            for s in (3, 8):
+                bodies = 1 + (f + s) % 2
+                w.append(mm.encode_frame(s, f, 1000 * f, np.repeat(standing[None], bodies, 0), tracked(bodies, 25)), f)
+            w.append(mm.encode_frame(mm.FUSED_SENSOR_ID, f, 1000 * f, standing[None], tracked(1, 25)), f)
+    tracks = load_tracks([path])
+    assert [t.sensor_id for t in tracks] == [3, 8]
+    assert tracks[0].positions.shape == (5, 2, 25, 3) and tracks[0].times_us[-1] == 4000
+    assert (tracks[0].body_ids[1] == [0, -1]).all()  # padded where a frame has one body
+    with pytest.raises(ValueError, match="no such file"):
+        load_tracks([tmp_path / "missing.rec"])
