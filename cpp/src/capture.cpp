@@ -5,7 +5,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <chrono>
 #include <mutex>
 #include <thread>
@@ -19,12 +18,7 @@ constexpr double kPi = 3.14159265358979323846;
 void initialise() {
   static std::once_flag once;
   static openni::Status status = openni::STATUS_OK;
-  std::call_once(once, [] {
-    status = openni::OpenNI::initialize();
-    // Stop OpenNI2's driver threads before the process tears down its libraries: left running,
-    // the file player's thread can crash a process at exit.
-    if (status == openni::STATUS_OK) std::atexit([] { openni::OpenNI::shutdown(); });
-  });
+  std::call_once(once, [] { status = openni::OpenNI::initialize(); });
   if (status != openni::STATUS_OK)
     throw std::runtime_error(std::string("OpenNI2 could not be initialised: ") + openni::OpenNI::getExtendedError());
 }
@@ -107,6 +101,14 @@ DepthCamera::DepthCamera(const std::string& uri) : impl_(std::make_unique<Impl>(
   }
   if (impl_->stream.start() != openni::STATUS_OK)
     throw std::runtime_error("cannot start the depth stream of '" + uri + "': " + last_error());
+  // A live stream is only handed out once it delivers: this also lets a driver's thread settle
+  // before anything could close it again (OpenNI2's Dummy driver crashes when closed at once).
+  if (!impl_->device.isFile()) {
+    openni::VideoStream* streams[] = {&impl_->stream};
+    int ready = -1;
+    if (openni::OpenNI::waitForAnyStream(streams, 1, &ready, 3000) != openni::STATUS_OK)
+      throw std::runtime_error("depth device '" + uri + "' opened but sends no frames: " + last_error());
+  }
 }
 
 DepthCamera::~DepthCamera() {
