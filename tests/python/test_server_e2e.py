@@ -3,9 +3,7 @@
 Streams run at 60 Hz for about a second each; every test is bounded in frames and time.
 """
 
-import os
 import signal
-import socket
 import struct
 import subprocess
 import sys
@@ -18,7 +16,7 @@ import pytest
 import mvmocap as mm
 from mvmocap import synthetic
 
-from conftest import random_rotation, tracked
+from conftest import tracked
 
 FPS = 60.0
 # A generous wait for late sensors: a test client stalled by a busy machine must not split a frame.
