@@ -39,6 +39,8 @@ options:
   --max-wait MS             how long a frame waits for a late sensor (default 30)
   --sensor-timeout SECONDS  a silent sensor leaves fusion after this (default 1)
   --association-distance M  bodies closer than this are the same person (default 0.5)
+  --max-sensors N           keep state for at most N sensors (default 64); datagrams of
+                            further sensor ids are dropped and counted
   --spin                    poll without sleeping: the lowest latency (no wake-up delay of a
                             sleeping thread), at the cost of one busy core
   --config FILE             a JSON object with any of these options (keys as above without
@@ -84,6 +86,7 @@ void apply(Settings& s, const std::string& key, const std::string& value) {
   else if (key == "max-wait") o.max_wait_ms = number("--" + key, value);
   else if (key == "sensor-timeout") o.sensor_timeout_s = number("--" + key, value);
   else if (key == "association-distance") o.association_distance_m = number("--" + key, value);
+  else if (key == "max-sensors") o.max_sensors = static_cast<int>(number("--" + key, value));
   else if (key == "spin") {
     if (value != "true" && value != "false") throw Usage("spin: true or false");
     o.spin = value == "true";

@@ -163,6 +163,7 @@ void ServerOptions::validate() const {
   positive(sensor_timeout_s, "sensor_timeout");
   positive(association_distance_m, "association_distance");
   positive(offset_window_s, "offset_window");
+  if (max_sensors < 1 || max_sensors > 65535) throw std::invalid_argument("max_sensors must be 1..65535");
   if (!(std::isfinite(stats_interval_s) && stats_interval_s >= 0.0))
     throw std::invalid_argument("stats_interval must be finite and >= 0");
   if (method_needs_profile(method) && !profile)
@@ -175,6 +176,7 @@ std::string ServerStats::to_json() const {
   doc["fused_frames"] = fused_frames;
   doc["fused_bodies"] = fused_bodies;
   doc["malformed_unattributed"] = malformed_unattributed;
+  doc["over_sensor_limit"] = over_sensor_limit;
   doc["latency_us"] = {{"p50", latency_p50_us}, {"p99", latency_p99_us}, {"max", latency_max_us}};
   nlohmann::json list = nlohmann::json::array();
   for (const auto& s : sensors)
@@ -223,7 +225,7 @@ struct Server::Impl {
   std::vector<Track> tracks;
   std::uint64_t next_track_id = 1;
   std::uint32_t fused_sequence = 0;
-  std::uint64_t malformed_unattributed = 0, fused_frames = 0, fused_bodies = 0;
+  std::uint64_t malformed_unattributed = 0, over_sensor_limit = 0, fused_frames = 0, fused_bodies = 0;
   std::vector<double> latencies;  // ring of the last ones
   std::size_t latency_next = 0;
   double latency_max = 0.0;
@@ -319,6 +321,12 @@ struct Server::Impl {
     const int id = scratch.sensor_id;
     if (id == protocol::kFusedSensorId) {  // a fused frame (a loop in the set-up?): not a sensor
       ++malformed_unattributed;
+      return;
+    }
+    if (!sensors.count(id) && static_cast<int>(sensors.size()) >= opt.max_sensors) {
+      if (over_sensor_limit++ == 0)
+        log("sensor " + std::to_string(id) + " ignored: already " + std::to_string(opt.max_sensors) +
+            " sensors (--max-sensors); further ones are only counted");
       return;
     }
     auto [it, fresh] = sensors.try_emplace(id);
@@ -602,6 +610,7 @@ struct Server::Impl {
     ServerStats st;
     for (const auto& [id, s] : sensors) st.sensors.push_back(s.stats);
     st.malformed_unattributed = malformed_unattributed;
+    st.over_sensor_limit = over_sensor_limit;
     st.fused_frames = fused_frames;
     st.fused_bodies = fused_bodies;
     st.latency_p50_us = percentile(latencies, 0.5);

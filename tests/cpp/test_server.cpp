@@ -201,3 +201,13 @@ TEST(Server, OptionsAreChecked) {
   o.max_wait_ms = -1;
   EXPECT_THROW(Server s(o), std::invalid_argument);
 }
+
+TEST(Server, MadeUpSensorIdsCannotGrowItWithoutBound) {
+  ServerOptions o = Harness::make_options();
+  o.max_sensors = 4;
+  Harness h(o);
+  for (int id = 0; id < 200; ++id) h.deliver(datagram(id, 0, 0, 0.0), 100 + id);
+  const ServerStats st = h.server.stats();
+  EXPECT_EQ(st.sensors.size(), 4u);
+  EXPECT_EQ(st.over_sensor_limit, 196u);
+}

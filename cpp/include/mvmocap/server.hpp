@@ -34,6 +34,9 @@ struct ServerOptions {
   double sensor_timeout_s = 1.0;        ///< a silent sensor leaves fusion after this
   double association_distance_m = 0.5;  ///< bodies closer than this are one person
   double offset_window_s = 10.0;        ///< clock offsets: minimum delay over this window
+  /// Sensors the server keeps state for; datagrams of further sensor ids are dropped and counted
+  /// (a flood of made-up ids cannot grow the server without bound).
+  int max_sensors = 64;
   /// Poll the socket without sleeping: lowest latency (no wake-up delay), one core kept busy.
   bool spin = false;
   /// Throws std::invalid_argument naming the bad option.
@@ -51,6 +54,7 @@ struct SensorStats {
 struct ServerStats {
   std::vector<SensorStats> sensors;
   std::uint64_t malformed_unattributed = 0;  ///< bad datagrams whose sensor id could not be read
+  std::uint64_t over_sensor_limit = 0;       ///< datagrams of sensors past max_sensors
   std::uint64_t fused_frames = 0, fused_bodies = 0;
   double latency_p50_us = 0.0, latency_p99_us = 0.0, latency_max_us = 0.0;  ///< last contributing datagram in -> fused out
   std::string to_json() const;
