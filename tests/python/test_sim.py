@@ -1,0 +1,91 @@
+"""The virtual Kinect v2 sensors' visibility and state logic, on hand-made poses."""
+
+import numpy as np
+
+import mvmocap as mm
+from mvmocap import sim, synthetic
+
+
+def standing(frames=20):
+    """A person standing at the origin facing -Z (right side at +X), (F, 25, 3)."""
+    return np.repeat(synthetic.place(synthetic.pose(), position=(0.0, 0.95, 0.0))[None], frames, axis=0)
+
+
+def quiet(sensor):
+    """No random failures, so that only the geometry decides."""
+    sensor.drop_probability = sensor.lost_probability = 0.0
+    sensor.bone_jitter = 0.0
+    return sensor
+
+
+def sensor_at(position, target=(0.0, 0.9, 0.0), sensor_id=0):
+    return quiet(sim.VirtualSensor(sim._look_at(np.asarray(position, float), target), sensor_id=sensor_id))
+
+
+def test_a_sensor_in_front_tracks_everything_in_its_own_camera_space(model):
+    truth = standing()
+    front = sensor_at((0.0, 1.0, -2.5))
+    out = sim.simulate(truth, [front])[0]
+    assert (out.states == 2).mean() > 0.9 and not out.mirrored.any()
+    # Reported in the sensor's camera space: back to the world, within the noise.
+    world = front.pose.apply(out.positions.reshape(-1, 3)).reshape(out.positions.shape)
+    ok = out.states > 0
+    assert np.median(np.linalg.norm(world - truth, axis=-1)[ok]) < 0.03
+    # Kinect camera space: the person's right hand is on the sensor's left (+x) when facing it.
+    right_hand = out.positions[:, model.index("HandRight"), 0]
+    assert np.all(right_hand > 0)
+
+
+def test_a_sensor_behind_reports_a_mirrored_skeleton(model):
+    truth = standing()
+    behind = sensor_at((0.0, 1.0, 2.5))
+    out = sim.simulate(truth, [behind])[0]
+    assert out.mirrored.all() and (out.states == 2).all()
+    world = behind.pose.apply(out.positions.reshape(-1, 3)).reshape(out.positions.shape)
+    # Left and right swapped: its "HandLeft" is where the right hand is.
+    d = np.linalg.norm(world[:, model.index("HandLeft")] - truth[:, model.index("HandRight")], axis=-1)
+    assert np.median(d) < 0.05
+
+
+def test_field_of_view_and_range(model):
+    truth = standing()
+    away = sensor_at((0.0, 1.0, -2.5), target=(0.0, 0.9, -6.0))
+    far = sensor_at((0.0, 1.0, -6.0))
+    for out in sim.simulate(truth, [away, far]):
+        assert (out.states == 0).all() and np.isnan(out.positions).all()
+    close = sensor_at((0.0, 1.0, -1.0))  # the head and the feet fall outside the view
+    states = sim.simulate(truth, [close])[0].states
+    assert states[:, model.index("SpineMid")].all() and not states[:, model.index("FootLeft")].any()
+
+
+def test_a_table_hides_the_legs_from_one_sensor(model):
+    truth = standing()
+    table = sim.Occluder((-0.6, 0.0, -1.0), (0.6, 0.75, -0.5))
+    front, side = sensor_at((0.0, 1.0, -2.5), sensor_id=0), sensor_at((2.5, 1.0, 0.0), sensor_id=1)
+    out_front, out_side = sim.simulate(truth, [front, side], occluders=[table])
+    legs = [model.index(j) for j in ("KneeLeft", "AnkleLeft", "FootLeft", "KneeRight", "AnkleRight", "FootRight")]
+    assert (out_front.states[:, legs] == 1).all()  # hidden, guessed: Inferred
+    assert (out_front.states[:, model.index("SpineShoulder")] == 2).all()
+    assert (out_side.states[:, legs] > 0).all()
+    # Guessed legs come out too long.
+    shin = np.linalg.norm(out_front.positions[:, model.index("AnkleLeft")] - out_front.positions[:, model.index("KneeLeft")], axis=-1)
+    true_shin = np.linalg.norm(truth[0, model.index("AnkleLeft")] - truth[0, model.index("KneeLeft")])
+    assert np.median(shin) > 1.1 * true_shin
+
+
+def test_clocks_failures_and_determinism():
+    truth = standing(300)
+    sensors = sim.ring_of_sensors(3, seed=1)
+    a = sim.simulate(truth, sensors, seed=5)
+    b = sim.simulate(truth, sensors, seed=5)
+    c = sim.simulate(truth, sensors, seed=6)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.positions, y.positions)
+        np.testing.assert_array_equal(x.timestamps_us, y.timestamps_us)
+    assert not np.array_equal(a[0].states, c[0].states) or not np.allclose(a[0].positions, c[0].positions, equal_nan=True)
+    offsets = [o.timestamps_us[0] - a[0].timestamps_us[0] for o in a]
+    assert len({round(x / 1e5) for x in offsets}) == 3  # clocks seconds apart
+    for o in a:
+        assert np.all(np.diff(o.timestamps_us) > 20_000)  # 30 Hz with jitter, still in order
+        assert 0.95 < o.sent.mean() < 1.0  # about 1 % dropped
+        assert 0.0 < (o.states == 0).mean() < 0.1
