@@ -18,7 +18,7 @@ and reports the body in its own camera space with Kinect-like errors:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

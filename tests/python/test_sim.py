@@ -2,7 +2,6 @@
 
 import numpy as np
 
-import mvmocap as mm
 from mvmocap import sim, synthetic
 
 
