@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
+from mvmocap import evaluate
 
-LEG_BONES = (("HipRight", "KneeRight"), ("KneeRight", "AnkleRight"))
 
 
 def bundled_scene() -> Path:
@@ -44,15 +44,6 @@ def model_of(scene: dict) -> mm.SkeletonModel:
     return mm.SkeletonModel.builtin(name)
 
 
-def bone_error_mm(fused: np.ndarray, model: mm.SkeletonModel, profile: mm.BodyProfile, bones) -> float:
-    """Mean |fused length - profile length| over frames and the given (parent, child) bones, mm."""
-    errors = []
-    for parent, child in bones:
-        lengths = np.linalg.norm(fused[:, child] - fused[:, parent], axis=-1)
-        errors.append(np.abs(lengths - profile.bone_lengths[child]))
-    return float(np.nanmean(np.concatenate(errors)) * 1000.0)
-
-
 def cmd_fuse(args) -> int:
     path = Path(args.scene) if args.scene else bundled_scene()
     scene = load_scene(path)
@@ -69,7 +60,7 @@ def cmd_fuse(args) -> int:
     for m in methods:
         if m not in mm.methods():
             raise CliError(f"--methods: unknown method '{m}' (known: {', '.join(mm.methods())})")
-    leg = [(model.index(a), model.index(b)) for a, b in LEG_BONES] if model.name == "kinect_v2" else model.bones
+    leg = evaluate.LEG_BONES if model.name == "kinect_v2" else model.bones
     truth = scene.get("truth")
     results, fused_out = {}, {}
     for method in methods:
@@ -87,10 +78,10 @@ def cmd_fuse(args) -> int:
         fused_out[method] = out.positions
         row = {"tracked_fraction": float(np.mean(out.states > 0))}
         if truth is not None:
-            row["mpjpe_mm"] = float(np.nanmean(np.linalg.norm(out.positions - truth, axis=-1)) * 1000.0)
+            row["mpjpe_mm"] = evaluate.mpjpe_mm(out.positions, truth)
         if profile is not None:
-            row["leg_bone_error_mm"] = bone_error_mm(out.positions, model, profile, leg)
-            row["bone_error_mm"] = bone_error_mm(out.positions, model, profile, model.bones)
+            row["leg_bone_error_mm"] = evaluate.bone_error_mm(out.positions, model, profile, leg)
+            row["bone_error_mm"] = evaluate.bone_error_mm(out.positions, model, profile)
         results[method] = row
     report = {"scene": str(path) if args.scene else "bundled sample scene", "frames": int(positions.shape[0]), "sensors": int(positions.shape[1]),
               "methods": results}

@@ -1,0 +1,47 @@
+"""Measures of fused sequences, checked by hand and on a simulated scene."""
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+from mvmocap import evaluate, sim, synthetic
+
+
+def test_measures_by_hand(model, standing, profile):
+    truth = np.repeat(standing[None], 4, axis=0)
+    shifted = truth + [0.0, 0.003, 0.004]  # 5 mm everywhere
+    assert evaluate.mpjpe_mm(shifted, truth) == pytest.approx(5.0)
+    per_joint = evaluate.mpjpe_mm(shifted, truth, per_joint=True)
+    assert per_joint.shape == (25,) and np.allclose(per_joint, 5.0)
+    assert evaluate.bone_error_mm(truth, model, profile) == pytest.approx(0.0, abs=1e-9)
+    long_shin = truth.copy()
+    long_shin[:, model.index("AnkleRight")] += [0.0, -0.02, 0.0]
+    long_shin[:, model.index("FootRight")] += [0.0, -0.02, 0.0]
+    bones = evaluate.bone_error_mm(long_shin, model, profile, per_bone=True)
+    assert bones[("KneeRight", "AnkleRight")][0] == pytest.approx(20.0, abs=0.5)
+    assert evaluate.bone_error_mm(long_shin, model, profile, evaluate.LEG_BONES) == pytest.approx(10.0, abs=0.3)
+    # A joint moving with constant acceleration a: jitter = |a|.
+    t = np.arange(10) / 30.0
+    track = np.zeros((10, 25, 3))
+    track[:, :, 0] = 0.5 * 2.0 * t[:, None] ** 2  # 2 m/s^2
+    assert evaluate.jitter_mm_s2(track, 30.0) == pytest.approx(2000.0)
+    two = np.stack([truth, shifted], axis=1)
+    assert evaluate.disagreement_mm(two, np.full((4, 2, 25), 2)) == pytest.approx(5.0)
+
+
+def test_compare_methods_on_a_simulated_scene(model, profile):
+    walk = synthetic.walking(90)
+    table = sim.Occluder((-0.6, 0.0, -1.3), (0.6, 0.75, -0.9))
+    sensors = sim.ring_of_sensors(3, radius=2.5)
+    out = sim.simulate(walk, sensors, occluders=[table], seed=3)
+    world = np.stack([o.sensor.pose.apply(np.nan_to_num(o.positions).reshape(-1, 3)).reshape(o.positions.shape)
+                      for o in out], axis=1)
+    states = np.stack([o.states for o in out], axis=1)
+    rows = evaluate.compare_methods(world, states, model, profile, truth=walk,
+                                    methods=["average", "state", "physical"])
+    assert set(rows) == {"average", "state", "physical", "sensor 0", "sensor 1", "sensor 2"}
+    for row in rows.values():
+        assert row["mpjpe_mm"] > 0 and row["jitter_mm_s2"] > 0 and 0 < row["tracked_fraction"] <= 1
+    # Fusing three views beats the view whose legs the table hides (the middle one).
+    assert rows["state"]["mpjpe_mm"] < rows["sensor 1"]["mpjpe_mm"]
+    assert rows["physical"]["leg_bone_error_mm"] < rows["sensor 1"]["leg_bone_error_mm"]
