@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-import mvmocap as mm
 from mvmocap import evaluate, sim, synthetic
 
 
