@@ -270,6 +270,19 @@ def cmd_calibrate(args) -> int:
     return 0
 
 
+def cmd_demo(args) -> int:
+    from . import demo
+
+    result = demo.run(args.clip, args.sensors, args.seed, args.out, quiet=args.json, speed=args.speed,
+                      frames=args.frames)
+    if args.json:
+        demo.print_table(result, sys.stderr)
+        print(json.dumps({k: result[k] for k in ("methods", "frames", "runtime_s", "outputs")}, indent=2))
+    else:
+        demo.print_table(result)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mvmocap",
@@ -327,6 +340,24 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--model", default="kinect_v2", help="skeleton model of CSV files (name or JSON file)")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.set_defaults(func=cmd_replay)
+
+    dem = sub.add_parser(
+        "demo", help="the whole system on a bundled mocap clip: virtual sensors, calibration, server, comparison",
+        description="Builds a scene of virtual Kinect v2 sensors around a CMU motion capture clip (a table hides "
+                    "the legs from one of them), measures the body profile from the standing start, calibrates "
+                    "the sensors from their skeletons, starts the native server, streams the sensors to it over "
+                    "UDP on 127.0.0.1, and compares every fusion method and each sensor alone with the truth. "
+                    "Writes the rig, the profile, the recording, the plots and result.json into --out.",
+        epilog="Example: mvmocap demo --sensors 4 --seed 2 --out demo-out",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    dem.add_argument("--clip", help="a CMU BVH clip (default: the bundled walk, cmu_131_01)")
+    dem.add_argument("--sensors", type=int, default=3, help="virtual sensors")
+    dem.add_argument("--seed", type=int, default=0, help="for the sensors' noise, failures and clocks")
+    dem.add_argument("--out", default="mvmocap-demo", help="output folder")
+    dem.add_argument("--speed", type=float, default=1.0, help="streaming speed, x real time")
+    dem.add_argument("--frames", type=int, help="use only the clip's first N frames (30 Hz)")
+    dem.add_argument("--json", action="store_true", help="print one JSON object (the table goes to stderr)")
+    dem.set_defaults(func=cmd_demo)
 
     cap = sub.add_parser(
         "capture", help="a point cloud from a depth sensor (OpenNI2), an .oni recording or a depth image",

@@ -32,12 +32,13 @@ def bone_error_mm(positions: np.ndarray, model, profile, bones=None, per_bone: b
     for parent, child in bones:
         lengths = np.linalg.norm(positions[:, child] - positions[:, parent], axis=-1)
         e = np.abs(lengths - profile.bone_lengths[child]) * 1000.0
-        with np.errstate(all="ignore"):
-            out[(model.joint_names[parent], model.joint_names[child])] = (float(np.nanmean(e)),
-                                                                           float(np.nanstd(lengths) * 1000.0))
+        ok = np.isfinite(e)
+        out[(model.joint_names[parent], model.joint_names[child])] = (
+            float(e[ok].mean()) if ok.any() else float("nan"), float(lengths[ok].std() * 1000.0) if ok.any() else float("nan"))
     if per_bone:
         return out
-    return float(np.nanmean([m for m, _ in out.values()]))
+    means = [m for m, _ in out.values() if np.isfinite(m)]
+    return float(np.mean(means)) if means else float("nan")
 
 
 def jitter_mm_s2(positions: np.ndarray, fps: float) -> float:

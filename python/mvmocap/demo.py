@@ -1,0 +1,214 @@
+"""`mvmocap demo`: the whole system on real optical motion capture, without a single Kinect.
+
+A CMU clip (ground truth) is seen by K virtual Kinect v2 sensors around the walk, a table hiding
+the legs from one of them; the body profile is measured from the standing start as one sensor sees
+it; the sensors are calibrated from their skeletons; the native server is started and the sensors
+stream to it over UDP on 127.0.0.1; the fused frames come back; every fusion method (in process, on
+the same calibrated inputs) and each sensor alone are compared against the truth.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import _core, evaluate, mocap, sim
+from .net import SensorClient, Server
+
+FPS = 30.0
+
+
+def _progress(done: int, total: int, label: str, quiet: bool) -> None:
+    width = 30
+    filled = width * done // max(total, 1)
+    if quiet or (filled == width * (done - 1) // max(total, 1) and done < total):
+        return  # redrawn only when the bar grows
+    print(f"\r{label:<28}[{'#' * filled}{'.' * (width - filled)}] {done}/{total}", end="", file=sys.stderr,
+          flush=True)
+    if done >= total:
+        print(file=sys.stderr)
+
+
+def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None):
+    """Truth (F, 25, 3) at 30 Hz centred on the walk, the virtual sensors, the table, their outputs."""
+    bvh = mocap.read_bvh(clip)
+    step = max(1, int(round(1.0 / (bvh.frame_time * FPS))))
+    truth = mocap.cmu_to_kinect(bvh)[::step][:frames]
+    centre = truth[:, 0].mean(axis=0)
+    truth = truth - [centre[0], 0.0, centre[2]]
+    # The CMU subject walks and faces along +Z: the sensors stand on that side, on a 150 degree arc.
+    rig = sim.ring_of_sensors(sensors, radius=2.8, yaw_deg=180.0, arc_deg=150.0 if sensors > 1 else 0.0, seed=seed)
+    target = rig[len(rig) // 2].pose.translation
+    c = target * 0.55  # a table between the middle sensor and the person
+    table = sim.Occluder((c[0] - 0.6, 0.0, c[2] - 0.3), (c[0] + 0.6, 0.75, c[2] + 0.3))
+    outputs = sim.simulate(truth, rig, fps=FPS, occluders=[table], seed=seed)
+    return truth, rig, table, outputs
+
+
+def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | None = None, quiet: bool = False,
+        speed: float = 1.0, method: str = "physical", frames: int | None = None) -> dict:
+    started = time.monotonic()
+    clip = Path(clip) if clip else mocap.bundled_clip("cmu_131_01")
+    out = Path(out) if out else Path("mvmocap-demo")
+    out.mkdir(parents=True, exist_ok=True)
+    if sensors < 2:
+        raise ValueError("--sensors: fusion needs at least 2")
+    if not speed > 0:
+        raise ValueError("--speed: must be > 0")
+    if frames is not None and frames < 60:
+        raise ValueError("--frames: at least 60 (the profile takes the first 30, the plots 50 more)")
+    model = _core.kinect_v2()
+    truth, rig, _, outputs = build_scene(clip, sensors, seed, frames)
+    frames = len(truth)
+
+    # 1. The body profile from the standing start (the first second), as sensor 0 sees it.
+    first = outputs[0]
+    profile = _core.BodyProfile.measure(np.nan_to_num(first.positions[:30]), first.states[:30], model,
+                                        min_frames=10, allow_partial=True)
+    profile.save(str(out / "profile.json"))
+
+    # 2. Calibration from skeletons: every sensor into sensor 0's frame (the world).
+    poses = {0: _core.Transform()}
+    calibration = {}
+    for o in outputs[1:]:
+        t = _core.calibrate_from_skeletons(np.nan_to_num(first.positions), first.states,
+                                           np.nan_to_num(o.positions), o.states)
+        poses[o.sensor.sensor_id] = t
+        true_pose = first.sensor.pose.inverse() @ o.sensor.pose
+        error = true_pose.inverse() @ t
+        calibration[o.sensor.sensor_id] = {
+            "rms_m": float(t.rms), "used": int(t.num_inliers),
+            "error_deg": float(np.degrees(np.arccos(np.clip((np.trace(error.rotation) - 1) / 2, -1, 1)))),
+            "error_m": float(np.linalg.norm(error.translation))}
+    rig_file = out / "rig.json"
+    _core.Rig(poses, reference=0).save(str(rig_file))
+    truth_world = first.sensor.pose.inverse().apply(truth.reshape(-1, 3)).reshape(truth.shape)
+
+    # 3. The live system: the native server, one UDP client per sensor, in real time (x speed).
+    recording = out / "demo.rec"
+    if recording.exists():
+        recording.unlink()
+    with Server(rig=str(rig_file), profile=str(out / "profile.json"), method=method, record=str(recording),
+                extra=["--sensor-timeout", "2"]) as server:
+        clients = [SensorClient(*server.address, sensor_id=o.sensor.sensor_id) for o in outputs]
+        t0 = time.monotonic()
+        for f in range(frames):
+            for o, client in zip(outputs, clients):
+                if o.sent[f]:
+                    client.sequence = f
+                    keep = o.states[f] > 0
+                    # The sensor's clock, its time scaled as the stream is (faster than real time).
+                    stamp = o.timestamps_us[0] + (o.timestamps_us[f] - o.timestamps_us[0]) / speed
+                    client.send(np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None],
+                                timestamp_us=int(stamp))
+            _progress(f + 1, frames, "streaming to the server", quiet)
+            time.sleep(max(0.0, t0 + (f + 1) / (FPS * speed) - time.monotonic()))
+        fused = list(server.frames(timeout=1.0))
+        for c in clients:
+            c.close()
+    stats = server.stats or {}
+
+    # 4. What the server sent, frame by frame (its timestamps are capture times on its clock).
+    live = np.full((frames, 25, 3), np.nan)
+    if fused:
+        t_first = fused[0].timestamp_us
+        for fr in fused:
+            i = int(round((fr.timestamp_us - t_first) * FPS * speed / 1e6))
+            if 0 <= i < frames and fr.positions.shape[0] > 0:
+                live[i] = fr.positions[0]
+
+    # 5. Every method in process on the same calibrated inputs, and each sensor alone.
+    world = np.zeros((frames, sensors, 25, 3))
+    states = np.zeros((frames, sensors, 25), dtype=np.uint8)
+    for k, o in enumerate(outputs):
+        st = np.where(o.sent[:, None], o.states, 0).astype(np.uint8)
+        world[:, k] = poses[o.sensor.sensor_id].apply(np.nan_to_num(o.positions).reshape(-1, 3)).reshape(frames, 25, 3)
+        world[:, k][st == 0] = 0.0
+        states[:, k] = st
+    sensor_positions = np.array([poses[o.sensor.sensor_id].translation for o in outputs])
+    rows = evaluate.compare_methods(world, states, model, profile, truth_world, fps=FPS,
+                                    sensor_positions=sensor_positions)
+    rows[f"server ({method}, live)"] = {
+        "mpjpe_mm": evaluate.mpjpe_mm(live, truth_world),
+        "leg_bone_error_mm": evaluate.bone_error_mm(live, model, profile, evaluate.LEG_BONES),
+        "jitter_mm_s2": evaluate.jitter_mm_s2(live, FPS),
+        "tracked_fraction": float(np.mean(np.isfinite(live[..., 0])))}
+    plots = _plots(out, world, states, model, profile, truth_world, rows, sensor_positions)
+    result = {
+        "methods": {name: {k: row[k] for k in ("mpjpe_mm", "leg_bone_error_mm", "jitter_mm_s2") if k in row}
+                    for name, row in rows.items()},
+        "frames": frames, "sensors": sensors, "clip": str(clip), "fused_frames_received": len(fused),
+        "calibration": calibration, "server": {k: stats.get(k) for k in ("fused_frames", "latency_us")},
+        "runtime_s": round(time.monotonic() - started, 2),
+        "outputs": [str(p) for p in (rig_file, out / "profile.json", recording, *plots)],
+    }
+    (out / "result.json").write_text(json.dumps(result, indent=2))
+    result["outputs"].append(str(out / "result.json"))
+    return result
+
+
+def _plots(out: Path, world, states, model, profile, truth, rows, sensor_positions) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    methods = [m for m in ("state", "bone_length", "physical") if m in rows]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True)
+    span = slice(min(60, len(world) - 50), min(60, len(world) - 50) + 50)  # 50 frames of walking
+    for ax, (a, b) in zip(axes, evaluate.LEG_BONES):
+        ia, ib = model.index(a), model.index(b)
+        for m in methods:
+            fused = _core.Fuser(model, profile if _core.method_needs_profile(m) else None, m).fuse_batch(
+                world[span], states[span]).positions
+            ax.plot(np.linalg.norm(fused[:, ib] - fused[:, ia], axis=-1) * 100, label=m)
+        ax.axhline(profile.bone_lengths[ib] * 100, color="k", linestyle="--", label="pre-measured")
+        ax.set_title(f"{a} - {b}")
+        ax.set_xlabel("frame")
+        ax.set_ylabel("length (cm)")
+    axes[0].legend()
+    fig.suptitle("Fused leg bone lengths (cf. the paper's Fig. 10)")
+    fig.tight_layout()
+    paths.append(out / "fig10_leg_bones.png")
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+
+    names = [m for m in rows if not m.startswith("server")]
+    fig, ax = plt.subplots(figsize=(13, 4.5))
+    width = 0.8 / len(names)
+    for i, m in enumerate(names):
+        kwargs = {}
+        if m.startswith("sensor"):
+            p = np.where(states[:, int(m.split()[1]), :, None] > 0, world[:, int(m.split()[1])], np.nan)
+        else:
+            if m == "best_view":
+                kwargs["sensor_positions"] = sensor_positions
+            p = _core.Fuser(model, profile if _core.method_needs_profile(m) else None, m, **kwargs).fuse_batch(
+                world, states).positions
+        ax.bar(np.arange(25) + i * width, evaluate.mpjpe_mm(p, truth, per_joint=True), width, label=m)
+    ax.set_xticks(np.arange(25) + 0.4, model.joint_names, rotation=70, fontsize=8)
+    ax.set_ylabel("MPJPE (mm)")
+    ax.legend(fontsize=8, ncol=3)
+    fig.tight_layout()
+    paths.append(out / "mpjpe_per_joint.png")
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+    return paths
+
+
+def print_table(result: dict, stream=sys.stdout) -> None:
+    print(f"{result['clip']}: {result['frames']} frames, {result['sensors']} virtual sensors, "
+          f"{result['fused_frames_received']} fused frames from the server, {result['runtime_s']} s", file=stream)
+    print(f"{'method':<26}{'MPJPE mm':>10}{'leg bone err mm':>17}{'jitter mm/s^2':>15}", file=stream)
+    for name, row in result["methods"].items():
+        print(f"{name:<26}{row.get('mpjpe_mm', float('nan')):>10.1f}{row.get('leg_bone_error_mm', float('nan')):>17.1f}"
+              f"{row.get('jitter_mm_s2', float('nan')):>15.0f}", file=stream)
+    cal = ", ".join(f"sensor {k}: {v['error_deg']:.1f} deg {v['error_m'] * 100:.1f} cm"
+                    for k, v in result["calibration"].items())
+    print(f"calibration from skeletons (error against the truth): {cal}", file=stream)
+    print("outputs: " + ", ".join(result["outputs"]), file=stream)

@@ -1,0 +1,44 @@
+"""`mvmocap demo` end to end at reduced size, and its determinism."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+import mvmocap as mm
+from mvmocap import demo
+
+
+def test_the_demo_end_to_end(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "demo", "--frames", "90", "--speed", "2",
+                           "--out", str(tmp_path / "out"), "--json"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert set(result) == {"methods", "frames", "runtime_s", "outputs"} and result["frames"] == 90
+    assert "MPJPE" in done.stderr  # the table goes to stderr with --json
+    methods = result["methods"]
+    assert {"state", "bone_length", "physical", "sensor 0", "server (physical, live)"} <= set(methods)
+    for row in methods.values():
+        assert row["mpjpe_mm"] > 0 and row["jitter_mm_s2"] > 0
+    # What came back over UDP from the native server is the in-process fusion of the same inputs
+    # (to float32 on the wire; a frame the server fused without a late sensor would differ).
+    assert abs(methods["server (physical, live)"]["mpjpe_mm"] - methods["physical"]["mpjpe_mm"]) < 2.0
+    for path in result["outputs"]:
+        assert (tmp_path / "out").as_posix() in path
+    outputs = {p.rsplit("/", 1)[1] for p in result["outputs"]}
+    assert {"rig.json", "profile.json", "demo.rec", "fig10_leg_bones.png", "mpjpe_per_joint.png"} <= outputs
+    rec = mm.read_recording(tmp_path / "out" / "demo.rec")
+    assert rec.damage is None and (rec.sensor_ids == mm.FUSED_SENSOR_ID).sum() >= 85
+    assert mm.Rig.load(str(tmp_path / "out" / "rig.json")).poses.keys() == {0, 1, 2}
+
+
+def test_the_scene_is_determined_by_the_seed():
+    clip = mm.mocap.bundled_clip()
+    a = demo.build_scene(clip, 3, seed=4, frames=60)[3]
+    b = demo.build_scene(clip, 3, seed=4, frames=60)[3]
+    c = demo.build_scene(clip, 3, seed=5, frames=60)[3]
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.positions, y.positions)
+        np.testing.assert_array_equal(x.timestamps_us, y.timestamps_us)
+    assert not np.allclose(np.nan_to_num(a[0].positions), np.nan_to_num(c[0].positions))
