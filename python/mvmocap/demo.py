@@ -202,7 +202,7 @@ def _plots(out: Path, world, states, model, profile, truth, rows, sensor_positio
 
 
 def print_table(result: dict, stream=sys.stdout) -> None:
-    print(f"{result['clip']}: {result['frames']} frames, {result['sensors']} virtual sensors, "
+    print(f"{Path(result['clip']).name}: {result['frames']} frames, {result['sensors']} virtual sensors, "
           f"{result['fused_frames_received']} fused frames from the server, {result['runtime_s']} s", file=stream)
     print(f"{'method':<26}{'MPJPE mm':>10}{'leg bone err mm':>17}{'jitter mm/s^2':>15}", file=stream)
     for name, row in result["methods"].items():
