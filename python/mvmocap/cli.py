@@ -270,6 +270,52 @@ def cmd_calibrate(args) -> int:
     return 0
 
 
+def cmd_evaluate(args) -> int:
+    path = Path(args.source)
+    if not path.is_file():
+        raise CliError(f"not found: {path}")
+    if path.suffix.lower() == ".npz":  # a scene: every method and each sensor against the truth
+        scene = load_scene(path)
+        model = model_of(scene)
+        profile = (mm.BodyProfile.load(args.profile, model) if args.profile else
+                   mm.BodyProfile.measure(scene["standing_positions"].astype(np.float64), scene["standing_states"], model)
+                   if "standing_positions" in scene else None)
+        rows = evaluate.compare_methods(scene["positions"].astype(np.float64), scene["states"], model, profile,
+                                        truth=scene.get("truth"), fps=args.fps,
+                                        sensor_positions=scene.get("sensor_positions"))
+        report = {"source": str(path), "ground_truth": "truth" in scene, "methods": rows}
+    else:  # a recording: no ground truth; bone lengths against the profile, fused and per sensor
+        if not args.profile:
+            raise CliError("evaluating a recording needs --profile FILE (there is no ground truth in it)")
+        model = mm.kinect_v2()
+        profile = mm.BodyProfile.load(args.profile, model)
+        rec = mm.read_recording(path)
+        if rec.damage:
+            print(f"warning: {path}: {rec.damage}; evaluating the {len(rec.frames)} whole records", file=sys.stderr)
+        rows = {}
+        for sensor in sorted(set(rec.sensor_ids.tolist())):
+            _, _, positions, _ = rec.stack(sensor)
+            name = "fused" if sensor == mm.FUSED_SENSOR_ID else f"sensor {sensor}"
+            bones = evaluate.bone_error_mm(positions[:, 0], model, profile, per_bone=True)
+            legs = [bones[b] for b in evaluate.LEG_BONES]
+            rows[name] = {"frames": int(len(positions)),
+                          "bone_error_mm": float(np.nanmean([m for m, _ in bones.values()])),
+                          "leg_bone_error_mm": float(np.nanmean([m for m, _ in legs])),
+                          "leg_bone_spread_mm": float(np.nanmean([sd for _, sd in legs])),
+                          "jitter_mm_s2": evaluate.jitter_mm_s2(positions[:, 0], args.fps)}
+        report = {"source": str(path), "ground_truth": False, "methods": rows}
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    keys = [k for k in ("mpjpe_mm", "leg_bone_error_mm", "bone_error_mm", "leg_bone_spread_mm", "jitter_mm_s2",
+                        "tracked_fraction", "frames") if any(k in r for r in rows.values())]
+    print(f"{report['source']}: " + ("against the ground truth" if report["ground_truth"] else "no ground truth"))
+    print(f"{'':<14}" + "".join(f"{k:>20}" for k in keys))
+    for name, row in rows.items():
+        print(f"{name:<14}" + "".join(f"{row[k]:>20.2f}" if k in row else f"{'-':>20}" for k in keys))
+    return 0
+
+
 def cmd_demo(args) -> int:
     from . import demo
 
@@ -340,6 +386,20 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--model", default="kinect_v2", help="skeleton model of CSV files (name or JSON file)")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.set_defaults(func=cmd_replay)
+
+    ev = sub.add_parser(
+        "evaluate", help="measure fusion against ground truth (a scene) or without it (a recording)",
+        description="A scene (.npz, as for `mvmocap fuse`): every fusion method and each sensor alone against its "
+                    "truth: MPJPE, leg and all-bone length error against the profile, jitter. A recording (.rec): "
+                    "no ground truth, so the fused body's and each sensor's bone lengths against --profile (mean "
+                    "error and spread over time) and jitter.",
+        epilog="Example: mvmocap evaluate mvmocap-demo/demo.rec --profile mvmocap-demo/profile.json --json",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ev.add_argument("source", help="a scene .npz or a recording")
+    ev.add_argument("--profile", help="body profile JSON (a scene's standing phase otherwise)")
+    ev.add_argument("--fps", type=float, default=30.0, help="frame rate, for the jitter")
+    ev.add_argument("--json", action="store_true", help="print the result as JSON")
+    ev.set_defaults(func=cmd_evaluate)
 
     dem = sub.add_parser(
         "demo", help="the whole system on a bundled mocap clip: virtual sensors, calibration, server, comparison",

@@ -75,3 +75,20 @@ def test_bad_scene_file(tmp_path):
     np.savez(bad, positions=np.zeros((3, 25, 3)))
     r = run("fuse", str(bad))
     assert r.returncode == 2 and "'states'" in r.stderr
+
+
+def test_evaluate_a_scene_against_its_truth():
+    done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "evaluate", str(mm_sample()), "--json"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    rows = json.loads(done.stdout)["methods"]
+    assert {"state", "physical", "sensor 0", "sensor 1", "sensor 2"} <= set(rows)
+    # The table-occluded sensor alone is the worst at the legs; fusion with physical terms the best.
+    assert rows["sensor 2"]["leg_bone_error_mm"] > rows["physical"]["leg_bone_error_mm"]
+    assert rows["physical"]["mpjpe_mm"] < rows["state"]["mpjpe_mm"]
+
+
+def mm_sample():
+    from mvmocap.cli import bundled_scene
+
+    return bundled_scene()
