@@ -68,20 +68,27 @@ Parameters
 ----------
 model : SkeletonModel
 profile : BodyProfile, optional; required by 'bone_length' and 'physical'.
-method : 'average', 'state', 'bone_length', 'physical', 'best_view' or 'motion'.
+method : 'average', 'state', 'bone_length', 'physical', 'best_view', 'motion' or 'robust'.
 state_weights : weights of NotTracked, Inferred, Tracked (default 0, 0.3, 0.7).
 bone_kernel, bone_scale : g(|l_pre - l|), 'cauchy' with 0.03 m by default.
 rom_kernel, rom_scale_below_deg, rom_scale_above_deg : range-of-motion term past each bound.
 motion_scale : 'motion' only: metres per frame of the displacement kernel.
-sensor_positions : (K, 3) world-frame sensor positions; required by 'best_view'.
+sensor_positions : (K, 3) world-frame sensor positions; required by 'best_view' and 'robust'.
+outlier_distance : 'robust': with 3+ estimates of a joint, one no other comes within this (m) of is rejected.
+filter_min_cutoff_hz, filter_beta, frame_rate_hz : 'robust': its causal One Euro filter.
 )doc")
       .def(py::init([](const SkeletonModel& model, const py::object& profile, const std::string& method,
                        const py::object& state_weights, const std::string& bone_kernel, double bone_scale,
                        const std::string& rom_kernel, double rom_below, double rom_above, double motion_scale,
-                       const py::object& sensor_positions) {
+                       const py::object& sensor_positions, double outlier_distance, double filter_min_cutoff_hz,
+                       double filter_beta, double frame_rate_hz) {
              FuserOptions o;
              o.confidence = confidence_options(state_weights, bone_kernel, bone_scale, rom_kernel, rom_below, rom_above);
              o.motion_scale = motion_scale;
+             o.outlier_distance = outlier_distance;
+             o.filter_min_cutoff_hz = filter_min_cutoff_hz;
+             o.filter_beta = filter_beta;
+             o.frame_rate_hz = frame_rate_hz;
              if (!sensor_positions.is_none()) {
                DoubleArray sp = float_array(sensor_positions, "sensor_positions", {{{-1, 3}, "(K, 3)"}});
                for (py::ssize_t k = 0; k < sp.shape(0); ++k)
@@ -93,7 +100,8 @@ sensor_positions : (K, 3) world-frame sensor positions; required by 'best_view'.
            py::arg("state_weights") = std::vector<double>{0.0, 0.3, 0.7}, py::arg("bone_kernel") = "cauchy",
            py::arg("bone_scale") = 0.03, py::arg("rom_kernel") = "cauchy", py::arg("rom_scale_below_deg") = 10.0,
            py::arg("rom_scale_above_deg") = 10.0, py::arg("motion_scale") = 0.05,
-           py::arg("sensor_positions") = py::none())
+           py::arg("sensor_positions") = py::none(), py::arg("outlier_distance") = 0.15,
+           py::arg("filter_min_cutoff_hz") = 1.0, py::arg("filter_beta") = 20.0, py::arg("frame_rate_hz") = 30.0)
       .def_property_readonly("method", [](const Fuser& f) { return std::string(method_name(f.method())); })
       .def_property_readonly("model", &Fuser::model)
       .def_property_readonly("profile", [](const Fuser& f) -> py::object {

@@ -1,9 +1,12 @@
 #include "mvmocap/fusion.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 
 #include "body_frame.hpp"
 
@@ -20,6 +23,7 @@ constexpr MethodName kMethods[] = {
     {FusionMethod::Average, "average"},       {FusionMethod::State, "state"},
     {FusionMethod::BoneLength, "bone_length"}, {FusionMethod::Physical, "physical"},
     {FusionMethod::BestView, "best_view"},    {FusionMethod::Motion, "motion"},
+    {FusionMethod::Robust, "robust"},
 };
 
 std::string position_label(int f, int k, int n, bool batch) {
@@ -45,7 +49,7 @@ const char* method_name(FusionMethod method) {
 }
 
 bool method_needs_profile(FusionMethod method) {
-  return method == FusionMethod::BoneLength || method == FusionMethod::Physical;
+  return method == FusionMethod::BoneLength || method == FusionMethod::Physical || method == FusionMethod::Robust;
 }
 
 std::vector<std::string> method_names() {
@@ -61,20 +65,50 @@ Fuser::Fuser(SkeletonModel model, std::optional<BodyProfile> profile, FusionMeth
                                 "' needs a body profile (pre-measured bone lengths)");
   if (!(std::isfinite(options_.motion_scale) && options_.motion_scale > 0.0))
     throw std::invalid_argument("motion_scale must be finite and > 0");
-  if (method_ == FusionMethod::BestView && options_.sensor_positions.empty())
-    throw std::invalid_argument("sensor_positions: method 'best_view' needs each sensor's position in the world frame");
+  if ((method_ == FusionMethod::BestView || method_ == FusionMethod::Robust) && options_.sensor_positions.empty())
+    throw std::invalid_argument(std::string("sensor_positions: method '") + method_name(method_) +
+                                "' needs each sensor's position in the world frame");
+  auto positive = [](double v, const char* name) {
+    if (!(std::isfinite(v) && v > 0.0)) throw std::invalid_argument(std::string(name) + " must be finite and > 0");
+  };
+  positive(options_.outlier_distance, "outlier_distance");
+  positive(options_.filter_min_cutoff_hz, "filter_min_cutoff_hz");
+  positive(options_.frame_rate_hz, "frame_rate_hz");
+  if (!(std::isfinite(options_.filter_beta) && options_.filter_beta >= 0.0))
+    throw std::invalid_argument("filter_beta must be finite and >= 0");
   for (const auto& c : options_.sensor_positions)
     if (!c.allFinite()) throw std::invalid_argument("sensor_positions contains NaN or inf");
   const int n = confidence_.model().num_joints();
   term_.resize(n);
   accumulator_.resize(static_cast<std::size_t>(4) * n);
   best_state_.resize(n);
+  // Left/right counterparts by name ("HipLeft" <-> "HipRight", "SHOULDER_LEFT" <-> ...).
+  const auto& names = confidence_.model().joint_names();
+  mirror_.resize(n);
+  for (int j = 0; j < n; ++j) {
+    mirror_[j] = j;
+    std::string other = names[j];
+    for (auto [a, b] : {std::pair<const char*, const char*>{"Left", "Right"}, {"Right", "Left"}, {"LEFT", "RIGHT"},
+                        {"RIGHT", "LEFT"}}) {
+      const auto at = names[j].find(a);
+      if (at == std::string::npos) continue;
+      other = names[j].substr(0, at) + b + names[j].substr(at + std::strlen(a));
+      break;
+    }
+    for (int k = 0; k < n; ++k)
+      if (names[k] == other) mirror_[j] = k;
+  }
+  filter_x_.assign(static_cast<std::size_t>(3) * n, 0.0);
+  filter_dx_.assign(static_cast<std::size_t>(3) * n, 0.0);
+  filter_valid_.assign(n, 0);
 }
 
 void Fuser::reset() {
   previous_positions_.clear();
   previous_states_.clear();
   previous_sensors_ = -1;
+  std::fill(filter_valid_.begin(), filter_valid_.end(), 0);
+  previous_forward_.setZero();
 }
 
 void Fuser::validate(const SensorSkeletons& in, int num_frames, int first_frame) const {
@@ -82,7 +116,8 @@ void Fuser::validate(const SensorSkeletons& in, int num_frames, int first_frame)
   if (num_frames < 0) throw std::invalid_argument("number of frames must be >= 0");
   if (in.positions == nullptr || in.states == nullptr) throw std::invalid_argument("positions and states are required");
   const int k = in.sensors, n = confidence_.model().num_joints();
-  if (method_ == FusionMethod::BestView && static_cast<int>(options_.sensor_positions.size()) != k)
+  if ((method_ == FusionMethod::BestView || method_ == FusionMethod::Robust) &&
+      static_cast<int>(options_.sensor_positions.size()) != k)
     throw std::invalid_argument("positions: " + std::to_string(k) + " sensors, but sensor_positions gives " +
                                 std::to_string(options_.sensor_positions.size()));
   if (method_ == FusionMethod::Motion && previous_sensors_ >= 0 && previous_sensors_ != k)
@@ -191,6 +226,7 @@ void Fuser::compute_weights(const SensorSkeletons& in, double* raw) {
         for (int j = 0; j < n; ++j) w[j] = sw[st[j]] * term_[j];
         break;
       case FusionMethod::Physical:
+      case FusionMethod::Robust:
         confidence_.physical_term(p, st, term_.data());
         for (int j = 0; j < n; ++j) w[j] = sw[st[j]] * term_[j];
         break;
@@ -256,12 +292,14 @@ void accumulate_sensor(int n, double* __restrict w, const std::uint8_t* __restri
 
 }  // namespace
 
-void Fuser::fuse_unchecked(const SensorSkeletons& in, const FusedSkeletonView& out) {
+void Fuser::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView& out) {
+  const SensorSkeletons in = method_ == FusionMethod::Robust ? robust_unmirror(given) : given;
   const int k = in.sensors, n = confidence_.model().num_joints();
   const std::size_t kn = static_cast<std::size_t>(k) * n;
   if (raw_weights_.size() < kn) raw_weights_.resize(kn);
   double* raw = raw_weights_.data();
   compute_weights(in, raw);
+  if (method_ == FusionMethod::Robust) robust_reject_outliers(in, raw);
   // Eq. 2, accumulated sensor by sensor into W, W x, W y, W z (each N long).
   double* __restrict acc = accumulator_.data();
   std::uint8_t* __restrict best = best_state_.data();
@@ -289,6 +327,154 @@ void Fuser::fuse_unchecked(const SensorSkeletons& in, const FusedSkeletonView& o
       double* __restrict ow = out.weights + static_cast<std::size_t>(s) * n;
       for (int j = 0; j < n; ++j) ow[j] = w[j] * acc[j];
     }
+  if (method_ == FusionMethod::Robust) robust_filter(out);
+}
+
+SensorSkeletons Fuser::robust_unmirror(const SensorSkeletons& in) {
+  const SkeletonModel& model = confidence_.model();
+  const int k = in.sensors, n = model.num_joints();
+  const std::size_t kn = static_cast<std::size_t>(k) * n;
+  robust_positions_.assign(in.positions, in.positions + 3 * kn);
+  robust_states_.assign(in.states, in.states + kn);
+  if (k < 2 || k > 12) return {robust_positions_.data(), robust_states_.data(), in.confidence, k};
+  // Agreement of each pair of sensors as they are and with one of them mirrored (left and right
+  // swapped): a capped sum of squared distances over the joints both give.
+  constexpr double kCap = 0.3 * 0.3;
+  auto cost = [&](int a, int b, bool mirrored) {
+    double c = 0.0;
+    const double* pa = in.positions + static_cast<std::size_t>(a) * n * 3;
+    const double* pb = in.positions + static_cast<std::size_t>(b) * n * 3;
+    const std::uint8_t* sa = in.states + static_cast<std::size_t>(a) * n;
+    const std::uint8_t* sb = in.states + static_cast<std::size_t>(b) * n;
+    for (int j = 0; j < n; ++j) {
+      const int ja = mirrored ? mirror_[j] : j;
+      if (!sa[ja] || !sb[j]) continue;
+      const double dx = pa[3 * ja] - pb[3 * j], dy = pa[3 * ja + 1] - pb[3 * j + 1], dz = pa[3 * ja + 2] - pb[3 * j + 2];
+      c += std::min(dx * dx + dy * dy + dz * dz, kCap);
+    }
+    return c;
+  };
+  std::vector<double> same(static_cast<std::size_t>(k) * k), diff(static_cast<std::size_t>(k) * k);
+  for (int a = 0; a < k; ++a)
+    for (int b = a + 1; b < k; ++b) {
+      same[a * k + b] = cost(a, b, false);
+      diff[a * k + b] = cost(a, b, true);
+    }
+  // The swap pattern (sensor 0 fixed: swapping every sensor agrees just as well) that agrees best.
+  unsigned best = 0;
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (unsigned mask = 0; mask < (1u << (k - 1)); ++mask) {
+    const unsigned full = mask << 1;
+    double c = 0.0;
+    for (int a = 0; a < k; ++a)
+      for (int b = a + 1; b < k; ++b) c += ((full >> a & 1u) == (full >> b & 1u)) ? same[a * k + b] : diff[a * k + b];
+    if (c < best_cost) best_cost = c, best = full;
+  }
+  // The pattern or its complement: the one whose body keeps facing the way it faced last frame,
+  // or (at the start) the one that swaps fewer sensors.
+  auto apply = [&](unsigned mask) {
+    for (int a = 0; a < k; ++a) {
+      if (!(mask >> a & 1u)) continue;
+      const std::size_t base = static_cast<std::size_t>(a) * n;
+      for (int j = 0; j < n; ++j) {
+        const int src = mirror_[j];
+        for (int c = 0; c < 3; ++c) robust_positions_[3 * (base + j) + c] = in.positions[3 * (base + src) + c];
+        robust_states_[base + j] = in.states[base + src];
+      }
+    }
+  };
+  const unsigned complement = ~best & ((1u << k) - 1u);
+  auto facing = [&](unsigned mask) {
+    robust_positions_.assign(in.positions, in.positions + 3 * kn);
+    robust_states_.assign(in.states, in.states + kn);
+    apply(mask);
+    // The mean skeleton under this pattern, and its forward direction from the first body frame.
+    std::vector<double> mean(static_cast<std::size_t>(3) * n, 0.0);
+    std::vector<std::uint8_t> mean_states(n, 0);
+    for (int j = 0; j < n; ++j) {
+      int count = 0;
+      for (int a = 0; a < k; ++a)
+        if (robust_states_[static_cast<std::size_t>(a) * n + j]) {
+          for (int c = 0; c < 3; ++c) mean[3 * j + c] += robust_positions_[3 * (static_cast<std::size_t>(a) * n + j) + c];
+          ++count;
+        }
+      if (count)
+        for (int c = 0; c < 3; ++c) mean[3 * j + c] /= count;
+      mean_states[j] = count ? 2 : 0;
+    }
+    if (model.frames().empty()) return Eigen::Vector3d(Eigen::Vector3d::Zero());
+    const detail::BodyFrame f = detail::make_body_frame(model.frames().front(), mean.data(), mean_states.data());
+    return f.valid ? f.forward : Eigen::Vector3d(Eigen::Vector3d::Zero());
+  };
+  const Eigen::Vector3d forward_best = facing(best), forward_other = facing(complement);
+  unsigned chosen = best;
+  if (previous_forward_.squaredNorm() > 0.0)
+    chosen = forward_other.dot(previous_forward_) > forward_best.dot(previous_forward_) ? complement : best;
+  else if (__builtin_popcount(complement) < __builtin_popcount(best))
+    chosen = complement;
+  const Eigen::Vector3d forward = chosen == best ? forward_best : forward_other;
+  if (forward.squaredNorm() > 0.0) previous_forward_ = forward;
+  robust_positions_.assign(in.positions, in.positions + 3 * kn);
+  robust_states_.assign(in.states, in.states + kn);
+  apply(chosen);
+  return {robust_positions_.data(), robust_states_.data(), in.confidence, k};
+}
+
+void Fuser::robust_reject_outliers(const SensorSkeletons& in, double* raw) const {
+  // With three or more estimates of a joint, one that no other comes within outlier_distance of
+  // is an outlier (rotation- and order-invariant; two estimates cannot outvote each other).
+  const int k = in.sensors, n = confidence_.model().num_joints();
+  if (k < 3) return;
+  std::vector<int> users, rejected;
+  const double limit2 = options_.outlier_distance * options_.outlier_distance;
+  for (int j = 0; j < n; ++j) {
+    users.clear();
+    for (int s = 0; s < k; ++s)
+      if (in.states[static_cast<std::size_t>(s) * n + j] && raw[static_cast<std::size_t>(s) * n + j] > 0.0) users.push_back(s);
+    if (users.size() < 3) continue;
+    rejected.clear();
+    for (int s : users) {
+      const double* p = in.positions + 3 * (static_cast<std::size_t>(s) * n + j);
+      double nearest = std::numeric_limits<double>::infinity();
+      for (int o : users) {
+        if (o == s) continue;
+        const double* q = in.positions + 3 * (static_cast<std::size_t>(o) * n + j);
+        nearest = std::min(nearest, (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]));
+      }
+      if (nearest > limit2) rejected.push_back(s);
+    }
+    if (rejected.size() < users.size())
+      for (int s : rejected) raw[static_cast<std::size_t>(s) * n + j] = 0.0;
+  }
+}
+
+void Fuser::robust_filter(const FusedSkeletonView& out) {
+  // One Euro filter per joint (causal): a low-pass whose cut-off rises with the joint's speed.
+  const int n = confidence_.model().num_joints();
+  const double rate = options_.frame_rate_hz;
+  auto alpha = [rate](double cutoff) { return 1.0 / (1.0 + rate / (2.0 * 3.14159265358979323846 * cutoff)); };
+  const double a_d = alpha(1.0);
+  for (int j = 0; j < n; ++j) {
+    double* x = out.positions + 3 * j;
+    double* fx = filter_x_.data() + 3 * j;
+    double* fdx = filter_dx_.data() + 3 * j;
+    if (!out.states[j]) {
+      filter_valid_[j] = 0;
+      continue;
+    }
+    if (!filter_valid_[j]) {
+      for (int c = 0; c < 3; ++c) fx[c] = x[c], fdx[c] = 0.0;
+      filter_valid_[j] = 1;
+      continue;
+    }
+    double speed2 = 0.0;
+    for (int c = 0; c < 3; ++c) {
+      fdx[c] += a_d * ((x[c] - fx[c]) * rate - fdx[c]);
+      speed2 += fdx[c] * fdx[c];
+    }
+    const double a = alpha(options_.filter_min_cutoff_hz + options_.filter_beta * std::sqrt(speed2));
+    for (int c = 0; c < 3; ++c) x[c] = fx[c] += a * (x[c] - fx[c]);
+  }
 }
 
 void Fuser::fuse(const SensorSkeletons& input, const FusedSkeletonView& output) {
@@ -315,6 +501,7 @@ void Fuser::fuse_batch(const SensorSkeletons& frames, int num_frames, const Fuse
   const auto saved_positions = previous_positions_;
   const auto saved_states = previous_states_;
   const int saved_sensors = previous_sensors_;
+  const auto saved_filter = std::make_tuple(filter_x_, filter_dx_, filter_valid_, previous_forward_);
   constexpr int kBlock = 64;
   try {
     for (int first = 0; first < num_frames; first += kBlock) {
@@ -340,6 +527,7 @@ void Fuser::fuse_batch(const SensorSkeletons& frames, int num_frames, const Fuse
     previous_positions_ = saved_positions;
     previous_states_ = saved_states;
     previous_sensors_ = saved_sensors;
+    std::tie(filter_x_, filter_dx_, filter_valid_, previous_forward_) = saved_filter;
     throw;
   }
 }

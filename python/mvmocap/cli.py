@@ -65,9 +65,9 @@ def cmd_fuse(args) -> int:
     results, fused_out = {}, {}
     for method in methods:
         kwargs = {}
-        if method == "best_view":
+        if method in ("best_view", "robust"):
             if "sensor_positions" not in scene:
-                print(f"skipping best_view: {path.name} has no 'sensor_positions'", file=sys.stderr)
+                print(f"skipping {method}: {path.name} has no 'sensor_positions'", file=sys.stderr)
                 continue
             kwargs["sensor_positions"] = scene["sensor_positions"]
         if mm.method_needs_profile(method) and profile is None:

@@ -186,7 +186,7 @@ def _plots(out: Path, world, states, model, profile, truth, rows, sensor_positio
         if m.startswith("sensor"):
             p = np.where(states[:, int(m.split()[1]), :, None] > 0, world[:, int(m.split()[1])], np.nan)
         else:
-            if m == "best_view":
+            if m in ("best_view", "robust"):
                 kwargs["sensor_positions"] = sensor_positions
             p = _core.Fuser(model, profile if _core.method_needs_profile(m) else None, m, **kwargs).fuse_batch(
                 world, states).positions

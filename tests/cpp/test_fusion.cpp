@@ -214,3 +214,35 @@ TEST(Fusion, ABadFrameInABatchNamesItAndLeavesTheFuserAsItWas) {
   for (int i = 0; i < 50; ++i) EXPECT_DOUBLE_EQ(a.weights[i], b.weights[i]);
   EXPECT_DOUBLE_EQ(a.weights[25], 0.5);
 }
+
+TEST(Fusion, RobustSwapsAMirroredSensorBackAndRejectsOutliers) {
+  const SkeletonModel m = kinect_v2();
+  const std::vector<double> truth = test::standing(m);
+  std::vector<double> mirrored(truth.size());
+  for (int j = 0; j < 25; ++j) {  // what a Kinect seeing the back reports: left and right swapped
+    std::string name = m.joint_names()[j], other = name;
+    if (name.find("Left") != std::string::npos) other.replace(name.find("Left"), 4, "Right");
+    else if (name.find("Right") != std::string::npos) other.replace(name.find("Right"), 5, "Left");
+    const int k = m.index(other);
+    for (int c = 0; c < 3; ++c) mirrored[3 * j + c] = truth[3 * k + c];
+  }
+  Views v;
+  v.add(truth);
+  v.add(truth);
+  v.add(mirrored);
+  v.positions[3 * (25 + m.index("Head"))] += 0.4;  // sensor 1's head 40 cm off
+  FuserOptions o;
+  o.sensor_positions = {Eigen::Vector3d(0, 1, 0), Eigen::Vector3d(1.5, 1, 1), Eigen::Vector3d(0, 1, 5)};
+  Fuser physical(m, test::exact_profile(m), FusionMethod::Physical, o), robust(m, test::exact_profile(m), FusionMethod::Robust, o);
+  const FusedSkeleton p = physical.fuse(v.input()), r = robust.fuse(v.input());
+  const int hand = m.index("HandLeft"), head = m.index("Head");
+  auto off = [&](const FusedSkeleton& f, int j) {
+    return std::hypot(f.positions[3 * j] - truth[3 * j], f.positions[3 * j + 1] - truth[3 * j + 1],
+                      f.positions[3 * j + 2] - truth[3 * j + 2]);
+  };
+  EXPECT_GT(off(p, hand), 0.1);   // the mirrored sensor drags the left hand towards the right one
+  EXPECT_LT(off(r, hand), 1e-9);  // swapped back, it agrees
+  EXPECT_LT(off(r, head), 1e-9);  // the 40 cm head is outvoted
+  EXPECT_EQ(r.weights[25 + head], 0.0);
+  EXPECT_THROW(Fuser(m, test::exact_profile(m), FusionMethod::Robust), std::invalid_argument);  // no sensor positions
+}

@@ -44,3 +44,21 @@ def test_compare_methods_on_a_simulated_scene(model, profile):
     # Fusing three views beats the view whose legs the table hides (the middle one).
     assert rows["state"]["mpjpe_mm"] < rows["sensor 1"]["mpjpe_mm"]
     assert rows["physical"]["leg_bone_error_mm"] < rows["sensor 1"]["leg_bone_error_mm"]
+
+
+def test_robust_fixes_what_confidence_cannot_see(model, profile):
+    # Four sensors, one of them behind the person: it reports a mirrored skeleton all along.
+    walk = synthetic.walking(90)
+    sensors = sim.ring_of_sensors(3, radius=2.5) + sim.ring_of_sensors(1, radius=2.5, yaw_deg=180.0)
+    sensors[-1].sensor_id = 3
+    out = sim.simulate(walk, sensors, seed=2)
+    assert out[-1].mirrored.all()
+    world = np.stack([o.sensor.pose.apply(np.nan_to_num(o.positions).reshape(-1, 3)).reshape(o.positions.shape)
+                      for o in out], axis=1)
+    states = np.stack([o.states for o in out], axis=1)
+    positions = np.array([o.sensor.pose.translation for o in out])
+    rows = evaluate.compare_methods(world, states, model, profile, truth=walk, sensor_positions=positions,
+                                    methods=["state", "physical", "robust"], single_sensors=False)
+    assert rows["robust"]["mpjpe_mm"] < 0.75 * rows["physical"]["mpjpe_mm"]
+    assert rows["robust"]["mpjpe_mm"] < 0.75 * rows["state"]["mpjpe_mm"]
+    assert rows["robust"]["jitter_mm_s2"] < rows["state"]["jitter_mm_s2"]

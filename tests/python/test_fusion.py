@@ -10,11 +10,11 @@ from mvmocap import reference, synthetic
 
 from conftest import random_rotation, tracked
 
-ALL = ["average", "state", "bone_length", "physical", "best_view", "motion"]
+ALL = ["average", "state", "bone_length", "physical", "best_view", "motion", "robust"]
 
 
 def fuser(model, profile, method, sensors=3, **kw):
-    if method == "best_view" and "sensor_positions" not in kw:
+    if method in ("best_view", "robust") and "sensor_positions" not in kw:
         kw["sensor_positions"] = sensor_ring(sensors)
     return mm.Fuser(model, profile if mm.method_needs_profile(method) else None, method, **kw)
 

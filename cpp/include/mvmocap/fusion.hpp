@@ -20,6 +20,10 @@ enum class FusionMethod {
   Physical,    ///< state x bone length x range of motion
   BestView,    ///< Yoshimoto et al.: each joint from the sensor the body faces most directly (ties share)
   Motion,      ///< Miyatake et al.: state x reliability from the joint's motion since last frame
+  /// Beyond the paper: sensors' skeletons tested against each other (mirrored ones swapped back),
+  /// joints far from the others' median rejected, physical terms on the rest, a causal One Euro
+  /// filter on the result (stateful). Needs a profile and the sensor positions.
+  Robust,
 };
 FusionMethod method_from_name(std::string_view name);  ///< "average", "state", ...; invalid_argument otherwise
 const char* method_name(FusionMethod method);
@@ -30,8 +34,15 @@ struct FuserOptions {
   ConfidenceOptions confidence;
   /// Motion: scale of the per-frame displacement kernel (Cauchy), metres per frame.
   double motion_scale = 0.05;
-  /// BestView: each sensor's position in the world frame (K entries); required by that method.
+  /// BestView, Robust: each sensor's position in the world frame (K entries); required by them.
   std::vector<Eigen::Vector3d> sensor_positions;
+  /// Robust: with 3 or more estimates of a joint, one that no other comes within this of is
+  /// rejected, metres.
+  double outlier_distance = 0.15;
+  /// Robust: One Euro filter (Casiez et al., CHI 2012): minimum cut-off, speed coefficient, rate.
+  double filter_min_cutoff_hz = 1.0;
+  double filter_beta = 20.0;  ///< per m/s
+  double frame_rate_hz = 30.0;
 };
 
 /// One frame of K sensors' skeletons (non-owning). positions: K x N x 3 world-frame metres,
@@ -90,6 +101,9 @@ class Fuser {
   void fuse_unchecked(const SensorSkeletons& input, const FusedSkeletonView& output);
   void compute_weights(const SensorSkeletons& input, double* raw_weights);
   void best_view_weights(const SensorSkeletons& input, double* raw_weights) const;
+  SensorSkeletons robust_unmirror(const SensorSkeletons& input);
+  void robust_reject_outliers(const SensorSkeletons& input, double* raw_weights) const;
+  void robust_filter(const FusedSkeletonView& output);
 
   FusionMethod method_;
   FuserOptions options_;
@@ -97,6 +111,12 @@ class Fuser {
   std::vector<double> raw_weights_, term_, accumulator_;
   std::vector<std::uint8_t> best_state_;
   std::vector<double> previous_positions_;   // Motion: K x N x 3 of the last frame
+  std::vector<int> mirror_;                  // joint -> its left/right counterpart (itself on the midline)
+  std::vector<double> robust_positions_;     // Robust: the input with mirrored sensors swapped back
+  std::vector<std::uint8_t> robust_states_;
+  std::vector<double> filter_x_, filter_dx_;  // Robust: One Euro state, N x 3 each
+  std::vector<std::uint8_t> filter_valid_;
+  Eigen::Vector3d previous_forward_ = Eigen::Vector3d::Zero();  // Robust: the body's last facing
   std::vector<std::uint8_t> previous_states_;
   int previous_sensors_ = -1;
 };
