@@ -103,7 +103,9 @@ class Fuser:
                  state_weights: Sequence[float] = (0.0, 0.3, 0.7), bone_kernel: str = "cauchy",
                  bone_scale: float = 0.03, rom_kernel: str = "cauchy", rom_scale_below_deg: float = 10.0,
                  rom_scale_above_deg: float = 10.0, motion_scale: float = 0.05,
-                 sensor_positions: Optional[ArrayLike] = None) -> None: ...
+                 sensor_positions: Optional[ArrayLike] = None, outlier_distance: float = 0.15,
+                 filter_min_cutoff_hz: float = 1.0, filter_beta: float = 20.0,
+                 frame_rate_hz: float = 30.0) -> None: ...
     @property
     def method(self) -> str: ...
     @property
