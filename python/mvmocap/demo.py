@@ -49,6 +49,42 @@ def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None):
     return truth, rig, table, outputs
 
 
+def profile_and_calibration(truth, outputs, model):
+    """The body profile from the standing start (the first second) as sensor 0 sees it, and every
+    sensor calibrated from skeletons into sensor 0's frame (the world). Returns the profile, the
+    poses {sensor id: T_world_sensor}, each pose's error against the truth, and the truth in that world."""
+    first = outputs[0]
+    profile = _core.BodyProfile.measure(np.nan_to_num(first.positions[:30]), first.states[:30], model,
+                                        min_frames=10, allow_partial=True)
+    poses = {first.sensor.sensor_id: _core.Transform()}
+    calibration = {}
+    for o in outputs[1:]:
+        t = _core.calibrate_from_skeletons(np.nan_to_num(first.positions), first.states,
+                                           np.nan_to_num(o.positions), o.states)
+        poses[o.sensor.sensor_id] = t
+        error = (first.sensor.pose.inverse() @ o.sensor.pose).inverse() @ t
+        calibration[o.sensor.sensor_id] = {
+            "rms_m": float(t.rms), "used": int(t.num_inliers),
+            "error_deg": float(np.degrees(np.arccos(np.clip((np.trace(error.rotation) - 1) / 2, -1, 1)))),
+            "error_m": float(np.linalg.norm(error.translation))}
+    truth_world = first.sensor.pose.inverse().apply(truth.reshape(-1, 3)).reshape(truth.shape)
+    return profile, poses, calibration, truth_world
+
+
+def calibrated_inputs(outputs, poses):
+    """The sensors' frames moved into the world with the calibrated poses, dropped frames NotTracked:
+    positions (F, K, N, 3), states (F, K, N), the sensors' positions (K, 3)."""
+    frames, n = outputs[0].states.shape
+    world = np.zeros((frames, len(outputs), n, 3))
+    states = np.zeros((frames, len(outputs), n), dtype=np.uint8)
+    for k, o in enumerate(outputs):
+        st = np.where(o.sent[:, None], o.states, 0).astype(np.uint8)
+        world[:, k] = poses[o.sensor.sensor_id].apply(np.nan_to_num(o.positions).reshape(-1, 3)).reshape(frames, n, 3)
+        world[:, k][st == 0] = 0.0
+        states[:, k] = st
+    return world, states, np.array([poses[o.sensor.sensor_id].translation for o in outputs])
+
+
 def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | None = None, quiet: bool = False,
         speed: float = 1.0, method: str = "physical", frames: int | None = None) -> dict:
     started = time.monotonic()
@@ -65,28 +101,10 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
     truth, rig, _, outputs = build_scene(clip, sensors, seed, frames)
     frames = len(truth)
 
-    # 1. The body profile from the standing start (the first second), as sensor 0 sees it.
-    first = outputs[0]
-    profile = _core.BodyProfile.measure(np.nan_to_num(first.positions[:30]), first.states[:30], model,
-                                        min_frames=10, allow_partial=True)
+    profile, poses, calibration, truth_world = profile_and_calibration(truth, outputs, model)
     profile.save(str(out / "profile.json"))
-
-    # 2. Calibration from skeletons: every sensor into sensor 0's frame (the world).
-    poses = {0: _core.Transform()}
-    calibration = {}
-    for o in outputs[1:]:
-        t = _core.calibrate_from_skeletons(np.nan_to_num(first.positions), first.states,
-                                           np.nan_to_num(o.positions), o.states)
-        poses[o.sensor.sensor_id] = t
-        true_pose = first.sensor.pose.inverse() @ o.sensor.pose
-        error = true_pose.inverse() @ t
-        calibration[o.sensor.sensor_id] = {
-            "rms_m": float(t.rms), "used": int(t.num_inliers),
-            "error_deg": float(np.degrees(np.arccos(np.clip((np.trace(error.rotation) - 1) / 2, -1, 1)))),
-            "error_m": float(np.linalg.norm(error.translation))}
     rig_file = out / "rig.json"
     _core.Rig(poses, reference=0).save(str(rig_file))
-    truth_world = first.sensor.pose.inverse().apply(truth.reshape(-1, 3)).reshape(truth.shape)
 
     # 3. The live system: the native server, one UDP client per sensor, in real time (x speed).
     recording = out / "demo.rec"
@@ -122,14 +140,7 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
                 live[i] = fr.positions[0]
 
     # 5. Every method in process on the same calibrated inputs, and each sensor alone.
-    world = np.zeros((frames, sensors, 25, 3))
-    states = np.zeros((frames, sensors, 25), dtype=np.uint8)
-    for k, o in enumerate(outputs):
-        st = np.where(o.sent[:, None], o.states, 0).astype(np.uint8)
-        world[:, k] = poses[o.sensor.sensor_id].apply(np.nan_to_num(o.positions).reshape(-1, 3)).reshape(frames, 25, 3)
-        world[:, k][st == 0] = 0.0
-        states[:, k] = st
-    sensor_positions = np.array([poses[o.sensor.sensor_id].translation for o in outputs])
+    world, states, sensor_positions = calibrated_inputs(outputs, poses)
     rows = evaluate.compare_methods(world, states, model, profile, truth_world, fps=FPS,
                                     sensor_positions=sensor_positions)
     rows[f"server ({method}, live)"] = {
