@@ -1,5 +1,5 @@
 """Optical motion capture as ground truth: BVH files, forward kinematics and the mapping of the CMU
-skeleton onto the Kinect v2 joint set.
+skeleton onto the Kinect v2 joint set; C3D marker files (Vicon, Qualisys) and joints from markers.
 
 The bundled clips (``data/mocap/``) are from the CMU Graphics Lab Motion Capture Database
 (mocap.cs.cmu.edu), subject 131, in the cgspeed BVH conversion.
@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Bvh", "read_bvh", "cmu_to_kinect", "bundled_clip", "CMU_TO_METRES", "CMU_KINECT_MAP"]
+__all__ = ["Bvh", "read_bvh", "cmu_to_kinect", "bundled_clip", "CMU_TO_METRES", "CMU_KINECT_MAP", "C3dMarkers",
+           "read_c3d", "joints_from_markers", "QUALISYS_KINECT_MAP"]
 
 #: cgspeed's CMU BVH files are in inches / 0.45 ("CMU length units"): x 0.056444 gives metres.
 CMU_TO_METRES = 0.056444
@@ -193,3 +194,68 @@ def bundled_clip(name: str = "cmu_131_01") -> Path:
     if not path.is_file():
         raise ValueError(f"no bundled clip {name!r} (cmu_131_01, cmu_131_03)")
     return path
+
+
+@dataclass
+class C3dMarkers:
+    """Optical markers from a C3D file: labels (M,), points (F, M, 3) metres (NaN where a marker was
+    not seen), rate in Hz."""
+
+    labels: list[str]
+    points: np.ndarray
+    rate: float
+
+
+def read_c3d(path, y_up: bool = True) -> C3dMarkers:
+    """Reads a C3D file's 3D markers (with the `c3d` package). Millimetres become metres; with `y_up`
+    a Z-up lab frame (Vicon, Qualisys) is turned to Y up, as the rest of mvmocap uses."""
+    import c3d
+
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            reader = c3d.Reader(f)
+            labels = [label.strip() for label in reader.point_labels]
+            units = reader.get("POINT:UNITS")
+            scale = 0.001 if units is None or units.string_value.strip().lower() == "mm" else 1.0
+            frames = [points[:, :4].copy() for _, points, _ in reader.read_frames()]
+            rate = float(reader.point_rate)
+    except Exception as exc:  # the c3d package raises assorted errors for malformed files
+        if isinstance(exc, OSError):  # missing or unreadable: as it is
+            raise
+        raise ValueError(f"{path}: not a readable C3D file ({exc})") from exc
+    data = np.array(frames)
+    points = np.where(data[..., 3:4] >= 0, data[..., :3] * scale, np.nan)  # residual < 0: not seen
+    if y_up:
+        points = np.stack([points[..., 0], points[..., 2], -points[..., 1]], axis=-1)
+    return C3dMarkers(labels, points, rate)
+
+
+#: Kinect v2 joints from the marker set of the Qualisys full-body sample (IOR-style labels): each
+#: joint the mean of the markers that bracket it; the others are left NaN (not evaluated).
+QUALISYS_KINECT_MAP = {
+    "SpineBase": ["L_IAS", "R_IAS", "L_IPS", "R_IPS"], "SpineShoulder": ["SNJ", "CV7"],
+    "Head": ["L_HDF", "R_HDF", "L_HDB", "R_HDB"],
+    "ShoulderLeft": ["L_SAJ"], "ShoulderRight": ["R_SAJ"],
+    "ElbowLeft": ["L_HLE", "L_HME"], "ElbowRight": ["R_HLE", "R_HME"],
+    "WristLeft": ["L_RSP", "L_UHE"], "WristRight": ["R_RSP", "R_UHE"],
+    "HandLeft": ["L_HM2", "L_HM5"], "HandRight": ["R_HM2", "R_HM5"],
+    "KneeLeft": ["L_FLE", "L_FME"], "KneeRight": ["R_FLE", "R_FME"],
+    "AnkleLeft": ["L_FAL", "L_TAM"], "AnkleRight": ["R_FAL", "R_TAM"],
+    "FootLeft": ["L_FM1", "L_FM5"], "FootRight": ["R_FM1", "R_FM5"],
+}
+
+
+def joints_from_markers(markers: C3dMarkers, mapping: dict, model=None) -> np.ndarray:
+    """(F, N, 3) ground-truth joints from markers: each mapped joint the mean of its markers (NaN in
+    a frame where one of them is missing), unmapped joints NaN. ValueError naming an unknown label."""
+    from . import _core
+
+    model = model or _core.kinect_v2()
+    out = np.full((markers.points.shape[0], len(model.joint_names), 3), np.nan)
+    for joint, labels in mapping.items():
+        missing = [label for label in labels if label not in markers.labels]
+        if missing:
+            raise ValueError(f"mapping: {joint} uses markers {missing} that the file does not have")
+        out[:, model.index(joint)] = np.mean([markers.points[:, markers.labels.index(label)] for label in labels], axis=0)
+    return out

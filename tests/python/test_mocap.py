@@ -1,5 +1,7 @@
 """BVH reading, forward kinematics and the CMU -> Kinect v2 mapping."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -73,3 +75,22 @@ def test_cmu_clips_map_onto_kinect_joints(clip, model):
     assert np.all(head > neck)
     hips = kinect[:, model.index("HipLeft")] - kinect[:, model.index("HipRight")]
     assert np.median(np.linalg.norm(hips, axis=-1)) > 0.1
+
+
+SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "mocap"
+
+
+@pytest.mark.skipif(not (SHARED / "qualisys_fullbody.c3d").is_file(),
+                    reason="needs ../shared/data/mocap/qualisys_fullbody.c3d (GPL test file, not shipped)")
+def test_c3d_markers_give_ground_truth_joints(model):
+    markers = mocap.read_c3d(SHARED / "qualisys_fullbody.c3d")
+    assert markers.rate == 200.0 and markers.points.shape == (340, 55, 3) and len(markers.labels) == 55
+    joints = mocap.joints_from_markers(markers, mocap.QUALISYS_KINECT_MAP, model)
+    head, pelvis, ankle = (joints[:, model.index(j)] for j in ("Head", "SpineBase", "AnkleLeft"))
+    # Y up and metres: the head above the pelvis above the ankles, a person's heights.
+    assert np.nanmedian(head[:, 1] - pelvis[:, 1]) > 0.5 and np.nanmedian(pelvis[:, 1] - ankle[:, 1]) > 0.6
+    shin = np.linalg.norm(joints[:, model.index("AnkleLeft")] - joints[:, model.index("KneeLeft")], axis=-1)
+    assert 0.3 < np.nanmedian(shin) < 0.5
+    assert np.isnan(joints[:, model.index("Neck")]).all()  # unmapped: not evaluated
+    with pytest.raises(ValueError, match="does not have"):
+        mocap.joints_from_markers(markers, {"Head": ["NOSE"]}, model)
