@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
+from .depthsim import look_at
 
 __all__ = ["Occluder", "VirtualSensor", "SensorOutput", "ring_of_sensors", "simulate"]
 
@@ -66,14 +67,6 @@ class SensorOutput:
     mirrored: np.ndarray
 
 
-def _look_at(position, target):
-    z = np.asarray(target, float) - position
-    z /= np.linalg.norm(z)
-    x = np.cross([0.0, 1.0, 0.0], z)
-    x /= np.linalg.norm(x)
-    return _core.Transform(np.column_stack([x, np.cross(z, x), z]), position)
-
-
 def ring_of_sensors(count: int = 3, radius: float = 2.5, height: float = 1.0, yaw_deg: float = 0.0,
                     centre=(0.0, 0.0, 0.0), arc_deg: float = 120.0, seed: int = 0) -> list[VirtualSensor]:
     """`count` sensors on an arc of `arc_deg` (centred on `yaw_deg`, measured from the world's -Z
@@ -87,7 +80,7 @@ def ring_of_sensors(count: int = 3, radius: float = 2.5, height: float = 1.0, ya
     for k in range(count):
         a = np.radians(yaw_deg + (arc_deg * (k / (count - 1) - 0.5) if count > 1 else 0.0))
         position = centre + [radius * np.sin(a), height, -radius * np.cos(a)]
-        pose = _look_at(position, centre + [0.0, 0.9, 0.0])
+        pose = look_at(position, centre + [0.0, 0.9, 0.0])
         sensors.append(VirtualSensor(pose, sensor_id=k, clock_offset_us=int(rng.integers(-5_000_000, 5_000_000))))
     return sensors
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from mvmocap import sim, synthetic
+from mvmocap import depthsim, sim, synthetic
 
 
 def standing(frames=20):
@@ -18,7 +18,7 @@ def quiet(sensor):
 
 
 def sensor_at(position, target=(0.0, 0.9, 0.0), sensor_id=0):
-    return quiet(sim.VirtualSensor(sim._look_at(np.asarray(position, float), target), sensor_id=sensor_id))
+    return quiet(sim.VirtualSensor(depthsim.look_at(position, target), sensor_id=sensor_id))
 
 
 def test_a_sensor_in_front_tracks_everything_in_its_own_camera_space(model):
