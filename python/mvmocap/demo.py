@@ -141,14 +141,15 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
 
     # 5. Every method in process on the same calibrated inputs, and each sensor alone.
     world, states, sensor_positions = calibrated_inputs(outputs, poses)
+    fused_by_method: dict = {}
     rows = evaluate.compare_methods(world, states, model, profile, truth_world, fps=FPS,
-                                    sensor_positions=sensor_positions)
+                                    sensor_positions=sensor_positions, fused=fused_by_method)
     rows[f"server ({method}, live)"] = {
         "mpjpe_mm": evaluate.mpjpe_mm(live, truth_world),
         "leg_bone_error_mm": evaluate.bone_error_mm(live, model, profile, evaluate.LEG_BONES),
         "jitter_mm_s2": evaluate.jitter_mm_s2(live, FPS),
         "tracked_fraction": float(np.mean(np.isfinite(live[..., 0])))}
-    plots = _plots(out, world, states, model, profile, truth_world, rows, sensor_positions)
+    plots = _plots(out, fused_by_method, model, profile, truth_world)
     result = {
         "methods": {name: {k: row[k] for k in ("mpjpe_mm", "leg_bone_error_mm", "jitter_mm_s2") if k in row}
                     for name, row in rows.items()},
@@ -162,22 +163,24 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
     return result
 
 
-def _plots(out: Path, world, states, model, profile, truth, rows, sensor_positions) -> list[Path]:
+def _plots(out: Path, fused: dict, model, profile, truth) -> list[Path]:
+    """The Fig. 10 plot (leg bone lengths over 50 frames) and MPJPE per joint, from each row's fused
+    positions (`fused`: name -> (F, N, 3))."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     paths = []
-    methods = [m for m in ("state", "bone_length", "physical") if m in rows]
+    frames = len(truth)
+    span = slice(min(60, frames - 50), min(60, frames - 50) + 50)  # 50 frames of walking
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True)
-    span = slice(min(60, len(world) - 50), min(60, len(world) - 50) + 50)  # 50 frames of walking
     for ax, (a, b) in zip(axes, evaluate.LEG_BONES):
         ia, ib = model.index(a), model.index(b)
-        for m in methods:
-            fused = _core.Fuser(model, profile if _core.method_needs_profile(m) else None, m).fuse_batch(
-                world[span], states[span]).positions
-            ax.plot(np.linalg.norm(fused[:, ib] - fused[:, ia], axis=-1) * 100, label=m)
+        for m in ("state", "bone_length", "physical"):
+            if m in fused:
+                p = fused[m][span]
+                ax.plot(np.linalg.norm(p[:, ib] - p[:, ia], axis=-1) * 100, label=m)
         ax.axhline(profile.bone_lengths[ib] * 100, color="k", linestyle="--", label="pre-measured")
         ax.set_title(f"{a} - {b}")
         ax.set_xlabel("frame")
@@ -189,18 +192,9 @@ def _plots(out: Path, world, states, model, profile, truth, rows, sensor_positio
     fig.savefig(paths[-1], dpi=100)
     plt.close(fig)
 
-    names = [m for m in rows if not m.startswith("server")]
     fig, ax = plt.subplots(figsize=(13, 4.5))
-    width = 0.8 / len(names)
-    for i, m in enumerate(names):
-        kwargs = {}
-        if m.startswith("sensor"):
-            p = np.where(states[:, int(m.split()[1]), :, None] > 0, world[:, int(m.split()[1])], np.nan)
-        else:
-            if m in ("best_view", "robust"):
-                kwargs["sensor_positions"] = sensor_positions
-            p = _core.Fuser(model, profile if _core.method_needs_profile(m) else None, m, **kwargs).fuse_batch(
-                world, states).positions
+    width = 0.8 / len(fused)
+    for i, (m, p) in enumerate(fused.items()):
         ax.bar(np.arange(25) + i * width, evaluate.mpjpe_mm(p, truth, per_joint=True), width, label=m)
     ax.set_xticks(np.arange(25) + 0.4, model.joint_names, rotation=70, fontsize=8)
     ax.set_ylabel("MPJPE (mm)")

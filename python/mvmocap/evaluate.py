@@ -63,16 +63,19 @@ def disagreement_mm(positions: np.ndarray, states: np.ndarray) -> float:
 
 
 def compare_methods(positions, states, model, profile=None, truth=None, methods=None, fps: float = 30.0,
-                    sensor_positions=None, single_sensors: bool = True) -> dict:
+                    sensor_positions=None, single_sensors: bool = True, fused: dict | None = None) -> dict:
     """Fuses (F, K, N, 3) / (F, K, N) with each method and measures the result: a dict
     name -> {"mpjpe_mm", "leg_bone_error_mm", "bone_error_mm", "jitter_mm_s2", "tracked_fraction"}
     (the ones the inputs allow), plus "sensor k" rows for each sensor alone. Methods that need
-    what is not given (a profile, sensor positions) are left out."""
+    what is not given (a profile, sensor positions) are left out. `fused`, if given, receives each
+    row's (F, N, 3) positions."""
     methods = list(_core.methods()) if methods is None else list(methods)
     leg = LEG_BONES if model.name == "kinect_v2" else None
     rows = {}
 
-    def measure(fused_positions, fused_states):
+    def measure(name, fused_positions, fused_states):
+        if fused is not None:
+            fused[name] = fused_positions
         row = {"tracked_fraction": float(np.mean(fused_states > 0)),
                "jitter_mm_s2": jitter_mm_s2(fused_positions, fps)}
         if truth is not None:
@@ -93,9 +96,9 @@ def compare_methods(positions, states, model, profile=None, truth=None, methods=
             continue
         fuser = _core.Fuser(model, profile if _core.method_needs_profile(method) else None, method, **kwargs)
         out = fuser.fuse_batch(positions, states)
-        rows[method] = measure(out.positions, out.states)
+        rows[method] = measure(method, out.positions, out.states)
     if single_sensors:
         for k in range(positions.shape[1]):
             p = np.where(states[:, k, :, None] > 0, positions[:, k], np.nan)
-            rows[f"sensor {k}"] = measure(p, states[:, k])
+            rows[f"sensor {k}"] = measure(f"sensor {k}", p, states[:, k])
     return rows
