@@ -20,6 +20,7 @@ include(CMakePackageConfigHelpers)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.9 REQUIRED)
+find_package(OpenSSL 3.0 REQUIRED COMPONENTS Crypto)  # HMAC-SHA256 of signed datagrams
 # PCL (ICP calibration) and OpenNI2 (depth capture) are found here so that the whole
 # dependency set is checked at configure time; only calibration and capture sources use them.
 find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search filters features registration sample_consensus segmentation io)
@@ -48,9 +49,11 @@ add_library(mvmocap
   cpp/src/confidence.cpp
   cpp/src/fusion.cpp
   cpp/src/protocol.cpp
+  cpp/src/auth.cpp
   cpp/src/recording.cpp
   cpp/src/rig.cpp
   cpp/src/server.cpp
+  cpp/src/server_config.cpp
   cpp/src/calibration.cpp
   cpp/src/pointcloud.cpp
   cpp/src/capture.cpp
@@ -59,7 +62,7 @@ add_library(mvmocap::mvmocap ALIAS mvmocap)
 target_include_directories(mvmocap PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(mvmocap PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json ${PCL_LIBRARIES} OpenMP::OpenMP_CXX
+target_link_libraries(mvmocap PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json OpenSSL::Crypto ${PCL_LIBRARIES} OpenMP::OpenMP_CXX
   PkgConfig::OpenNI2)
 target_include_directories(mvmocap SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(mvmocap PRIVATE ${PCL_DEFINITIONS})

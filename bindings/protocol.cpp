@@ -2,8 +2,13 @@
 #include "mvmocap/protocol.hpp"
 
 #include <pybind11/eigen.h>
+#include <pybind11/stl.h>
+
+#include <algorithm>
+#include <optional>
 
 #include "common.hpp"
+#include "mvmocap/auth.hpp"
 #include "mvmocap/error.hpp"
 #include "mvmocap/recording.hpp"
 #include "mvmocap/rig.hpp"
@@ -29,8 +34,21 @@ py::array_t<std::uint64_t> ids_of(const Frame& f) {
   return out;
 }
 
+// A key as Python gives it: bytes (16..64 of them).
+AuthKey key_of(const py::object& key) {
+  if (!py::isinstance<py::bytes>(key))
+    throw py::value_error("key: expected bytes (16 to 64 of them), got " + std::string(py::str(py::type::of(key))));
+  const std::string raw = key.cast<std::string>();
+  try {
+    return AuthKey(std::vector<std::uint8_t>(raw.begin(), raw.end()));
+  } catch (const std::invalid_argument& e) {
+    throw py::value_error(e.what());
+  }
+}
+
 py::bytes encode(int sensor_id, long long sequence, long long timestamp_us, const py::object& positions,
-                 const py::object& states, const py::object& body_ids, const py::object& confidence) {
+                 const py::object& states, const py::object& body_ids, const py::object& confidence,
+                 const py::object& key) {
   if (sensor_id < 0 || sensor_id > 65535) throw py::value_error("sensor_id: must be 0..65535");
   if (sequence < 0 || sequence > 0xFFFFFFFFLL) throw py::value_error("sequence: must be 0..2**32-1");
   DoubleArray p = float_array(positions, "positions", {{{-1, -1, 3}, "(B, N, 3)"}});
@@ -77,17 +95,24 @@ py::bytes encode(int sensor_id, long long sequence, long long timestamp_us, cons
     DoubleArray c = float_array(confidence, "confidence", {{{p.shape(0), p.shape(1)}, "(B, N)"}});
     f.confidence.assign(c.data(), c.data() + c.size());
   }
-  const std::vector<std::uint8_t> bytes = encode_frame(f);
+  std::optional<AuthKey> k;
+  if (!key.is_none()) k = key_of(key);
+  const std::vector<std::uint8_t> bytes = encode_frame(f, k ? &*k : nullptr);
   return py::bytes(reinterpret_cast<const char*>(bytes.data()), bytes.size());
 }
 
-Frame decode(const py::buffer& data) {
+Frame decode(const py::buffer& data, const py::object& key) {
   const py::buffer_info info = data.request();
   if (info.ndim != 1 || info.itemsize != 1) throw py::value_error("data: expected bytes");
   std::string reason;
   Frame f;
-  if (!decode_frame(static_cast<const std::uint8_t*>(info.ptr), static_cast<std::size_t>(info.size), f, reason))
-    throw py::value_error("datagram: " + reason);
+  const auto* bytes = static_cast<const std::uint8_t*>(info.ptr);
+  const auto size = static_cast<std::size_t>(info.size);
+  if (!decode_frame(bytes, size, f, reason)) throw py::value_error("datagram: " + reason);
+  if (!key.is_none()) {
+    if (!f.tagged) throw py::value_error("datagram: not signed, but a key was given");
+    if (!verify_datagram(bytes, size, key_of(key))) throw py::value_error("datagram: its tag was not made with this key (forged or another sensor's)");
+  }
   return f;
 }
 
@@ -98,6 +123,7 @@ void define_protocol(py::module_& m) {
       .def_readonly("sensor_id", &Frame::sensor_id, "sender's sensor id (65535: a server's fused frame)")
       .def_readonly("sequence", &Frame::sequence)
       .def_readonly("timestamp_us", &Frame::timestamp_us, "capture time, microseconds on the sender's clock")
+      .def_readonly("tagged", &Frame::tagged, "it carried an authentication tag (checked only when decoded with a key)")
       .def_property_readonly("body_ids", &ids_of, "(B,) uint64 tracking ids")
       .def_property_readonly("positions", &positions_of, "(B, N, 3) metres; NaN where NotTracked")
       .def_property_readonly("states", &states_of, "(B, N) uint8 tracking states")
@@ -117,14 +143,45 @@ void define_protocol(py::module_& m) {
 
   m.def("encode_frame", &encode, py::arg("sensor_id"), py::arg("sequence"), py::arg("timestamp_us"),
         py::arg("positions"), py::arg("states"), py::arg("body_ids") = py::none(), py::arg("confidence") = py::none(),
+        py::kw_only(), py::arg("key") = py::none(),
         R"doc(
 Encodes one sensor frame as a datagram (docs/protocol.md).
 
 positions: (B, N, 3) metres in the sensor's camera space; states: (B, N); body_ids: (B,) integers
-(default 0..B-1); confidence: optional (B, N). ValueError naming what is wrong (shapes, states,
-NaN/inf where a joint is tracked, more than the protocol's 8192 bytes).
+(default 0..B-1); confidence: optional (B, N); key: this sensor's shared key (bytes): the datagram
+is signed with HMAC-SHA256. ValueError naming what is wrong (shapes, states, NaN/inf where a
+joint is tracked, more than the protocol's 8192 bytes, a key of the wrong size).
 )doc");
-  m.def("decode_frame", &decode, py::arg("data"), "Decodes a datagram; ValueError with the reason for a bad one.");
+  m.def("decode_frame", &decode, py::arg("data"), py::kw_only(), py::arg("key") = py::none(),
+        "Decodes a datagram; ValueError with the reason for a bad one. With a key, also checks that the datagram "
+        "is signed with it.");
+  auto as_bytes = [](const AuthKey& k) {
+    const std::vector<std::uint8_t> raw = k.bytes();
+    return py::bytes(reinterpret_cast<const char*>(raw.data()), raw.size());
+  };
+  m.def(
+      "generate_key", [as_bytes](int size) { return as_bytes(AuthKey::generate(static_cast<std::size_t>(std::max(size, 0)))); },
+      py::arg("size") = 32, "A new random key (bytes) from the operating system's generator.");
+  m.def(
+      "read_key_file",
+      [as_bytes](const std::string& path) {
+        py::dict out;
+        for (const auto& [id, k] : load_key_file(path)) out[py::int_(id)] = as_bytes(k);
+        return out;
+      },
+      py::arg("path"), "A key file (lines '<sensor id> <key as hex>') as {sensor id: key bytes}; OSError naming the line.");
+  m.def(
+      "write_key_file",
+      [](const std::string& path, const py::dict& keys) {
+        std::map<int, AuthKey> out;
+        for (const auto& [id, key] : keys) {
+          const int sensor = id.cast<int>();
+          if (sensor < 0 || sensor >= protocol::kFusedSensorId) throw py::value_error("keys: sensor id " + std::to_string(sensor) + " is not 0..65534");
+          out.emplace(sensor, key_of(py::reinterpret_borrow<py::object>(key)));
+        }
+        save_key_file(path, out);
+      },
+      py::arg("path"), py::arg("keys"), "Writes {sensor id: key bytes} as a key file, atomically, mode 0600.");
   m.attr("FUSED_SENSOR_ID") = protocol::kFusedSensorId;
   m.attr("MAX_DATAGRAM") = protocol::kMaxDatagram;
 
@@ -162,10 +219,11 @@ NaN/inf where a joint is tracked, more than the protocol's 8192 bytes).
 The sensors of a capture set-up and their poses: ``rig.poses[sensor_id]`` is T_world_sensor.
 ``world`` is "reference" (the reference sensor's camera space) or "floor" (Y up, origin on the floor).
 )doc")
-      .def(py::init([](const py::dict& poses, const std::string& world, int reference) {
+      .def(py::init([](const py::dict& poses, const std::string& world, int reference, const py::dict& sources) {
              Rig r;
              r.world = world;
              r.reference = reference;
+             for (const auto& [key, value] : sources) r.sources[key.cast<int>()] = value.cast<std::string>();
              for (const auto& [key, value] : poses) {
                const py::object matrix = py::hasattr(value, "matrix") ? value.attr("matrix") : py::reinterpret_borrow<py::object>(value);
                DoubleArray a = float_array(matrix, "poses", {{{4, 4}, "(4, 4)"}});
@@ -177,8 +235,9 @@ The sensors of a capture set-up and their poses: ``rig.poses[sensor_id]`` is T_w
                throw py::value_error(e.what());
              }
            }),
-           py::arg("poses"), py::arg("world") = "reference", py::arg("reference") = -1)
+           py::arg("poses"), py::arg("world") = "reference", py::arg("reference") = -1, py::arg("sources") = py::dict())
       .def_readonly("world", &Rig::world)
+      .def_readonly("sources", &Rig::sources, "{sensor id: the address its datagrams must come from}")
       .def_readonly("reference", &Rig::reference)
       .def_property_readonly("poses",
                              [](const Rig& r) {

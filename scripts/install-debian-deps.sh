@@ -7,7 +7,7 @@ packages=(
   build-essential cmake ninja-build pkg-config git
   python3 python3-venv python3-dev python3-pip
   libeigen3-dev libpcl-dev libopenni2-dev openni2-utils
-  nlohmann-json3-dev libgtest-dev
+  nlohmann-json3-dev libgtest-dev libssl-dev
 )
 
 missing=()

@@ -3,6 +3,8 @@
 #include <mvmocap/server.hpp>
 
 #include <atomic>
+#include <sys/stat.h>
+
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -25,7 +27,11 @@ sensors, fuses them and sends the fused frames (sensor id 65535) to every --outp
 options:
   --listen HOST:PORT        where sensors send to (default 0.0.0.0:9750; port 0: any free port)
   --rig FILE                sensor poses (mvmocap calibrate); without it every sensor's frame
-                            is the world frame
+                            is the world frame. With a rig only its sensors are fused (from
+                            their "source" addresses where it gives them); others are counted
+  --keys FILE               per-sensor HMAC-SHA256 keys, one line "<sensor id> <key hex>"
+                            (mvmocap keys makes one): only signed, fresh datagrams of sensors
+                            with a key are fused. Without it anyone may send
   --profile FILE            the person's body profile (mvmocap profile); bone_length and
                             physical need it
   --method NAME             average, state, bone_length, physical, best_view, motion
@@ -57,78 +63,25 @@ struct Usage : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-double number(const std::string& flag, const std::string& value) {
-  char* end = nullptr;
-  const double v = std::strtod(value.c_str(), &end);
-  if (value.empty() || *end != '\0') throw Usage(flag + ": '" + value + "' is not a number");
-  return v;
-}
-
-struct Settings {
-  mvmocap::ServerOptions options;
-  std::string rig, profile, method = "state";
-};
-
-void apply(Settings& s, const std::string& key, const std::string& value) {
-  auto& o = s.options;
-  if (key == "listen") o.listen = value;
-  else if (key == "rig") s.rig = value;
-  else if (key == "profile") s.profile = value;
-  else if (key == "method") s.method = value;
-  else if (key == "model") o.model = value;
-  else if (key == "output") o.outputs.push_back(value);
-  else if (key == "record") o.record = value;
-  else if (key == "stats-interval") o.stats_interval_s = number("--" + key, value);
-  else if (key == "stats-format") {
-    if (value != "text" && value != "json") throw Usage("--stats-format: '" + value + "' (text or json)");
-    o.stats_json = value == "json";
-  } else if (key == "sync-window") o.sync_window_ms = number("--" + key, value);
-  else if (key == "max-wait") o.max_wait_ms = number("--" + key, value);
-  else if (key == "sensor-timeout") o.sensor_timeout_s = number("--" + key, value);
-  else if (key == "association-distance") o.association_distance_m = number("--" + key, value);
-  else if (key == "max-sensors") o.max_sensors = static_cast<int>(number("--" + key, value));
-  else if (key == "spin") {
-    if (value != "true" && value != "false") throw Usage("spin: true or false");
-    o.spin = value == "true";
-  }
-  else throw Usage("unknown option --" + key + " (see --help)");
-}
-
-void apply_config(Settings& s, const std::string& path) {
+std::string read_file(const std::string& flag, const std::string& path) {
   std::ifstream in(path);
-  if (!in) throw Usage("--config: cannot open '" + path + "'");
+  if (!in) throw Usage(flag + ": cannot open '" + path + "'");
   std::stringstream text;
   text << in.rdbuf();
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(text.str());
-  } catch (const std::exception& e) {
-    throw Usage("--config '" + path + "': not valid JSON: " + e.what());
-  }
-  if (!doc.is_object()) throw Usage("--config '" + path + "': expected a JSON object");
-  for (const auto& [raw_key, value] : doc.items()) {
-    std::string key = raw_key;
-    for (char& c : key)
-      if (c == '_') c = '-';
-    if (key == "config" || key == "help" || key == "version") throw Usage("--config: key '" + raw_key + "' is not allowed");
-    const auto values = value.is_array() ? value : nlohmann::json::array({value});
-    if (value.is_array() && key != "output") throw Usage("--config: only \"output\" may be a list");
-    for (const auto& v : values) {
-      if (!(v.is_string() || v.is_number() || v.is_boolean()))
-        throw Usage("--config: \"" + raw_key + "\" must be a string, number or boolean");
-      try {
-        apply(s, key, v.is_string() ? v.get<std::string>() : v.dump());
-      } catch (const Usage& e) {
-        throw Usage("--config '" + path + "': " + e.what());
-      }
-    }
-  }
+  return text.str();
+}
+
+// Keys are secrets: say so when others may read the file.
+void check_key_file_mode(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && (st.st_mode & 077))
+    std::fprintf(stderr, "mvmocap-server: warning: key file '%s' is readable by others (chmod 600 it)\n", path.c_str());
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  Settings s;
+  mvmocap::ServerSettings s;
   try {
     bool outputs_flagged = false;
     for (int i = 1; i < argc; ++i) {
@@ -155,23 +108,25 @@ int main(int argc, char** argv) {
         if (i + 1 >= argc) throw Usage("--" + key + " needs a value");
         value = argv[++i];
       }
-      if (key == "config") {
-        apply_config(s, value);
-      } else if (key == "output") {  // flags replace the config file's outputs
-        if (!outputs_flagged) s.options.outputs.clear();
-        outputs_flagged = true;
-        s.options.outputs.push_back(value);
-      } else {
-        apply(s, key, value);
+      try {
+        if (key == "config") {
+          s.apply_config(read_file("--config", value), "--config '" + value + "'");
+        } else if (key == "output") {  // flags replace the config file's outputs
+          if (!outputs_flagged) s.options.outputs.clear();
+          outputs_flagged = true;
+          s.options.outputs.push_back(value);
+        } else {
+          s.apply(key, value);
+        }
+      } catch (const std::invalid_argument& e) {
+        throw Usage(e.what());
       }
     }
-    s.options.method = mvmocap::method_from_name(s.method);
-    if (!s.rig.empty()) s.options.rig = mvmocap::Rig::load(s.rig);
-    if (!s.profile.empty()) s.options.profile = mvmocap::BodyProfile::load(s.profile);
-    if (mvmocap::method_needs_profile(s.options.method) && !s.options.profile)
-      throw Usage("--method " + s.method + " needs --profile FILE (pre-measured bone lengths)");
+    if (!s.keys.empty()) check_key_file_mode(s.keys);
+    const mvmocap::ServerOptions options = s.resolve();
+    std::signal(SIGXFSZ, SIG_IGN);  // a file size limit: the recording's write fails with a clear error instead
 
-    mvmocap::Server server(s.options);
+    mvmocap::Server server(options);
     struct sigaction sa {};
     sa.sa_handler = on_signal;
     sigemptyset(&sa.sa_mask);
@@ -180,11 +135,17 @@ int main(int argc, char** argv) {
     sigaction(SIGTERM, &sa, nullptr);
     std::signal(SIGPIPE, SIG_IGN);
     std::fprintf(stderr, "mvmocap-server: listening on %s (method %s%s%s)\n", server.address().c_str(), s.method.c_str(),
-                 s.options.rig ? ", rig " : "", s.rig.c_str());
+                 options.rig ? ", rig " : "", s.rig.c_str());
+    if (options.keys.empty())
+      std::fprintf(stderr, "mvmocap-server: no --keys: datagrams are accepted from anyone who can reach %s%s\n",
+                   server.address().c_str(), options.rig ? " (for the rig's sensor ids)" : "");
+    else
+      std::fprintf(stderr, "mvmocap-server: authentication on: signed datagrams of %zu keyed sensors only\n",
+                   options.keys.size());
     std::fflush(stderr);
     server.run(g_stop);
     const mvmocap::ServerStats st = server.stats();
-    if (s.options.stats_json) std::fprintf(stderr, "final %s\n", st.to_json().c_str());
+    if (options.stats_json) std::fprintf(stderr, "final %s\n", st.to_json().c_str());
     else std::fprintf(stderr, "mvmocap-server: stopped\n%s", st.to_text().c_str());
     return 0;
   } catch (const Usage& e) {

@@ -1,6 +1,12 @@
 #pragma once
 // Private: whole-file reads and atomic writes, with IoError messages that name the file.
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -18,19 +24,43 @@ inline std::string read_text_file(const std::string& path, const char* what) {
   return buffer.str();
 }
 
-/// Writes a temporary file beside `path`, then renames it over `path`: never half-written.
-inline void write_file_atomic(const std::string& path, const std::string& text, const char* what) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw IoError(std::string("cannot write ") + what + " '" + tmp + "'");
-    out << text;
-    out.flush();
-    if (!out) throw IoError(std::string("cannot write ") + what + " '" + tmp + "' (disk full?)");
+/// Writes a new temporary file beside `path` (created with `mode`), syncs it and renames it over
+/// `path`, then syncs the directory: a crash or a full disk at any moment leaves either the old
+/// file or the new one, never a half-written one.
+inline void write_file_atomic(const std::string& path, const std::string& text, const char* what, mode_t mode = 0644) {
+  std::string tmp = path + ".tmp-XXXXXX";
+  const int fd = ::mkstemp(tmp.data());
+  if (fd < 0) throw IoError(std::string("cannot write ") + what + " beside '" + path + "': " + std::strerror(errno));
+  auto fail = [&](const char* step) {
+    const int err = errno;
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    throw IoError(std::string("cannot ") + step + " " + what + " '" + path + "': " + std::strerror(err));
+  };
+  if (::fchmod(fd, mode) != 0) fail("write");
+  for (std::size_t done = 0; done < text.size();) {
+    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) fail("write");
+    done += static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0) fail("write");
+  if (::close(fd) != 0) {
+    const int err = errno;
+    ::unlink(tmp.c_str());
+    throw IoError(std::string("cannot write ") + what + " '" + path + "': " + std::strerror(err));
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw IoError(std::string("cannot replace ") + what + " '" + path + "'");
+    const int err = errno;
+    ::unlink(tmp.c_str());
+    throw IoError(std::string("cannot replace ") + what + " '" + path + "': " + std::strerror(err));
+  }
+  const auto slash = path.rfind('/');
+  const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {  // the rename itself survives a power cut
+    ::fsync(dfd);
+    ::close(dfd);
   }
 }
 

@@ -58,12 +58,12 @@ std::uint32_t crc32(const std::uint8_t* data, std::size_t size, std::uint32_t cr
   return ~crc;
 }
 
-std::size_t protocol::datagram_size(int bodies, int joints, bool confidence) {
+std::size_t protocol::datagram_size(int bodies, int joints, bool confidence, bool tagged) {
   const std::size_t per_body = 8 + static_cast<std::size_t>(joints) * (12 + 1 + (confidence ? 4 : 0));
-  return kHeaderSize + static_cast<std::size_t>(bodies) * per_body + kChecksumSize;
+  return kHeaderSize + static_cast<std::size_t>(bodies) * per_body + (tagged ? kTagSize : 0) + kChecksumSize;
 }
 
-void encode_frame(const Frame& f, std::vector<std::uint8_t>& out) {
+void encode_frame(const Frame& f, std::vector<std::uint8_t>& out, const AuthKey* key) {
   using namespace protocol;
   const int b = f.bodies(), n = f.joints;
   if (b > kMaxBodies)
@@ -79,7 +79,7 @@ void encode_frame(const Frame& f, std::vector<std::uint8_t>& out) {
                                 " bodies x " + std::to_string(n) + " joints");
   const bool conf = !f.confidence.empty();
   if (conf && f.confidence.size() != bn) throw std::invalid_argument("confidence: wrong number of values");
-  const std::size_t size = datagram_size(b, n, conf);
+  const std::size_t size = datagram_size(b, n, conf, key != nullptr);
   if (size > kMaxDatagram)
     throw std::invalid_argument("frame: " + std::to_string(size) + " bytes encoded, the protocol allows at most " +
                                 std::to_string(kMaxDatagram) + " (send fewer bodies or joints)");
@@ -101,7 +101,7 @@ void encode_frame(const Frame& f, std::vector<std::uint8_t>& out) {
   std::memcpy(p, kMagic, 4);
   p += 4;
   put<std::uint8_t>(p, kVersion);
-  put<std::uint8_t>(p, conf ? kFlagConfidence : 0);
+  put<std::uint8_t>(p, (conf ? kFlagConfidence : 0) | (key ? kFlagAuthTag : 0));
   put<std::uint16_t>(p, f.sensor_id);
   put<std::uint32_t>(p, f.sequence);
   put<std::uint64_t>(p, static_cast<std::uint64_t>(f.timestamp_us));
@@ -118,13 +118,24 @@ void encode_frame(const Frame& f, std::vector<std::uint8_t>& out) {
     if (conf)
       for (int j = 0; j < n; ++j) put_f32(p, static_cast<float>(f.confidence[base + j]));
   }
+  if (key) {
+    key->tag(out.data() + start, size - kTagSize - kChecksumSize, p);
+    p += kTagSize;
+  }
   put<std::uint32_t>(p, crc32(out.data() + start, size - kChecksumSize));
 }
 
-std::vector<std::uint8_t> encode_frame(const Frame& frame) {
+std::vector<std::uint8_t> encode_frame(const Frame& frame, const AuthKey* key) {
   std::vector<std::uint8_t> out;
-  encode_frame(frame, out);
+  encode_frame(frame, out, key);
   return out;
+}
+
+bool verify_datagram(const std::uint8_t* data, std::size_t size, const AuthKey& key) {
+  using namespace protocol;
+  if (size < kHeaderSize + kTagSize + kChecksumSize || !(data[5] & kFlagAuthTag)) return false;
+  const std::size_t signed_bytes = size - kTagSize - kChecksumSize;
+  return key.verify(data, signed_bytes, data + signed_bytes);
 }
 
 bool decode_frame(const std::uint8_t* data, std::size_t size, Frame& f, std::string& reason) {
@@ -145,12 +156,11 @@ bool decode_frame(const std::uint8_t* data, std::size_t size, Frame& f, std::str
     return false;
   }
   const auto flags = get<std::uint8_t>(p);
-  if (flags & ~kFlagConfidence) {
-    reason = (flags & kFlagAuthTag) ? "authenticated datagrams are not supported by this build"
-                                    : "unknown flags " + std::to_string(flags);
+  if (flags & ~(kFlagConfidence | kFlagAuthTag)) {
+    reason = "unknown flags " + std::to_string(flags);
     return false;
   }
-  const bool conf = flags & kFlagConfidence;
+  const bool conf = flags & kFlagConfidence, tagged = flags & kFlagAuthTag;
   const auto sensor = get<std::uint16_t>(p);
   const auto sequence = get<std::uint32_t>(p);
   const auto timestamp = static_cast<std::int64_t>(get<std::uint64_t>(p));
@@ -160,7 +170,7 @@ bool decode_frame(const std::uint8_t* data, std::size_t size, Frame& f, std::str
     reason = "bad counts: " + std::to_string(b) + " bodies of " + std::to_string(n) + " joints";
     return false;
   }
-  const std::size_t expected = datagram_size(b, n, conf);
+  const std::size_t expected = datagram_size(b, n, conf, tagged);
   if (size != expected) {
     reason = "length " + std::to_string(size) + " bytes, the header implies " + std::to_string(expected);
     return false;
@@ -175,6 +185,7 @@ bool decode_frame(const std::uint8_t* data, std::size_t size, Frame& f, std::str
   f.sequence = sequence;
   f.timestamp_us = timestamp;
   f.joints = n;
+  f.tagged = tagged;
   f.body_ids.resize(b);
   f.positions.resize(3 * bn);
   f.states.resize(bn);

@@ -1,8 +1,11 @@
 #include "mvmocap/recording.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <algorithm>
 #include <fstream>
@@ -56,12 +59,19 @@ RecordingWriter::RecordingWriter(const std::string& path) : path_(path) {
         throw IoError("cannot repair the damaged tail of recording '" + path + "': " + std::strerror(errno));
     }
   }
-  file_ = std::fopen(path.c_str(), "ab");
-  if (!file_) throw IoError("cannot open recording '" + path + "' for appending: " + std::strerror(errno));
+  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw IoError("cannot open recording '" + path + "' for appending: " + std::strerror(errno));
+  struct stat st {};
+  written_ = ::fstat(fd_, &st) == 0 ? static_cast<std::uint64_t>(st.st_size) : 0;
   if (fresh) {
-    const auto h = file_header();
-    if (std::fwrite(h.data(), 1, h.size(), file_) != h.size() || std::fflush(file_) != 0)
-      throw IoError("cannot write recording '" + path + "'");
+    buffer_ = file_header();  // the file is new or empty
+    try {
+      flush();
+    } catch (...) {
+      ::close(fd_);
+      fd_ = -1;
+      throw;
+    }
   }
 }
 
@@ -73,49 +83,76 @@ RecordingWriter::~RecordingWriter() {
 }
 
 void RecordingWriter::append(const std::uint8_t* datagram, std::size_t size, std::int64_t received_us) {
-  if (!file_) throw IoError("recording '" + path_ + "' is closed");
-  buffer_.clear();
+  if (fd_ < 0) throw IoError("recording '" + path_ + "' is closed");
+  const std::size_t start = buffer_.size();
   buffer_.insert(buffer_.end(), kRecordMarker, kRecordMarker + 4);
   put_le(buffer_, size, 4);
   put_le(buffer_, static_cast<std::uint64_t>(received_us), 8);
   buffer_.insert(buffer_.end(), datagram, datagram + size);
-  put_le(buffer_, crc32(buffer_.data() + 4, buffer_.size() - 4), 4);
-  if (std::fwrite(buffer_.data(), 1, buffer_.size(), file_) != buffer_.size())
-    throw IoError("cannot append to recording '" + path_ + "' (disk full?)");
+  put_le(buffer_, crc32(buffer_.data() + start + 4, buffer_.size() - start - 4), 4);
+  if (buffer_.size() >= (1u << 20)) flush();
 }
 
 void RecordingWriter::flush() {
-  if (file_ && std::fflush(file_) != 0) throw IoError("cannot write recording '" + path_ + "' (disk full?)");
+  if (fd_ < 0 || buffer_.empty()) return;
+  std::size_t done = 0;
+  while (done < buffer_.size()) {
+    const ssize_t n = ::write(fd_, buffer_.data() + done, buffer_.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int err = n < 0 ? errno : ENOSPC;
+      const std::size_t lost = buffer_.size();
+      buffer_.clear();
+      // Cut a partly written record off, so that the file ends on a whole record.
+      const bool cut = done == 0 || ::ftruncate(fd_, static_cast<off_t>(written_)) == 0;
+      throw IoError("cannot write recording '" + path_ + "': " + std::strerror(err) + " (" + std::to_string(lost) +
+                    " bytes not recorded; the file " +
+                    (cut ? "keeps its " + std::to_string(written_) + " bytes of whole records)"
+                         : "may end in a partial record, which readers skip)"));
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  written_ += buffer_.size();
+  buffer_.clear();
 }
 
 void RecordingWriter::close() {
-  if (!file_) return;
-  std::FILE* f = file_;
-  file_ = nullptr;
-  const bool ok = std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
-  const bool closed = std::fclose(f) == 0;
-  if (!ok || !closed) throw IoError("cannot finish recording '" + path_ + "'");
+  if (fd_ < 0) return;
+  std::string error;
+  try {
+    flush();
+  } catch (const IoError& e) {
+    error = e.what();
+  }
+  const int fd = fd_;
+  fd_ = -1;
+  const bool synced = ::fsync(fd) == 0;
+  const bool closed = ::close(fd) == 0;
+  if (!error.empty()) throw IoError(error);
+  if (!synced || !closed) throw IoError("cannot finish recording '" + path_ + "': " + std::strerror(errno));
 }
 
 RecordingContents read_recording(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError("cannot open recording '" + path + "'");
   const std::vector<std::uint8_t> data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return parse_recording(data.data(), data.size(), "'" + path + "'");
+}
+
+RecordingContents parse_recording(const std::uint8_t* data, std::size_t file_size, const std::string& origin) {
   RecordingContents out;
-  out.file_bytes = data.size();
+  out.file_bytes = file_size;
   const auto header = file_header();
-  if (data.size() < kFileHeader) {
-    if (!std::equal(data.begin(), data.end(), header.begin()))
-      throw IoError("'" + path + "' is not an mvmocap recording");
+  if (file_size < kFileHeader) {
+    if (!std::equal(data, data + file_size, header.begin())) throw IoError(origin + " is not an mvmocap recording");
     out.damage = "cut inside the file header";
     return out;
   }
-  if (!std::equal(header.begin(), header.end(), data.begin()))
-    throw IoError("'" + path + "' is not an mvmocap recording (bad header)");
+  if (!std::equal(header.begin(), header.end(), data)) throw IoError(origin + " is not an mvmocap recording (bad header)");
   std::size_t pos = kFileHeader;
   out.valid_bytes = pos;
-  while (pos < data.size()) {
-    const std::size_t left = data.size() - pos;
+  while (pos < file_size) {
+    const std::size_t left = file_size - pos;
     if (left < kRecordOverhead) {
       out.damage = "cut inside a record header at byte " + std::to_string(pos);
       break;

@@ -23,7 +23,9 @@ std::string Rig::to_json() const {
   bool first = true;
   for (const auto& [id, t] : sensors) {
     const Eigen::Matrix4d m = t.matrix();
+    const auto source = sources.find(id);
     out += std::string(first ? "" : ",") + "\n    {\"id\": " + std::to_string(id) + ", \"rms\": " + number(t.rms()) +
+           (source != sources.end() ? ", \"source\": " + json(source->second).dump() : std::string()) +
            ", \"T_world_sensor\": [";
     for (int r = 0; r < 4; ++r) {
       out += std::string(r ? ",\n" : "\n") + "      [";
@@ -80,6 +82,11 @@ Rig Rig::from_json(const std::string& text, const std::string& origin) {
       rig.sensors[id] = Transform(t.rotation(), t.translation(), s.value("rms", 0.0));
     } catch (const std::invalid_argument& e) {
       throw bad(at + ": " + e.what());
+    }
+    if (s.contains("source")) {
+      if (!s["source"].is_string() || s["source"].get<std::string>().empty())
+        throw bad(at + ": \"source\" must be an address string, \"IP\" or \"IP:PORT\"");
+      rig.sources[id] = s["source"].get<std::string>();
     }
   }
   if (rig.reference >= 0 && !rig.sensors.count(rig.reference))

@@ -27,6 +27,73 @@ namespace {
 
 // A returning sensor whose clock moved this much against its old offset has been reset.
 constexpr std::int64_t kClockResetUs = 100000;
+// With keys: a frame newer in sequence may be older in time by this much (a sender's clock step).
+constexpr std::int64_t kReplaySlackUs = 1000000;
+// Open groups kept at most (a sensor flooding valid frames cannot grow the server without bound).
+constexpr std::size_t kMaxOpenSlots = 1024;
+
+// A source address as compared with the rig's: family, address bytes, port (0: any port).
+struct Source {
+  int family = 0;
+  std::uint8_t addr[16] = {};
+  std::uint16_t port = 0;
+  bool matches(const Source& from) const {
+    return family == from.family && std::memcmp(addr, from.addr, family == AF_INET ? 4 : 16) == 0 &&
+           (port == 0 || port == from.port);
+  }
+};
+
+// IPv4-mapped IPv6 addresses (a dual-stack socket) compare as IPv4.
+Source source_of(const sockaddr* a) {
+  Source s;
+  if (a->sa_family == AF_INET) {
+    const auto* v4 = reinterpret_cast<const sockaddr_in*>(a);
+    s.family = AF_INET;
+    std::memcpy(s.addr, &v4->sin_addr, 4);
+    s.port = ntohs(v4->sin_port);
+  } else if (a->sa_family == AF_INET6) {
+    const auto* v6 = reinterpret_cast<const sockaddr_in6*>(a);
+    s.port = ntohs(v6->sin6_port);
+    if (IN6_IS_ADDR_V4MAPPED(&v6->sin6_addr)) {
+      s.family = AF_INET;
+      std::memcpy(s.addr, &v6->sin6_addr.s6_addr[12], 4);
+    } else {
+      s.family = AF_INET6;
+      std::memcpy(s.addr, &v6->sin6_addr, 16);
+    }
+  }
+  return s;
+}
+
+// "IP", "IP:PORT", "[IPv6]" or "[IPv6]:PORT" (numeric only: a rig names machines by address).
+bool parse_source(const std::string& text, Source& out) {
+  std::string host = text, port;
+  if (!text.empty() && text[0] == '[') {
+    const auto close = text.find(']');
+    if (close == std::string::npos) return false;
+    host = text.substr(1, close - 1);
+    if (close + 1 < text.size()) {
+      if (text[close + 1] != ':') return false;
+      port = text.substr(close + 2);
+    }
+  } else if (std::count(text.begin(), text.end(), ':') == 1) {
+    host = text.substr(0, text.find(':'));
+    port = text.substr(text.find(':') + 1);
+  }
+  sockaddr_storage a{};
+  if (inet_pton(AF_INET, host.c_str(), &reinterpret_cast<sockaddr_in*>(&a)->sin_addr) == 1) a.ss_family = AF_INET;
+  else if (inet_pton(AF_INET6, host.c_str(), &reinterpret_cast<sockaddr_in6*>(&a)->sin6_addr) == 1) a.ss_family = AF_INET6;
+  else return false;
+  out = source_of(reinterpret_cast<const sockaddr*>(&a));
+  out.port = 0;
+  if (!port.empty()) {
+    char* end = nullptr;
+    const long p = std::strtol(port.c_str(), &end, 10);
+    if (*end != '\0' || p < 1 || p > 65535) return false;
+    out.port = static_cast<std::uint16_t>(p);
+  }
+  return true;
+}
 
 struct Endpoint {
   sockaddr_storage addr{};
@@ -107,6 +174,7 @@ struct SensorState {
   SensorStats stats;
   OffsetEstimator offset;
   std::int64_t last_arrival = 0;
+  std::int64_t newest_timestamp = 0;  // of the stream's accepted frames (replay window)
   bool has_sequence = false;
   std::uint32_t max_sequence = 0;
   std::uint64_t seen = 0;  // bit i: max_sequence - i was received
@@ -177,30 +245,41 @@ std::string ServerStats::to_json() const {
   doc["fused_bodies"] = fused_bodies;
   doc["malformed_unattributed"] = malformed_unattributed;
   doc["over_sensor_limit"] = over_sensor_limit;
+  doc["unknown_sensor"] = unknown_sensor;
+  doc["recording"] = {{"bytes", recorded_bytes}, {"error", recording_error}};
   doc["latency_us"] = {{"p50", latency_p50_us}, {"p99", latency_p99_us}, {"max", latency_max_us}};
   nlohmann::json list = nlohmann::json::array();
   for (const auto& s : sensors)
     list.push_back({{"id", s.sensor_id}, {"live", s.live}, {"received", s.received}, {"malformed", s.malformed},
                     {"duplicate", s.duplicate}, {"out_of_order", s.out_of_order}, {"late", s.late},
-                    {"rejected", s.rejected}, {"dropouts", s.dropouts}, {"clock_offset_us", s.clock_offset_us}});
+                    {"rejected", s.rejected}, {"unauthenticated", s.unauthenticated}, {"forged", s.forged},
+                    {"replayed", s.replayed}, {"wrong_source", s.wrong_source}, {"dropouts", s.dropouts},
+                    {"clock_offset_us", s.clock_offset_us}});
   doc["sensors"] = list;
   return doc.dump();
 }
 
 std::string ServerStats::to_text() const {
   char line[256];
-  std::snprintf(line, sizeof line, "fused %llu frames (%llu bodies), latency p50 %.0f us p99 %.0f us, unattributed bad %llu\n",
+  std::snprintf(line, sizeof line,
+                "fused %llu frames (%llu bodies), latency p50 %.0f us p99 %.0f us, unattributed bad %llu, "
+                "unknown sensor %llu, over the sensor limit %llu\n",
                 static_cast<unsigned long long>(fused_frames), static_cast<unsigned long long>(fused_bodies),
-                latency_p50_us, latency_p99_us, static_cast<unsigned long long>(malformed_unattributed));
+                latency_p50_us, latency_p99_us, static_cast<unsigned long long>(malformed_unattributed),
+                static_cast<unsigned long long>(unknown_sensor), static_cast<unsigned long long>(over_sensor_limit));
   std::string out = line;
+  if (!recording_error.empty()) out += "  recording stopped: " + recording_error + "\n";
   for (const auto& s : sensors) {
     std::snprintf(line, sizeof line,
                   "  sensor %5d %-4s received %llu malformed %llu duplicate %llu out-of-order %llu late %llu "
-                  "rejected %llu dropouts %llu offset %+.3f s\n",
+                  "rejected %llu unauthenticated %llu forged %llu replayed %llu wrong-source %llu dropouts %llu "
+                  "offset %+.3f s\n",
                   s.sensor_id, s.live ? "live" : "gone", static_cast<unsigned long long>(s.received),
                   static_cast<unsigned long long>(s.malformed), static_cast<unsigned long long>(s.duplicate),
                   static_cast<unsigned long long>(s.out_of_order), static_cast<unsigned long long>(s.late),
-                  static_cast<unsigned long long>(s.rejected), static_cast<unsigned long long>(s.dropouts),
+                  static_cast<unsigned long long>(s.rejected), static_cast<unsigned long long>(s.unauthenticated),
+                  static_cast<unsigned long long>(s.forged), static_cast<unsigned long long>(s.replayed),
+                  static_cast<unsigned long long>(s.wrong_source), static_cast<unsigned long long>(s.dropouts),
                   s.clock_offset_us * 1e-6);
     out += line;
   }
@@ -221,11 +300,16 @@ struct Server::Impl {
   std::vector<int> known;  // sensor ids in fusion order (sorted)
   std::deque<Slot> slots;  // open groups, by ref
   bool emitted_any = false;
+  std::int64_t first_arrival = std::numeric_limits<std::int64_t>::max();  // of a sensor's frame
   std::int64_t last_emitted_ref = 0;
   std::vector<Track> tracks;
   std::uint64_t next_track_id = 1;
   std::uint32_t fused_sequence = 0;
-  std::uint64_t malformed_unattributed = 0, over_sensor_limit = 0, fused_frames = 0, fused_bodies = 0;
+  std::uint64_t malformed_unattributed = 0, over_sensor_limit = 0, unknown_sensor = 0, fused_frames = 0, fused_bodies = 0;
+  std::map<int, Source> sources;  // from the rig
+  bool strict = false;            // keys given: signed datagrams only, strict replay window
+  std::string recording_error;
+  std::uint64_t recorded_bytes = 0;  // of a recording that stopped
   std::vector<double> latencies;  // ring of the last ones
   std::size_t latency_next = 0;
   double latency_max = 0.0;
@@ -248,7 +332,22 @@ struct Server::Impl {
     const auto wall = std::chrono::duration_cast<std::chrono::microseconds>(
                           std::chrono::system_clock::now().time_since_epoch()).count();
     wall_minus_steady = wall - Server::now_us();
+    strict = !opt.keys.empty();
+    if (opt.rig)
+      for (const auto& [id, text] : opt.rig->sources) {
+        if (!opt.rig->pose(id)) throw std::invalid_argument("rig: a source is given for sensor " + std::to_string(id) + ", which has no pose");
+        if (!parse_source(text, sources[id]))
+          throw std::invalid_argument("rig: sensor " + std::to_string(id) + "'s source '" + text +
+                                      "' is not an IP address (\"IP\" or \"IP:PORT\")");
+      }
+    if (opt.rig && strict)
+      for (const auto& [id, pose] : opt.rig->sensors)
+        if (!opt.keys.count(id)) log("sensor " + std::to_string(id) + " is in the rig but has no key: it will be ignored");
   }
+
+  // The allowlist: the rig's sensors and, with keys, only those that have one.
+  bool allowed(int id) const { return (!opt.rig || opt.rig->pose(id)) && (!strict || opt.keys.count(id)); }
+  bool has_allowlist() const { return opt.rig.has_value() || strict; }
 
   ~Impl() {
     if (sock >= 0) ::close(sock);
@@ -303,7 +402,7 @@ struct Server::Impl {
   void log(const std::string& message) const { std::fprintf(stderr, "mvmocap-server: %s\n", message.c_str()); }
 
   // ---- receiving ----------------------------------------------------------------------------
-  void handle(const std::uint8_t* data, std::size_t size, std::int64_t now) {
+  void handle(const std::uint8_t* data, std::size_t size, std::int64_t now, const sockaddr* from) {
     std::string reason;
     if (!decode_frame(data, size, scratch, reason)) {
       // Attribute it to a sensor when the header at least says which one.
@@ -323,6 +422,12 @@ struct Server::Impl {
       ++malformed_unattributed;
       return;
     }
+    if (!allowed(id)) {  // before any state is kept for it
+      if (unknown_sensor++ == 0)
+        log("sensor " + std::to_string(id) + " is not " + (opt.rig && !opt.rig->pose(id) ? "in the rig" : "in the key file") +
+            ": dropped (further datagrams of unknown sensors are only counted)");
+      return;
+    }
     if (!sensors.count(id) && static_cast<int>(sensors.size()) >= opt.max_sensors) {
       if (over_sensor_limit++ == 0)
         log("sensor " + std::to_string(id) + " ignored: already " + std::to_string(opt.max_sensors) +
@@ -331,24 +436,38 @@ struct Server::Impl {
     }
     auto [it, fresh] = sensors.try_emplace(id);
     SensorState& s = it->second;
-    if (fresh) {
-      s.stats.sensor_id = id;
-      log("sensor " + std::to_string(id) + " joined");
+    if (fresh) s.stats.sensor_id = id;
+    const auto bound = sources.find(id);
+    if (bound != sources.end() && !(from && bound->second.matches(source_of(from)))) {
+      if (s.stats.wrong_source++ == 0)
+        log("sensor " + std::to_string(id) + ": a datagram from " + (from ? address_text(*reinterpret_cast<const sockaddr_storage*>(from)) : "an unknown address") +
+            ", the rig says it sends from " + opt.rig->sources.at(id) + "; dropped (further ones are only counted)");
+      return;
     }
-    if (scratch.joints != model.num_joints() || (opt.rig && !opt.rig->pose(id))) {
+    if (strict) {
+      if (!scratch.tagged) {
+        if (s.stats.unauthenticated++ == 0)
+          log("sensor " + std::to_string(id) + ": an unsigned datagram; dropped (further ones are only counted)");
+        return;
+      }
+      if (!verify_datagram(data, size, opt.keys.at(id))) {
+        if (s.stats.forged++ == 0)
+          log("sensor " + std::to_string(id) + ": a datagram with a wrong tag (forged, or signed with another key); "
+              "dropped (further ones are only counted)");
+        return;
+      }
+    }
+    if (fresh) log("sensor " + std::to_string(id) + " joined");
+    if (scratch.joints != model.num_joints()) {
       if (s.stats.rejected++ == 0)
-        log("sensor " + std::to_string(id) + ": frames rejected (" +
-            (scratch.joints != model.num_joints()
-                 ? std::to_string(scratch.joints) + " joints, the model '" + model.name() + "' has " +
-                       std::to_string(model.num_joints())
-                 : std::string("not in the rig")) +
-            ")");
+        log("sensor " + std::to_string(id) + ": frames rejected (" + std::to_string(scratch.joints) +
+            " joints, the model '" + model.name() + "' has " + std::to_string(model.num_joints()) + ")");
       return;
     }
     if (!s.stats.live) {  // first frame, or back after a timeout: a new stream
       if (!fresh) log("sensor " + std::to_string(id) + " is back");
       s.stats.live = true;
-      s.has_sequence = false;
+      if (!strict) s.has_sequence = false;  // with keys the replay window outlives a dropout
       // Its clock offset is kept (one new sample is a noisy estimate) unless its clock was reset.
       if (std::llabs(now - scratch.timestamp_us - s.offset.offset()) > kClockResetUs) s.offset.clear();
       if (std::find(known.begin(), known.end(), id) == known.end()) {
@@ -356,37 +475,51 @@ struct Server::Impl {
         for (Track& t : tracks) t.fuser = make_fuser();  // the sensor count changed; ids stay
       }
     }
-    // Sequence: duplicates are dropped, reordering is counted.
+    // Sequence: duplicates are dropped, reordering is counted. With keys, a signed datagram
+    // seen before, or older than the stream in both sequence and time, is a replay.
     const std::uint32_t seq = scratch.sequence;
+    const std::int64_t ts = scratch.timestamp_us;
+    auto replay = [&]() {
+      if (s.stats.replayed++ == 0)
+        log("sensor " + std::to_string(id) + ": a replayed datagram (sequence " + std::to_string(seq) +
+            "); dropped (further ones are only counted)");
+    };
     if (s.has_sequence) {
       const std::int32_t ahead = static_cast<std::int32_t>(seq - s.max_sequence);
       if (ahead > 0) {
+        if (strict && ts < s.newest_timestamp - kReplaySlackUs) return replay();
         s.seen = ahead >= 64 ? 1 : (s.seen << ahead) | 1;
         s.max_sequence = seq;
       } else if (ahead > -64) {
         const std::uint64_t bit = std::uint64_t{1} << (-ahead);
         if (s.seen & bit) {
+          if (strict) return replay();
           ++s.stats.duplicate;
           return;
         }
         s.seen |= bit;
         ++s.stats.out_of_order;
-      } else if (ahead > -1000) {
+      } else if (!strict && ahead > -1000) {
         ++s.stats.out_of_order;  // too old to tell a duplicate; it will be late anyway
-      } else {                   // the sender restarted its count
+      } else {                   // the sender restarted its count (with keys: only if its clock went on)
+        if (strict && ts <= s.newest_timestamp) return replay();
         s.max_sequence = seq;
         s.seen = 1;
+        s.newest_timestamp = ts;
       }
     } else {
       s.has_sequence = true;
       s.max_sequence = seq;
       s.seen = 1;
+      s.newest_timestamp = ts;
     }
+    s.newest_timestamp = std::max(s.newest_timestamp, ts);
     ++s.stats.received;
     s.last_arrival = now;
+    first_arrival = std::min(first_arrival, now);
     s.offset.add(now, now - scratch.timestamp_us, offset_window);
     s.stats.clock_offset_us = s.offset.offset();
-    if (recording) recording->append(data, size, now + wall_minus_steady);
+    record(data, size, now + wall_minus_steady);
     const std::int64_t capture = scratch.timestamp_us + s.stats.clock_offset_us;
     if (emitted_any && capture <= last_emitted_ref + sync_half) {
       if (s.stats.late++ < 3)
@@ -398,11 +531,50 @@ struct Server::Impl {
     place(id, capture, now);
   }
 
+  // Recording errors (a full disk) stop the recording, never the server.
+  void record(const std::uint8_t* data, std::size_t size, std::int64_t received) {
+    if (!recording) return;
+    try {
+      recording->append(data, size, received);
+    } catch (const IoError& e) {
+      stop_recording(e.what());
+    }
+  }
+  void flush_recording() {
+    if (!recording) return;
+    try {
+      recording->flush();
+    } catch (const IoError& e) {
+      stop_recording(e.what());
+    }
+  }
+  void stop_recording(const std::string& why) {
+    recording_error = why;
+    recorded_bytes = recording->written_bytes();
+    log("recording stopped: " + why + "; fusing and sending go on");
+    try {
+      recording->close();
+    } catch (const IoError&) {
+    }
+    recording.reset();
+  }
+
   void place(int id, std::int64_t capture, std::int64_t now) {
-    auto it = std::find_if(slots.begin(), slots.end(), [&](const Slot& sl) {
-      return std::llabs(sl.ref - capture) <= sync_half && !sl.frames.count(id);
-    });
+    // The open group closest in capture time that this sensor has not filled yet.
+    auto it = slots.end();
+    std::int64_t best = sync_half + 1;
+    for (auto sl = slots.begin(); sl != slots.end(); ++sl) {
+      const std::int64_t d = std::llabs(sl->ref - capture);
+      if (d < best && !sl->frames.count(id)) best = d, it = sl;
+    }
     if (it == slots.end()) {
+      if (slots.size() >= kMaxOpenSlots) {  // a flood of frames: the oldest group goes out as it is
+        emit_through(0, now);
+        if (emitted_any && capture <= last_emitted_ref + sync_half) {
+          ++sensors[id].stats.late;
+          return;
+        }
+      }
       Slot sl;
       sl.ref = capture;
       sl.deadline = now + max_wait;
@@ -412,10 +584,13 @@ struct Server::Impl {
     }
     it->frames[id] = scratch;
     it->last_arrival = now;
-    if (complete(*it)) emit_through(it - slots.begin(), now);
+    if (complete(*it, now)) emit_through(it - slots.begin(), now);
   }
 
-  bool complete(const Slot& sl) const {
+  // Every live sensor has contributed. In the first max_wait after start-up no group is complete
+  // early: the sensors are still joining (their first frames would otherwise be late).
+  bool complete(const Slot& sl, std::int64_t now) const {
+    if (now - first_arrival < max_wait) return false;
     for (const auto& [id, s] : sensors)
       if (s.stats.live && !sl.frames.count(id)) return false;
     return true;
@@ -439,7 +614,7 @@ struct Server::Impl {
       }
     std::ptrdiff_t last = -1;
     for (std::size_t i = 0; i < slots.size(); ++i)
-      if (slots[i].deadline <= now || complete(slots[i])) last = static_cast<std::ptrdiff_t>(i);
+      if (slots[i].deadline <= now || complete(slots[i], now)) last = static_cast<std::ptrdiff_t>(i);
     if (last >= 0) emit_through(last, now);
     tracks.erase(std::remove_if(tracks.begin(), tracks.end(), [&](const Track& t) { return now - t.last_seen > timeout; }),
                  tracks.end());
@@ -556,7 +731,7 @@ struct Server::Impl {
     const std::int64_t sent = Server::now_us();
     for (const auto& o : outputs)
       ::sendto(out_sock, encoded.data(), encoded.size(), 0, reinterpret_cast<const sockaddr*>(&o.addr), o.len);
-    if (recording) recording->append(encoded.data(), encoded.size(), sent + wall_minus_steady);
+    record(encoded.data(), encoded.size(), sent + wall_minus_steady);
     ++fused_frames;
     fused_bodies += out.bodies();
     const double latency = static_cast<double>(std::max<std::int64_t>(0, sent - sl.last_arrival));
@@ -611,6 +786,9 @@ struct Server::Impl {
     for (const auto& [id, s] : sensors) st.sensors.push_back(s.stats);
     st.malformed_unattributed = malformed_unattributed;
     st.over_sensor_limit = over_sensor_limit;
+    st.unknown_sensor = unknown_sensor;
+    st.recorded_bytes = recording ? recording->written_bytes() : recorded_bytes;
+    st.recording_error = recording_error;
     st.fused_frames = fused_frames;
     st.fused_bodies = fused_bodies;
     st.latency_p50_us = percentile(latencies, 0.5);
@@ -634,7 +812,24 @@ std::int64_t Server::now_us() {
       .count();
 }
 
-void Server::handle_datagram(const std::uint8_t* data, std::size_t size, std::int64_t now) { impl_->handle(data, size, now); }
+void Server::handle_datagram(const std::uint8_t* data, std::size_t size, std::int64_t now, const std::string& source) {
+  Source parsed;
+  sockaddr_storage a{};
+  if (!source.empty() && parse_source(source, parsed)) {
+    if (parsed.family == AF_INET) {
+      auto* v4 = reinterpret_cast<sockaddr_in*>(&a);
+      v4->sin_family = AF_INET;
+      std::memcpy(&v4->sin_addr, parsed.addr, 4);
+      v4->sin_port = htons(parsed.port);
+    } else {
+      auto* v6 = reinterpret_cast<sockaddr_in6*>(&a);
+      v6->sin6_family = AF_INET6;
+      std::memcpy(&v6->sin6_addr, parsed.addr, 16);
+      v6->sin6_port = htons(parsed.port);
+    }
+  }
+  impl_->handle(data, size, now, a.ss_family ? reinterpret_cast<const sockaddr*>(&a) : nullptr);
+}
 void Server::handle_timers(std::int64_t now) { impl_->timers(now); }
 void Server::flush(std::int64_t now) {
   if (!impl_->slots.empty()) impl_->emit_through(static_cast<std::ptrdiff_t>(impl_->slots.size()) - 1, now);
@@ -648,6 +843,7 @@ void Server::run(const std::atomic<bool>& stop) {
   std::vector<std::uint8_t> buffers(static_cast<std::size_t>(kBatch) * (protocol::kMaxDatagram + 1));
   mmsghdr msgs[kBatch];
   iovec iovs[kBatch];
+  sockaddr_storage senders[kBatch];
   const std::int64_t stats_every = static_cast<std::int64_t>(s.opt.stats_interval_s * 1e6);
   std::int64_t next_stats = now_us() + stats_every;
   while (!stop.load()) {
@@ -666,12 +862,15 @@ void Server::run(const std::atomic<bool>& stop) {
           msgs[i] = {};
           msgs[i].msg_hdr.msg_iov = &iovs[i];
           msgs[i].msg_hdr.msg_iovlen = 1;
+          msgs[i].msg_hdr.msg_name = &senders[i];
+          msgs[i].msg_hdr.msg_namelen = sizeof senders[i];
         }
         const int got = ::recvmmsg(s.sock, msgs, kBatch, MSG_DONTWAIT, nullptr);
         if (got <= 0) break;
         now = now_us();
         for (int i = 0; i < got; ++i)
-          s.handle(static_cast<const std::uint8_t*>(iovs[i].iov_base), msgs[i].msg_len, now);
+          s.handle(static_cast<const std::uint8_t*>(iovs[i].iov_base), msgs[i].msg_len, now,
+                   reinterpret_cast<const sockaddr*>(&senders[i]));
         if (got < kBatch) break;
       }
     }
@@ -684,10 +883,17 @@ void Server::run(const std::atomic<bool>& stop) {
       std::fflush(stderr);
       next_stats = now + stats_every;
     }
-    if (s.recording) s.recording->flush();
+    s.flush_recording();
   }
   flush(now_us());
-  if (s.recording) s.recording->close();
+  s.flush_recording();
+  if (s.recording) {
+    try {
+      s.recording->close();
+    } catch (const IoError& e) {
+      s.stop_recording(e.what());
+    }
+  }
 }
 
 }  // namespace mvmocap

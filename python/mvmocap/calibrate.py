@@ -118,12 +118,12 @@ def update_rig(path, reference: int, sensor: int, t_ref_sensor, floor_world=None
     """Adds (or replaces) `sensor` in the rig at `path` (created if missing) with the reference's
     frame as world, or the floor-aligned world when `floor_world` (T_world_reference) is given."""
     path = Path(path)
-    poses, world = {}, "reference"
+    poses, world, sources = {}, "reference", {}
     if path.is_file():
         old = _core.Rig.load(str(path))
         if old.reference not in (-1, reference):
             raise ValueError(f"{path}: its reference sensor is {old.reference}, not {reference}")
-        poses, world = dict(old.poses), old.world
+        poses, world, sources = dict(old.poses), old.world, dict(old.sources)
     t_world_ref = poses.get(reference, _core.Transform())
     if floor_world is not None:
         # A new floor-aligned world: every pose already in the rig moves with it.
@@ -132,6 +132,6 @@ def update_rig(path, reference: int, sensor: int, t_ref_sensor, floor_world=None
         t_world_ref, world = floor_world, "floor"
     poses[reference] = t_world_ref
     poses[sensor] = t_world_ref @ t_ref_sensor
-    rig = _core.Rig(poses, world=world, reference=reference)
+    rig = _core.Rig(poses, world=world, reference=reference, sources=sources)
     rig.save(str(path))
     return rig

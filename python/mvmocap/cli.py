@@ -160,11 +160,23 @@ def cmd_replay(args) -> int:
             print(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} datagrams", end="",
                   file=sys.stderr, flush=True)
 
+    keys = mm.read_key_file(args.keys) if args.keys else None
     sent = replay(tracks, host, port, speed=args.speed, loops=args.loop, keep_timestamps=args.keep_timestamps,
-                  progress=None if args.quiet else progress)
+                  progress=None if args.quiet else progress, keys=keys)
     if not args.quiet:
         print(file=sys.stderr)
     print(f"sent {sent} datagrams")
+    return 0
+
+
+def cmd_keys(args) -> int:
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise ValueError(f"--out: {out} exists (its keys would be lost); --force replaces it")
+    if len(set(args.sensors)) != len(args.sensors):
+        raise ValueError("--sensors: a sensor id is given twice")
+    mm.write_key_file(str(out), {s: mm.generate_key(args.bytes) for s in args.sensors})
+    print(f"wrote {len(args.sensors)} keys to {out} (mode 0600; keep it secret)")
     return 0
 
 
@@ -384,8 +396,22 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--loop", type=int, default=1, help="play it this many times")
     rep.add_argument("--keep-timestamps", action="store_true", help="send the recorded timestamps, not this clock's")
     rep.add_argument("--model", default="kinect_v2", help="skeleton model of CSV files (name or JSON file)")
+    rep.add_argument("--keys", help="key file (mvmocap keys): sign each sensor's datagrams with its key")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.set_defaults(func=cmd_replay)
+
+    keys = sub.add_parser(
+        "keys", help="make a key file of random per-sensor keys for authenticated datagrams",
+        description="Writes a key file (one line '<sensor id> <key as hex>', mode 0600) with a new random "
+                    "HMAC-SHA256 key for each sensor. Give the same file to `mvmocap-server --keys` and each "
+                    "sensor PC its own line (mm.SensorClient(..., key=...), `mvmocap replay --keys`).",
+        epilog="Example: mvmocap keys --sensors 0 1 2 --out keys.txt",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    keys.add_argument("--sensors", type=int, nargs="+", required=True, help="sensor ids")
+    keys.add_argument("--out", required=True, help="the key file to write")
+    keys.add_argument("--bytes", type=int, default=32, help="key size (16..64)")
+    keys.add_argument("--force", action="store_true", help="replace an existing key file")
+    keys.set_defaults(func=cmd_keys)
 
     ev = sub.add_parser(
         "evaluate", help="measure fusion against ground truth (a scene) or without it (a recording)",

@@ -41,13 +41,18 @@ class SensorClient:
     """One sensor PC's stream: ``send`` encodes a frame and sends it as one UDP datagram.
 
     ``timestamp_us`` defaults to this machine's clock (microseconds); ``sequence`` counts up from 0.
+    With ``key`` (this sensor's shared key, bytes, as in the server's ``--keys`` file) every
+    datagram is signed (HMAC-SHA256, docs/protocol.md).
     """
 
-    def __init__(self, host: str, port: int, sensor_id: int):
+    def __init__(self, host: str, port: int, sensor_id: int, key: bytes | None = None):
         if not 0 <= int(sensor_id) < FUSED_SENSOR_ID:
             raise ValueError(f"sensor_id: must be 0..{FUSED_SENSOR_ID - 1}, got {sensor_id}")
         self.sensor_id = int(sensor_id)
         self.sequence = 0
+        self.key = key
+        if key is not None:  # checks the key now rather than at the first frame
+            encode_frame(0, 0, 0, [[[0.0, 0.0, 0.0]]], [[0]], key=key)
         family = socket.AF_INET6 if ":" in host else socket.AF_INET
         self._address = (host, int(port))
         self._sock = socket.socket(family, socket.SOCK_DGRAM)
@@ -57,7 +62,7 @@ class SensorClient:
         if timestamp_us is None:
             timestamp_us = time.time_ns() // 1000
         data = encode_frame(self.sensor_id, self.sequence & 0xFFFFFFFF, int(timestamp_us), positions, states,
-                            body_ids, confidence)
+                            body_ids, confidence, key=self.key)
         self._sock.sendto(data, self._address)
         self.sequence += 1
         return data
@@ -96,12 +101,13 @@ def server_binary() -> str:
 def server_arguments(listen: str = "127.0.0.1:9750", rig: str | None = None, profile: str | None = None,
                      method: str = "state", outputs: Sequence[str] = (), record: str | None = None,
                      stats_interval: float = 0.0, model: str | None = None, config: str | None = None,
-                     extra: Sequence[str] = ()) -> list[str]:
+                     extra: Sequence[str] = (), keys: str | None = None) -> list[str]:
     args = [server_binary()]
     if config:
         args += ["--config", str(config)]
     args += ["--listen", listen, "--method", method, "--stats-format", "json"]
-    for flag, value in (("--rig", rig), ("--profile", profile), ("--record", record), ("--model", model)):
+    for flag, value in (("--rig", rig), ("--profile", profile), ("--record", record), ("--model", model),
+                        ("--keys", keys)):
         if value is not None:
             args += [flag, str(value)]
     if stats_interval:
@@ -125,13 +131,13 @@ class Server:
 
     def __init__(self, listen: str = "127.0.0.1:0", *, rig=None, profile=None, method: str = "state",
                  outputs: Sequence[str] = (), record=None, stats_interval: float = 0.0, model=None,
-                 config=None, extra: Sequence[str] = (), start: bool = True):
+                 config=None, keys=None, extra: Sequence[str] = (), start: bool = True):
         self._inbox = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._inbox.bind(("127.0.0.1", 0))
         self._inbox.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
         inbox = f"udp://127.0.0.1:{self._inbox.getsockname()[1]}"
         self.args = server_arguments(listen, rig, profile, method, [*outputs, inbox], record, stats_interval,
-                                     model, config, extra)
+                                     model, config, extra, keys)
         self.process: subprocess.Popen | None = None
         self.address: tuple[str, int] | None = None
         self.stats: dict | None = None

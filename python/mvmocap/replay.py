@@ -50,15 +50,22 @@ def load_tracks(paths: Sequence[str | Path], model=None) -> list[SkeletonTrack]:
 
 
 def replay(tracks: Sequence[SkeletonTrack], host: str, port: int, speed: float = 1.0, loops: int = 1,
-           keep_timestamps: bool = False, progress: Callable[[int, int], None] | None = None) -> int:
+           keep_timestamps: bool = False, progress: Callable[[int, int], None] | None = None,
+           keys: dict[int, bytes] | None = None) -> int:
     """Sends every frame of every track as its own sensor's datagram, in time order, paced at
     `speed` x real time. Timestamps are this machine's clock at the frame's scheduled time unless
     `keep_timestamps` (the recorded ones). Faster than real time, frames come closer together than
     the server's --sync-window may allow: keep it under half the replayed frame interval.
+    With `keys` ({sensor id: key}, mvmocap.read_key_file) every sensor signs its datagrams.
     Returns the number of datagrams sent."""
     if not speed > 0:
         raise ValueError("speed: must be > 0")
-    clients = {t.sensor_id: SensorClient(host, port, t.sensor_id) for t in tracks}
+    if keys is not None:
+        missing = sorted({t.sensor_id for t in tracks} - set(keys))
+        if missing:
+            raise ValueError(f"keys: no key for sensor(s) {', '.join(map(str, missing))}")
+    clients = {t.sensor_id: SensorClient(host, port, t.sensor_id, key=None if keys is None else keys[t.sensor_id])
+               for t in tracks}
     events = sorted((int(t.times_us[i] - t.times_us[0]), t.sensor_id, i, t) for t in tracks
                     for i in range(len(t.times_us)))
     span = max((e[0] for e in events), default=0) + 33333

@@ -1,7 +1,11 @@
 #include <gtest/gtest.h>
+#include <mvmocap/error.hpp>
 #include <mvmocap/protocol.hpp>
 
+#include <sys/stat.h>
+
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <random>
 
@@ -105,8 +109,11 @@ TEST(Protocol, DecoderNamesWhatIsWrong) {
   d[4] = 2;
   EXPECT_TRUE(rejects(d, "version"));
   d = good;
-  d[5] = protocol::kFlagAuthTag;
-  EXPECT_TRUE(rejects(d, "authenticated"));
+  d[5] = 0x04;
+  EXPECT_TRUE(rejects(d, "unknown flags"));
+  d = good;
+  d[5] = protocol::kFlagAuthTag;  // says it is signed, but has no room for a tag
+  EXPECT_TRUE(rejects(d, "length"));
   d = good;
   d[100] ^= 0x40;
   EXPECT_TRUE(rejects(d, "checksum"));
@@ -151,4 +158,85 @@ TEST(Protocol, RandomBytesAndMutationsNeverCrash) {
 TEST(Protocol, Crc32MatchesTheStandardCheckValue) {
   const std::string s = "123456789";
   EXPECT_EQ(crc32(reinterpret_cast<const std::uint8_t*>(s.data()), s.size()), 0xCBF43926u);
+}
+
+// RFC 4231 test case 2 is a 4-byte key (below our minimum); cases 6 and 7 use 131-byte keys. Test
+// case 1's key is 20 bytes of 0x0b: HMAC-SHA256("Hi There").
+TEST(Auth, HmacSha256MatchesRfc4231) {
+  const AuthKey key(std::vector<std::uint8_t>(20, 0x0b));
+  const std::string msg = "Hi There";
+  std::uint8_t tag[32];
+  key.tag(reinterpret_cast<const std::uint8_t*>(msg.data()), msg.size(), tag);
+  std::string hex;
+  for (std::uint8_t b : tag) {
+    char two[3];
+    std::snprintf(two, sizeof two, "%02x", b);
+    hex += two;
+  }
+  EXPECT_EQ(hex, "b0344c61d8db38535ca8afceaf0bf12b881dc200c9833da726e9376c2e32cff7");
+  EXPECT_TRUE(key.verify(reinterpret_cast<const std::uint8_t*>(msg.data()), msg.size(), tag));
+  tag[31] ^= 1;
+  EXPECT_FALSE(key.verify(reinterpret_cast<const std::uint8_t*>(msg.data()), msg.size(), tag));
+}
+
+TEST(Auth, SignedDatagramsVerifyOnlyWithTheirKey) {
+  const AuthKey key = AuthKey::generate(), other = AuthKey::generate();
+  const Frame f = two_bodies();
+  const std::vector<std::uint8_t> d = encode_frame(f, &key);
+  EXPECT_EQ(d.size(), protocol::datagram_size(2, 25, false, true));
+  EXPECT_EQ(d.size(), encode_frame(f).size() + 32);
+  const Frame g = decode_frame(d.data(), d.size());
+  EXPECT_TRUE(g.tagged);
+  EXPECT_EQ(g.body_ids, f.body_ids);
+  EXPECT_TRUE(verify_datagram(d.data(), d.size(), key));
+  EXPECT_FALSE(verify_datagram(d.data(), d.size(), other));
+  const std::vector<std::uint8_t> plain = encode_frame(f);
+  EXPECT_FALSE(decode_frame(plain.data(), plain.size()).tagged);
+  EXPECT_FALSE(verify_datagram(plain.data(), plain.size(), key));
+  // A changed sequence number with a fresh checksum (what a forger can do without the key).
+  auto forged = d;
+  forged[8] ^= 1;
+  reseal(forged);
+  EXPECT_NO_THROW(decode_frame(forged.data(), forged.size()));
+  EXPECT_FALSE(verify_datagram(forged.data(), forged.size(), key));
+}
+
+TEST(Auth, KeyFilesAreParsedStrictly) {
+  const std::string k = std::string(64, 'a');
+  const auto keys = parse_key_file("# sensors\n\n0 " + k + "\n  12\t" + std::string(32, '0') + "  # comment\n");
+  ASSERT_EQ(keys.size(), 2u);
+  EXPECT_EQ(keys.at(0).size(), 32u);
+  EXPECT_EQ(keys.at(12).hex(), std::string(32, '0'));
+  auto fails = [](const std::string& text, const std::string& fragment) {
+    try {
+      parse_key_file(text, "keys.txt");
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const IoError& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("keys.txt line"), std::string::npos) << e.what();
+    }
+  };
+  fails("0\n", "expected");
+  fails("x " + k + "\n", "sensor id 'x'");
+  fails("65535 " + k + "\n", "0..65534");
+  fails("1 " + k + "\n1 " + k + "\n", "has a key already");
+  fails("1 abc\n", "odd number");
+  fails("1 " + std::string(30, 'a') + "\n", "15 bytes");
+  fails("1 " + std::string(31, 'a') + "g\n", "not a hex digit");
+  fails("1 " + k + " extra\n", "unexpected 'extra'");
+  EXPECT_THROW(AuthKey::generate(8), std::invalid_argument);
+}
+
+TEST(Auth, KeyFilesAreWrittenOwnerOnlyAndReadBack) {
+  const std::string path = ::testing::TempDir() + "/mvmocap_keys.txt";
+  std::map<int, AuthKey> keys{{3, AuthKey::generate()}, {4, AuthKey::generate(64)}};
+  save_key_file(path, keys);
+  struct stat st {};
+  ASSERT_EQ(::stat(path.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0600u);
+  const auto back = load_key_file(path);
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back.at(3).hex(), keys.at(3).hex());
+  EXPECT_EQ(back.at(4).hex(), keys.at(4).hex());
+  std::remove(path.c_str());
 }

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <mvmocap/server.hpp>
 
+#include <algorithm>
 #include <cmath>
 
 #include "test_helpers.hpp"
@@ -14,7 +15,7 @@ namespace {
 constexpr std::int64_t kPeriod = 33333;  // 30 Hz
 
 std::vector<std::uint8_t> datagram(int sensor, std::uint32_t seq, std::int64_t timestamp, double dx,
-                                   int bodies = 1) {
+                                   int bodies = 1, const AuthKey* key = nullptr) {
   const SkeletonModel m = kinect_v2();
   Frame f;
   f.sensor_id = static_cast<std::uint16_t>(sensor);
@@ -28,7 +29,7 @@ std::vector<std::uint8_t> datagram(int sensor, std::uint32_t seq, std::int64_t t
     f.body_ids.push_back(100 * sensor + (bodies - 1 - b));  // each sensor numbers them its own way
   }
   f.states.assign(25 * bodies, 2);
-  return encode_frame(f);
+  return encode_frame(f, key);
 }
 
 struct Harness {
@@ -42,8 +43,8 @@ struct Harness {
     o.listen = "127.0.0.1:0";
     return o;
   }
-  void deliver(const std::vector<std::uint8_t>& d, std::int64_t now) {
-    server.handle_datagram(d.data(), d.size(), now);
+  void deliver(const std::vector<std::uint8_t>& d, std::int64_t now, const std::string& from = "") {
+    server.handle_datagram(d.data(), d.size(), now, from);
     server.handle_timers(now);
   }
   const SensorStats& sensor(int id) {
@@ -182,7 +183,8 @@ TEST(Server, RigMovesSensorsIntoTheWorldAndRejectsUnknownSensors) {
     h.deliver(datagram(1, i, i * kPeriod, -1.0), i * kPeriod + 200);  // 1 m left in its own frame
     h.deliver(datagram(5, i, i * kPeriod, 0.0), i * kPeriod + 300);   // not in the rig
   }
-  EXPECT_EQ(h.sensor(5).rejected, 5u);
+  EXPECT_EQ(h.server.stats().unknown_sensor, 5u);
+  EXPECT_EQ(h.server.stats().sensors.size(), 2u);  // no state is kept for sensor 5
   EXPECT_NEAR(h.fused.back().positions[0], 0.0, 1e-6);
   EXPECT_EQ(h.fused.back().bodies(), 1);
 }
@@ -210,4 +212,127 @@ TEST(Server, MadeUpSensorIdsCannotGrowItWithoutBound) {
   const ServerStats st = h.server.stats();
   EXPECT_EQ(st.sensors.size(), 4u);
   EXPECT_EQ(st.over_sensor_limit, 196u);
+}
+
+namespace {
+// Fused frames whose person at x ~ 0 is the mean of sensors 0 (dx 0) and 1 (dx 0.02): both fused.
+int fused_from_both(const std::vector<Frame>& fused) {
+  int both = 0;
+  for (const Frame& f : fused)
+    for (int b = 0; b < f.bodies(); ++b) both += std::abs(f.positions[75 * b] - 0.01) < 1e-6;
+  return both;
+}
+}  // namespace
+
+TEST(Server, WithKeysOnlySignedFreshDatagramsOfKeyedSensorsAreFused) {
+  ServerOptions o = Harness::make_options();
+  o.method = FusionMethod::Average;
+  const AuthKey k0 = AuthKey::generate(), k1 = AuthKey::generate(), stranger = AuthKey::generate();
+  o.keys = {{0, k0}, {1, k1}};
+  Harness h(o);
+  std::vector<std::vector<std::uint8_t>> captured;
+  const int frames = 30;
+  for (int i = 0; i < frames; ++i) {
+    const std::int64_t t = 1000000 + i * kPeriod;
+    const auto a = datagram(0, i, t, 0.0, 1, &k0), b = datagram(1, i, t, 0.02, 1, &k1);
+    h.deliver(a, t + 100);
+    h.deliver(b, t + 200);
+    captured.push_back(a);
+    const std::int64_t later = t + 300;
+    h.deliver(datagram(0, i + 5000, t, 5.0), later);               // unsigned
+    h.deliver(datagram(1, i + 5000, t, 5.0, 1, &k0), later);       // signed with sensor 0's key
+    h.deliver(datagram(0, i + 5000, t, 5.0, 1, &stranger), later);  // forged
+    h.deliver(datagram(7, i, t, 5.0, 1, &k0), later);              // a sensor without a key
+    if (i > 0) h.deliver(captured[i - 1], later);                   // replayed, one frame old
+  }
+  h.server.flush(10000000);
+  const ServerStats st = h.server.stats();
+  EXPECT_EQ(st.unknown_sensor, static_cast<std::uint64_t>(frames));
+  EXPECT_EQ(h.sensor(0).received, static_cast<std::uint64_t>(frames));
+  EXPECT_EQ(h.sensor(1).received, static_cast<std::uint64_t>(frames));
+  EXPECT_EQ(h.sensor(0).unauthenticated, static_cast<std::uint64_t>(frames));
+  EXPECT_EQ(h.sensor(0).forged, static_cast<std::uint64_t>(frames));
+  EXPECT_EQ(h.sensor(1).forged, static_cast<std::uint64_t>(frames));
+  EXPECT_EQ(h.sensor(0).replayed, static_cast<std::uint64_t>(frames - 1));
+  for (const Frame& f : h.fused)
+    for (int b = 0; b < f.bodies(); ++b) EXPECT_LT(std::abs(f.positions[75 * b]), 0.1) << "a hostile frame was fused";
+  EXPECT_GE(fused_from_both(h.fused), frames - 1);
+}
+
+TEST(Server, ReplayWindowSurvivesADropoutButLetsARestartedSensorIn) {
+  ServerOptions o = Harness::make_options();
+  const AuthKey k = AuthKey::generate();
+  o.keys = {{0, k}};
+  Harness h(o);
+  std::vector<std::vector<std::uint8_t>> old;
+  for (int i = 0; i < 100; ++i) {
+    old.push_back(datagram(0, i, i * kPeriod, 0.0, 1, &k));
+    h.deliver(old.back(), i * kPeriod + 100);
+  }
+  // Silent for 5 s (past the timeout), then an attacker replays the whole old stream.
+  std::int64_t now = 100 * kPeriod + 5000000;
+  h.server.handle_timers(now);
+  for (const auto& d : old) h.deliver(d, now += 1000);
+  EXPECT_EQ(h.sensor(0).replayed, 100u);
+  EXPECT_EQ(h.sensor(0).received, 100u);
+  // The sensor restarts: sequence from 0 again, but its clock went on. Accepted.
+  for (int i = 0; i < 10; ++i) h.deliver(datagram(0, i, 200 * kPeriod + i * kPeriod, 0.0, 1, &k), now += kPeriod);
+  EXPECT_EQ(h.sensor(0).received, 110u);
+  EXPECT_EQ(h.sensor(0).replayed, 100u);
+}
+
+TEST(Server, SensorsBoundToASourceAddressAreOnlyTakenFromIt) {
+  ServerOptions o = Harness::make_options();
+  Rig rig;
+  rig.sensors[0] = Transform();
+  rig.sensors[1] = Transform();
+  rig.sources[0] = "10.0.0.5";
+  rig.sources[1] = "[fd00::7]:9000";
+  o.rig = rig;
+  Harness h(o);
+  for (int i = 0; i < 4; ++i) {
+    const std::int64_t t = i * kPeriod;
+    h.deliver(datagram(0, i, t, 0.0), t + 100, "10.0.0.5:40000");
+    h.deliver(datagram(0, i + 100, t, 0.0), t + 100, "10.0.0.6:40000");
+    h.deliver(datagram(1, i, t, 0.0), t + 100, "[fd00::7]:9000");
+    h.deliver(datagram(1, i + 100, t, 0.0), t + 100, "[fd00::7]:9001");
+  }
+  EXPECT_EQ(h.sensor(0).received, 4u);
+  EXPECT_EQ(h.sensor(0).wrong_source, 4u);
+  EXPECT_EQ(h.sensor(1).received, 4u);
+  EXPECT_EQ(h.sensor(1).wrong_source, 4u);
+  rig.sources[1] = "sensor-pc-1";  // a host name: the rig names machines by address
+  o.rig = rig;
+  EXPECT_THROW(Server s(o), std::invalid_argument);
+}
+
+// A third sensor at 10x the rate, or one whose timestamps jump by an hour either way, must not
+// change what the two good sensors' frames become: each pair is fused together, none is late.
+TEST(Server, AFastOrJumpingSensorDoesNotDisturbTheOthers) {
+  for (int mode = 0; mode < 3; ++mode) {
+    ServerOptions o = Harness::make_options();
+    o.method = FusionMethod::Average;
+    Harness h(o);
+    const int frames = 90;
+    std::uint32_t seq2 = 0;
+    std::vector<std::pair<std::int64_t, std::vector<std::uint8_t>>> arrivals;
+    for (int i = 0; i < frames; ++i) {
+      const std::int64_t t = 1000000 + i * kPeriod;
+      if (mode == 0)
+        for (int k = 0; k < 10; ++k)  // 300 Hz, a person 3 m away
+          arrivals.emplace_back(t + k * kPeriod / 10 + 50, datagram(2, seq2++, clock_of(2, t + k * kPeriod / 10), 3.0));
+      else {
+        const std::int64_t jump = (i / 10) % 2 ? (mode == 1 ? 3600000000LL : -3600000000LL) : 0;
+        arrivals.emplace_back(t + 50, datagram(2, seq2++, clock_of(2, t) + jump, 3.0));
+      }
+      arrivals.emplace_back(t + 1000, datagram(0, i, clock_of(0, t), 0.0));
+      arrivals.emplace_back(t + 1500, datagram(1, i, clock_of(1, t), 0.02));
+    }
+    std::stable_sort(arrivals.begin(), arrivals.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (const auto& [when, d] : arrivals) h.deliver(d, when);
+    h.server.flush(1000000 + frames * kPeriod + 100000);
+    EXPECT_EQ(h.sensor(0).late, 0u) << "mode " << mode;
+    EXPECT_EQ(h.sensor(1).late, 0u) << "mode " << mode;
+    EXPECT_EQ(fused_from_both(h.fused), frames) << "mode " << mode;
+  }
 }

@@ -1,5 +1,6 @@
 #pragma once
 // Everything public in one include.
+#include "mvmocap/auth.hpp"
 #include "mvmocap/confidence.hpp"
 #include "mvmocap/error.hpp"
 #include "mvmocap/fusion.hpp"
@@ -9,5 +10,6 @@
 #include "mvmocap/recording.hpp"
 #include "mvmocap/rig.hpp"
 #include "mvmocap/server.hpp"
+#include "mvmocap/server_config.hpp"
 #include "mvmocap/skeleton.hpp"
 #include "mvmocap/version.hpp"

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "mvmocap/auth.hpp"
+
 namespace mvmocap {
 
 namespace protocol {
@@ -17,9 +19,10 @@ constexpr int kMaxBodies = 16;
 constexpr int kMaxJoints = 64;
 constexpr std::uint16_t kFusedSensorId = 0xFFFF;  ///< the sensor id of a server's fused frames
 constexpr std::uint8_t kFlagConfidence = 0x01;   ///< per-joint confidence follows each body's states
-constexpr std::uint8_t kFlagAuthTag = 0x02;      ///< reserved for an authentication tag (not in v1)
+constexpr std::uint8_t kFlagAuthTag = 0x02;      ///< an HMAC-SHA256 tag precedes the checksum
+constexpr std::size_t kTagSize = 32;
 /// Size of a datagram with this content.
-std::size_t datagram_size(int bodies, int joints, bool confidence);
+std::size_t datagram_size(int bodies, int joints, bool confidence, bool tagged = false);
 }  // namespace protocol
 
 /// One sensor frame: B bodies of N joints in the sensor's camera space (metres).
@@ -32,21 +35,27 @@ struct Frame {
   std::vector<double> positions;          ///< B x N x 3 (float32 on the wire)
   std::vector<std::uint8_t> states;       ///< B x N
   std::vector<double> confidence;         ///< empty, or B x N
+  bool tagged = false;                    ///< decoded: it carried an authentication tag (checked by verify_datagram)
   int bodies() const { return static_cast<int>(body_ids.size()); }
 };
 
 /// Encodes a frame. Throws std::invalid_argument naming what is wrong: sizes that disagree,
 /// counts past the limits, a state outside 0..2, NaN/inf or a coordinate beyond float range
 /// where a joint is tracked, or a datagram that would exceed protocol::kMaxDatagram.
-std::vector<std::uint8_t> encode_frame(const Frame& frame);
+/// With a key the datagram is signed (an HMAC-SHA256 tag, docs/protocol.md).
+std::vector<std::uint8_t> encode_frame(const Frame& frame, const AuthKey* key = nullptr);
 /// Appends the encoding to `out` (no allocation when it has the capacity).
-void encode_frame(const Frame& frame, std::vector<std::uint8_t>& out);
+void encode_frame(const Frame& frame, std::vector<std::uint8_t>& out, const AuthKey* key = nullptr);
 
 /// Decodes a datagram into `frame`; returns false and sets `reason` for a bad one (bad magic,
 /// version, flags, counts, length, checksum, state or coordinates). Never throws for bad data.
 bool decode_frame(const std::uint8_t* data, std::size_t size, Frame& frame, std::string& reason);
 /// Throws std::invalid_argument with the reason.
 Frame decode_frame(const std::uint8_t* data, std::size_t size);
+
+/// Whether a datagram (already accepted by decode_frame) carries a tag made with `key`.
+/// False for an unsigned datagram. Constant time in the tag comparison.
+bool verify_datagram(const std::uint8_t* data, std::size_t size, const AuthKey& key);
 
 /// CRC-32 (IEEE 802.3, the one zlib.crc32 computes).
 std::uint32_t crc32(const std::uint8_t* data, std::size_t size, std::uint32_t crc = 0);

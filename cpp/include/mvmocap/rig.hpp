@@ -13,6 +13,9 @@ class Rig {
   std::string world = "reference";
   int reference = -1;  ///< the reference sensor's id, -1 when unknown
   std::map<int, Transform> sensors;  ///< sensor id -> T_world_sensor
+  /// Optional, per sensor: the source address its datagrams must come from, "IP" or "IP:PORT"
+  /// (a server drops and counts datagrams of that sensor id from anywhere else).
+  std::map<int, std::string> sources;
 
   /// nullptr when the sensor is not in the rig.
   const Transform* pose(int sensor_id) const;

@@ -5,11 +5,13 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "mvmocap/auth.hpp"
 #include "mvmocap/fusion.hpp"
 #include "mvmocap/profile.hpp"
 #include "mvmocap/protocol.hpp"
@@ -20,7 +22,12 @@ namespace mvmocap {
 
 struct ServerOptions {
   std::string listen = "0.0.0.0:9750";  ///< HOST:PORT (port 0: any free port)
-  std::optional<Rig> rig;               ///< none: every sensor's frame is the world frame
+  /// None: every sensor's frame is the world frame. With a rig, only its sensors are fused
+  /// (others are dropped and counted as unknown), from their `sources` where the rig gives one.
+  std::optional<Rig> rig;
+  /// Per-sensor keys (load_key_file). Non-empty: only sensors with a key are accepted, every
+  /// datagram must carry a valid tag, and replays are dropped (docs/protocol.md). Empty: anyone.
+  std::map<int, AuthKey> keys;
   std::optional<BodyProfile> profile;
   std::string model = "kinect_v2";      ///< built-in model name or a model JSON file
   FusionMethod method = FusionMethod::State;
@@ -46,6 +53,10 @@ struct ServerOptions {
 struct SensorStats {
   int sensor_id = 0;
   std::uint64_t received = 0, malformed = 0, duplicate = 0, out_of_order = 0, late = 0, rejected = 0;
+  std::uint64_t unauthenticated = 0;  ///< unsigned although the server has keys
+  std::uint64_t forged = 0;           ///< a tag that this sensor's key did not make
+  std::uint64_t replayed = 0;         ///< validly signed but seen before or older than the stream
+  std::uint64_t wrong_source = 0;     ///< from another address than the rig's source for it
   std::uint64_t dropouts = 0;  ///< times it went silent past the timeout
   bool live = false;
   std::int64_t clock_offset_us = 0;  ///< server clock - sensor clock (incl. the minimum delay)
@@ -55,6 +66,9 @@ struct ServerStats {
   std::vector<SensorStats> sensors;
   std::uint64_t malformed_unattributed = 0;  ///< bad datagrams whose sensor id could not be read
   std::uint64_t over_sensor_limit = 0;       ///< datagrams of sensors past max_sensors
+  std::uint64_t unknown_sensor = 0;          ///< datagrams of sensor ids outside the rig / key file
+  std::uint64_t recorded_bytes = 0;          ///< whole records in the recording file
+  std::string recording_error;               ///< why recording stopped (fusion goes on), or empty
   std::uint64_t fused_frames = 0, fused_bodies = 0;
   double latency_p50_us = 0.0, latency_p99_us = 0.0, latency_max_us = 0.0;  ///< last contributing datagram in -> fused out
   std::string to_json() const;
@@ -76,8 +90,10 @@ class Server {
   /// emits what is pending and closes the recording.
   void run(const std::atomic<bool>& stop);
 
-  /// The engine without sockets (tests): a datagram as received at now_us (server clock).
-  void handle_datagram(const std::uint8_t* data, std::size_t size, std::int64_t now_us);
+  /// The engine without sockets (tests): a datagram as received at now_us (server clock) from
+  /// `source` ("IP:PORT"; empty: an address no rig source matches).
+  void handle_datagram(const std::uint8_t* data, std::size_t size, std::int64_t now_us,
+                       const std::string& source = "");
   /// Emits groups whose wait is over and drops silent sensors.
   void handle_timers(std::int64_t now_us);
   /// Emits everything pending.
