@@ -136,11 +136,11 @@ std::string BodyProfile::to_json() const {
 
 void BodyProfile::save(const std::string& path) const { detail::write_file_atomic(path, to_json(), "body profile"); }
 
-BodyProfile BodyProfile::from_json(const std::string& text, const SkeletonModel* model) {
+BodyProfile BodyProfile::from_json(const std::string& text, const SkeletonModel* model) try {
   json doc;
   try {
     doc = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     bad_profile(std::string("not valid JSON: ") + e.what());
   }
   if (!doc.is_object() || doc.value("format", std::string()) != "mvmocap-body-profile")
@@ -179,6 +179,8 @@ BodyProfile BodyProfile::from_json(const std::string& text, const SkeletonModel*
     }
   }
   return profile;
+} catch (const json::exception& e) {
+  bad_profile(std::string("a value of the wrong kind: ") + e.what());
 }
 
 BodyProfile BodyProfile::load(const std::string& path, const SkeletonModel* model) {

@@ -79,6 +79,8 @@ void encode_frame(const Frame& f, std::vector<std::uint8_t>& out, const AuthKey*
                                 " bodies x " + std::to_string(n) + " joints");
   const bool conf = !f.confidence.empty();
   if (conf && f.confidence.size() != bn) throw std::invalid_argument("confidence: wrong number of values");
+  if (f.timestamp_us > kMaxTimestamp || f.timestamp_us < -kMaxTimestamp)
+    throw std::invalid_argument("timestamp_us: " + std::to_string(f.timestamp_us) + " is beyond +-2**60 microseconds");
   const std::size_t size = datagram_size(b, n, conf, key != nullptr);
   if (size > kMaxDatagram)
     throw std::invalid_argument("frame: " + std::to_string(size) + " bytes encoded, the protocol allows at most " +
@@ -178,6 +180,10 @@ bool decode_frame(const std::uint8_t* data, std::size_t size, Frame& f, std::str
   const std::uint8_t* tail = data + size - kChecksumSize;
   if (get<std::uint32_t>(tail) != crc32(data, size - kChecksumSize)) {
     reason = "checksum mismatch (corrupted datagram)";
+    return false;
+  }
+  if (timestamp > kMaxTimestamp || timestamp < -kMaxTimestamp) {
+    reason = "timestamp " + std::to_string(timestamp) + " us is beyond +-2^60";
     return false;
   }
   const std::size_t bn = static_cast<std::size_t>(b) * n;

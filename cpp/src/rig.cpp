@@ -40,12 +40,12 @@ std::string Rig::to_json() const {
 
 void Rig::save(const std::string& path) const { detail::write_file_atomic(path, to_json(), "rig"); }
 
-Rig Rig::from_json(const std::string& text, const std::string& origin) {
+Rig Rig::from_json(const std::string& text, const std::string& origin) try {
   auto bad = [&](const std::string& what) -> IoError { return IoError(origin + ": " + what); };
   json doc;
   try {
     doc = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     throw bad(std::string("not valid JSON: ") + e.what());
   }
   if (!doc.is_object() || doc.value("format", "") != "mvmocap-rig")
@@ -92,6 +92,8 @@ Rig Rig::from_json(const std::string& text, const std::string& origin) {
   if (rig.reference >= 0 && !rig.sensors.count(rig.reference))
     throw bad("reference sensor " + std::to_string(rig.reference) + " is not among the sensors");
   return rig;
+} catch (const json::exception& e) {
+  throw IoError(origin + ": a value of the wrong kind: " + e.what());
 }
 
 Rig Rig::load(const std::string& path) { return from_json(detail::read_text_file(path, "rig"), "'" + path + "'"); }

@@ -74,11 +74,11 @@ const char* axis_name(FrameAxis axis) {
 
 }  // namespace
 
-SkeletonModel SkeletonModel::from_json(const std::string& text) {
+SkeletonModel SkeletonModel::from_json(const std::string& text) try {
   json doc;
   try {
     doc = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     bad_model(std::string("not valid JSON: ") + e.what());
   }
   if (!doc.is_object()) bad_model("the document must be a JSON object");
@@ -200,6 +200,8 @@ SkeletonModel SkeletonModel::from_json(const std::string& text) {
     }
   }
   return m;
+} catch (const json::exception& e) {
+  bad_model(std::string("a value of the wrong kind: ") + e.what());
 }
 
 SkeletonModel SkeletonModel::load(const std::string& path) {

@@ -17,6 +17,8 @@ constexpr std::size_t kChecksumSize = 4;
 constexpr std::size_t kMaxDatagram = 8192;       ///< bytes; larger frames are refused
 constexpr int kMaxBodies = 16;
 constexpr int kMaxJoints = 64;
+/// |timestamp| limit (microseconds, about 36,000 years): keeps the server's clock arithmetic exact.
+constexpr std::int64_t kMaxTimestamp = std::int64_t{1} << 60;
 constexpr std::uint16_t kFusedSensorId = 0xFFFF;  ///< the sensor id of a server's fused frames
 constexpr std::uint8_t kFlagConfidence = 0x01;   ///< per-joint confidence follows each body's states
 constexpr std::uint8_t kFlagAuthTag = 0x02;      ///< an HMAC-SHA256 tag precedes the checksum
