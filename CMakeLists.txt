@@ -6,6 +6,7 @@ option(BUILD_SHARED_LIBS "Build libmvmocap as a shared library" ON)
 option(MVMOCAP_BUILD_PYTHON "Build the Python module (scikit-build-core turns this on)" OFF)
 option(MVMOCAP_BUILD_TESTS "Build the C++ unit tests" OFF)
 option(MVMOCAP_BUILD_BENCH "Build the native benchmarks" OFF)
+option(MVMOCAP_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer (scripts/sanitize.sh)" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -13,6 +14,12 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+if(MVMOCAP_SANITIZE)
+  # Any undefined behaviour aborts (a test then fails) instead of printing and going on.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 include(GNUInstallDirs)

@@ -8,6 +8,7 @@ packages=(
   python3 python3-venv python3-dev python3-pip
   libeigen3-dev libpcl-dev libopenni2-dev openni2-utils
   nlohmann-json3-dev libgtest-dev libssl-dev
+  clang libclang-rt-14-dev
 )
 
 missing=()

@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# All tests: the C++ unit tests and the consumer example through ctest, then pytest.
+# All tests: the C++ unit tests and the consumer example through ctest, then pytest; then the
+# same C++ tests and the end-to-end tests under AddressSanitizer + UBSan (scripts/sanitize.sh)
+# and a minute of each fuzz target (scripts/fuzz.sh).
 # Run scripts/bootstrap.sh first (the README's test command does both).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,3 +12,6 @@ cmake --build build/cpp -j "$jobs"
 ctest --test-dir build/cpp --output-on-failure -j "$jobs"
 
 .venv/bin/python -m pytest -q
+
+bash scripts/sanitize.sh
+bash scripts/fuzz.sh

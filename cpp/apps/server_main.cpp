@@ -134,14 +134,13 @@ int main(int argc, char** argv) {
     sigaction(SIGINT, &sa, nullptr);
     sigaction(SIGTERM, &sa, nullptr);
     std::signal(SIGPIPE, SIG_IGN);
-    std::fprintf(stderr, "mvmocap-server: listening on %s (method %s%s%s)\n", server.address().c_str(), s.method.c_str(),
-                 options.rig ? ", rig " : "", s.rig.c_str());
-    if (options.keys.empty())
-      std::fprintf(stderr, "mvmocap-server: no --keys: datagrams are accepted from anyone who can reach %s%s\n",
-                   server.address().c_str(), options.rig ? " (for the rig's sensor ids)" : "");
-    else
-      std::fprintf(stderr, "mvmocap-server: authentication on: signed datagrams of %zu keyed sensors only\n",
-                   options.keys.size());
+    // One line, so that whoever waits for it also reads who may send.
+    const std::string who = options.keys.empty()
+                                ? "no --keys: datagrams are accepted from anyone who can reach it"
+                                : "authentication on: signed datagrams of " + std::to_string(options.keys.size()) +
+                                      " keyed sensors only";
+    std::fprintf(stderr, "mvmocap-server: listening on %s (method %s%s%s; %s)\n", server.address().c_str(),
+                 s.method.c_str(), options.rig ? ", rig " : "", s.rig.c_str(), who.c_str());
     std::fflush(stderr);
     server.run(g_stop);
     const mvmocap::ServerStats st = server.stats();

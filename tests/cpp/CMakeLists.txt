@@ -14,7 +14,10 @@ add_test(NAME consumer_install
   COMMAND ${CMAKE_COMMAND} --install ${PROJECT_BINARY_DIR} --prefix ${CMAKE_CURRENT_BINARY_DIR}/consumer-prefix)
 add_test(NAME consumer_configure
   COMMAND ${CMAKE_COMMAND} -S ${PROJECT_SOURCE_DIR}/examples/consumer -B ${CMAKE_CURRENT_BINARY_DIR}/consumer-build
-          -DCMAKE_PREFIX_PATH=${CMAKE_CURRENT_BINARY_DIR}/consumer-prefix -DCMAKE_BUILD_TYPE=Release)
+          -DCMAKE_PREFIX_PATH=${CMAKE_CURRENT_BINARY_DIR}/consumer-prefix -DCMAKE_BUILD_TYPE=Release
+          # A sanitized library needs a sanitized program (the runtime comes first).
+          "-DCMAKE_CXX_FLAGS=$<$<BOOL:${MVMOCAP_SANITIZE}>:-fsanitize=address,undefined>"
+          "-DCMAKE_EXE_LINKER_FLAGS=$<$<BOOL:${MVMOCAP_SANITIZE}>:-fsanitize=address,undefined>")
 add_test(NAME consumer_build COMMAND ${CMAKE_COMMAND} --build ${CMAKE_CURRENT_BINARY_DIR}/consumer-build)
 add_test(NAME consumer_run COMMAND ${CMAKE_CURRENT_BINARY_DIR}/consumer-build/fuse_two_sensors)
 set_tests_properties(consumer_configure PROPERTIES DEPENDS consumer_install)

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# The C++ library, tools and unit tests built with AddressSanitizer + UndefinedBehaviorSanitizer
+# (build/asan): ctest, then the end-to-end tests with that sanitized mvmocap-server. Any memory
+# error, undefined behaviour or leak fails the run. Run scripts/bootstrap.sh first.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+jobs=$(nproc 2>/dev/null || echo 2)
+cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMVMOCAP_SANITIZE=ON -DMVMOCAP_BUILD_TESTS=ON
+cmake --build build/asan -j "$jobs"
+# Leaks inside Debian's OpenNI2 drivers are third-party; the file names them, nothing of ours.
+export LSAN_OPTIONS="suppressions=$PWD/tests/sanitizers/lsan.supp"
+export ASAN_OPTIONS="detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1"
+export UBSAN_OPTIONS="print_stacktrace=1"
+ctest --test-dir build/asan --output-on-failure -j "$jobs"
+MVMOCAP_SERVER="$PWD/build/asan/mvmocap-server" .venv/bin/python -m pytest -q \
+  tests/python/test_server_e2e.py tests/python/test_hardening.py tests/python/test_demo.py tests/python/test_cli.py
