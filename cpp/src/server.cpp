@@ -369,8 +369,13 @@ struct Server::Impl {
     const Endpoint listen = resolve(opt.listen, "listen", true);
     sock = ::socket(listen.addr.ss_family, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
     if (sock < 0) throw std::runtime_error(std::string("socket: ") + std::strerror(errno));
-    int size = 8 << 20;
-    ::setsockopt(sock, SOL_SOCKET, SO_RCVBUF, &size, sizeof size);
+    // A large receive buffer rides out bursts and moments the server is not scheduled. Past
+    // net.core.rmem_max only with CAP_NET_ADMIN (SO_RCVBUFFORCE); otherwise as much as allowed.
+    int size = 32 << 20;
+    if (::setsockopt(sock, SOL_SOCKET, SO_RCVBUFFORCE, &size, sizeof size) != 0) {
+      size = 8 << 20;
+      ::setsockopt(sock, SOL_SOCKET, SO_RCVBUF, &size, sizeof size);
+    }
     if (::bind(sock, reinterpret_cast<const sockaddr*>(&listen.addr), listen.len) != 0)
       throw std::runtime_error("cannot listen on " + opt.listen + ": " + std::strerror(errno));
     sockaddr_storage actual{};

@@ -240,3 +240,18 @@ TEST(Auth, KeyFilesAreWrittenOwnerOnlyAndReadBack) {
   EXPECT_EQ(back.at(4).hex(), keys.at(4).hex());
   std::remove(path.c_str());
 }
+
+TEST(Protocol, Crc32EqualsTheBitwiseDefinitionAtEveryLengthAndChaining) {
+  std::mt19937 rng(3);
+  std::vector<std::uint8_t> d(300);
+  for (auto& b : d) b = static_cast<std::uint8_t>(rng());
+  for (std::size_t n = 0; n <= d.size(); ++n) {
+    std::uint32_t c = 0xFFFFFFFFu;
+    for (std::size_t i = 0; i < n; ++i) {
+      c ^= d[i];
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+    }
+    ASSERT_EQ(crc32(d.data(), n), ~c) << n;
+    ASSERT_EQ(crc32(d.data() + n / 3, n - n / 3, crc32(d.data(), n / 3)), ~c) << n;  // in two pieces
+  }
+}

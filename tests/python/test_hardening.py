@@ -208,3 +208,17 @@ def test_files_written_by_the_tools_survive_a_kill_at_any_moment(tmp_path, kind)
     assert path.exists()
     leftovers = [p for p in Path(tmp_path).iterdir() if p != path]
     assert len(leftovers) <= 12  # at most one temporary file per kill, never the file itself broken
+
+
+def test_soak_briefly_every_valid_frame_fused_every_hostile_datagram_counted():
+    """bench/soak.py for 8 s at a hostile rate well under the server's capacity (the full run and
+    its figures are in docs/reliability.md)."""
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run([sys.executable, str(root / "bench" / "soak.py"), "--seconds", "8", "--hostile-rate",
+                           "100000", "--json"], capture_output=True, text=True, timeout=120)
+    import json
+
+    result = json.loads(done.stdout)
+    assert done.returncode == 0, result["checks"]
+    assert result["hostile_total"] > 400_000
+    assert result["valid_frames_per_sensor"] >= 200
