@@ -86,8 +86,12 @@ def cmd_fuse(args) -> int:
     report = {"scene": str(path) if args.scene else "bundled sample scene", "frames": int(positions.shape[0]), "sensors": int(positions.shape[1]),
               "methods": results}
     if args.save:
-        np.savez_compressed(args.save, **{f"fused_{m}": p for m, p in fused_out.items()})
-        report["saved"] = args.save
+        from .fileio import atomic_path
+
+        save = args.save if args.save.endswith(".npz") else args.save + ".npz"  # as numpy names it
+        with atomic_path(save) as tmp:
+            np.savez_compressed(tmp, **{f"fused_{m}": p for m, p in fused_out.items()})
+        report["saved"] = save
     if args.json:
         print(json.dumps(report, indent=2))
     else:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core, evaluate, mocap, sim
+from .fileio import atomic_path, write_text_atomic
 from .net import SensorClient, Server
 
 FPS = 30.0
@@ -158,7 +159,7 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
         "runtime_s": round(time.monotonic() - started, 2),
         "outputs": [str(p) for p in (rig_file, out / "profile.json", recording, *plots)],
     }
-    (out / "result.json").write_text(json.dumps(result, indent=2))
+    write_text_atomic(out / "result.json", json.dumps(result, indent=2))
     result["outputs"].append(str(out / "result.json"))
     return result
 
@@ -189,7 +190,8 @@ def _plots(out: Path, fused: dict, model, profile, truth) -> list[Path]:
     fig.suptitle("Fused leg bone lengths (cf. the paper's Fig. 10)")
     fig.tight_layout()
     paths.append(out / "fig10_leg_bones.png")
-    fig.savefig(paths[-1], dpi=100)
+    with atomic_path(paths[-1]) as tmp:
+        fig.savefig(tmp, dpi=100)
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(13, 4.5))
@@ -201,7 +203,8 @@ def _plots(out: Path, fused: dict, model, profile, truth) -> list[Path]:
     ax.legend(fontsize=8, ncol=3)
     fig.tight_layout()
     paths.append(out / "mpjpe_per_joint.png")
-    fig.savefig(paths[-1], dpi=100)
+    with atomic_path(paths[-1]) as tmp:
+        fig.savefig(tmp, dpi=100)
     plt.close(fig)
     return paths
 

@@ -96,7 +96,9 @@ def _csv_header(joint_names) -> list[str]:
 def write_skeleton_csv(path, tracks, joint_names) -> None:
     """One row per (sensor, frame, body): sensor_id, timestamp_us, body_id, then x, y, z, state
     per joint (metres; NotTracked joints written as empty coordinates)."""
-    with open(path, "w", newline="") as f:
+    from .fileio import atomic_path
+
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(_csv_header(joint_names))
         for t in tracks:

@@ -222,3 +222,16 @@ def test_soak_briefly_every_valid_frame_fused_every_hostile_datagram_counted():
     assert done.returncode == 0, result["checks"]
     assert result["hostile_total"] > 400_000
     assert result["valid_frames_per_sensor"] >= 200
+
+
+def test_python_writes_are_whole_or_not_at_all(tmp_path):
+    from mvmocap.fileio import atomic_path, write_text_atomic
+
+    target = tmp_path / "result.json"
+    write_text_atomic(target, '{"old": 1}')
+    with pytest.raises(RuntimeError):
+        with atomic_path(target) as tmp:
+            tmp.write_text('{"new": ')  # half written, then the writer fails
+            raise RuntimeError("disk full")
+    assert target.read_text() == '{"old": 1}'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["result.json"]
