@@ -235,3 +235,37 @@ def test_python_writes_are_whole_or_not_at_all(tmp_path):
             raise RuntimeError("disk full")
     assert target.read_text() == '{"old": 1}'
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result.json"]
+
+
+def test_a_sensor_at_10x_its_rate_or_with_jumping_clock_does_not_disturb_the_others():
+    frames = 60
+    walk = person(frames)
+    states = tracked(1, 1, 25)[0]
+    with mm.Server(method="average", extra=["--max-wait", "100"]) as server:
+        good = [mm.SensorClient(*server.address, sensor_id=s) for s in (0, 1)]
+        fast = mm.SensorClient(*server.address, sensor_id=2)
+        jumpy = mm.SensorClient(*server.address, sensor_id=3)
+        start, start_us = time.monotonic(), time.time_ns() // 1000
+        for f in range(frames):
+            t = start_us + round(f * 1e6 / 30)
+            for k in range(10):  # 300 Hz, a person 3 m to the side
+                fast.send(walk[f][None] + [3.0, 0, 0], states, timestamp_us=t + k * 3333)
+            hour = 3_600_000_000 * (1 if (f // 10) % 3 == 1 else -1 if (f // 10) % 3 == 2 else 0)
+            jumpy.send(walk[f][None] - [3.0, 0, 0], states, timestamp_us=t + hour)
+            for s, c in enumerate(good):
+                c.send(walk[f][None] + [0.02 * s, 0, 0], states, timestamp_us=t)
+            time.sleep(max(0.0, start + (f + 1) / 30 - time.monotonic()))
+        fused = list(server.frames(timeout=1.0))
+        server.stop()
+        stats = {s["id"]: s for s in server.stats["sensors"]}
+    for c in (*good, fast, jumpy):
+        c.close()
+    both = 0
+    for frame in fused:
+        for b in range(len(frame.body_ids)):
+            p = frame.positions[b, 0]
+            if abs(p[0] - walk[0, 0, 0]) < 1.0:  # the good sensors' person
+                both += any(np.allclose(p, walk[f, 0] + [0.01, 0, 0], atol=1e-4) for f in range(frames))
+    assert both == frames, f"{both} of {frames} frames fused from both good sensors"
+    assert stats[0]["late"] == 0 and stats[1]["late"] == 0
+    assert stats[2]["received"] == 10 * frames
