@@ -18,7 +18,7 @@ namespace {
 std::atomic<bool> g_stop{false};
 extern "C" void on_signal(int) { g_stop.store(true); }
 
-constexpr const char* kHelp = R"(usage: mvmocap-server [options]
+constexpr const char* kHelp = R"help(usage: mvmocap-server [options]
 
 Receives skeleton frames from sensor PCs over UDP (docs/protocol.md), brings them into the
 world frame with the rig, groups the frames captured together, associates the bodies across
@@ -55,9 +55,14 @@ options:
   --version                 print the version
   -h, --help                this help
 
-It prints "mvmocap-server: listening on HOST:PORT" once ready. SIGINT or SIGTERM stops it:
-pending frames are fused, the recording is flushed and closed, the statistics printed.
-)";
+example:
+  mvmocap-server --rig rig.json --keys keys.txt --method physical --profile me.json \
+                 --output udp://127.0.0.1:9760 --record session.rec --stats-interval 5
+
+It prints "mvmocap-server: listening on HOST:PORT (...)" once ready, saying who may send.
+SIGINT or SIGTERM stops it: pending frames are fused, the recording is flushed and closed,
+the statistics printed.
+)help";
 
 struct Usage : std::runtime_error {
   using std::runtime_error::runtime_error;

@@ -260,7 +260,7 @@ std::string ServerStats::to_json() const {
 }
 
 std::string ServerStats::to_text() const {
-  char line[256];
+  char line[512];
   std::snprintf(line, sizeof line,
                 "fused %llu frames (%llu bodies), latency p50 %.0f us p99 %.0f us, unattributed bad %llu, "
                 "unknown sensor %llu, over the sensor limit %llu\n",

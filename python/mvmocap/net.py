@@ -126,7 +126,8 @@ class Server:
 
     ``listen`` defaults to a free port on 127.0.0.1 (``address`` says which). Besides sending to
     ``outputs``, the server sends every fused frame to a socket of this object; ``frames()``
-    iterates them and ``stats`` holds the latest statistics line.
+    iterates them and ``stats`` holds the latest statistics line. ``keys``: a key file
+    (``--keys``): only signed datagrams of the sensors in it are fused.
     """
 
     def __init__(self, listen: str = "127.0.0.1:0", *, rig=None, profile=None, method: str = "state",
