@@ -223,7 +223,11 @@ The sensors of a capture set-up and their poses: ``rig.poses[sensor_id]`` is T_w
              Rig r;
              r.world = world;
              r.reference = reference;
-             for (const auto& [key, value] : sources) r.sources[key.cast<int>()] = value.cast<std::string>();
+             for (const auto& [key, value] : sources) {
+               const int id = key.cast<int>();
+               if (!poses.contains(key)) throw py::value_error("sources: sensor " + std::to_string(id) + " has no pose");
+               r.sources[id] = value.cast<std::string>();
+             }
              for (const auto& [key, value] : poses) {
                const py::object matrix = py::hasattr(value, "matrix") ? value.attr("matrix") : py::reinterpret_borrow<py::object>(value);
                DoubleArray a = float_array(matrix, "poses", {{{4, 4}, "(4, 4)"}});

@@ -6,6 +6,7 @@
 #   scripts/fuzz.sh --seconds 300 datagram server
 # Prints a table of executions per target; exits non-zero if any target found a crash, a leak,
 # a timeout or ran out of memory (the input is kept in build/fuzz/artifacts/).
+# FUZZ_BUILD=DIR builds and works there instead of build/fuzz (two runs side by side).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -26,18 +27,20 @@ all=(datagram server rig profile model config keys recording)
 [ ${#targets[@]} -eq 0 ] && targets=("${all[@]}")
 
 command -v clang++ >/dev/null || { echo "fuzz.sh: clang++ not found (scripts/install-debian-deps.sh installs it)" >&2; exit 2; }
-cmake -S fuzz -B build/fuzz -G Ninja -DCMAKE_CXX_COMPILER=clang++ >/dev/null
-cmake --build build/fuzz -j "$(nproc 2>/dev/null || echo 2)"
+out="${FUZZ_BUILD:-build/fuzz}"
+export out
+cmake -S fuzz -B "$out" -G Ninja -DCMAKE_CXX_COMPILER=clang++ >/dev/null
+cmake --build "$out" -j "$(nproc 2>/dev/null || echo 2)"
 
-mkdir -p build/fuzz/artifacts build/fuzz/logs
+mkdir -p "$out/artifacts" "$out/logs"
 run_one() {
   local t="$1"; shift
-  mkdir -p "build/fuzz/corpus/$t"
+  mkdir -p "$out/corpus/$t"
   local start=$SECONDS rc=0
-  ASAN_OPTIONS=detect_leaks=1 "build/fuzz/fuzz_$t" "$@" -timeout=10 -rss_limit_mb=2048 -max_len=16384 \
-    -close_fd_mask=2 -print_final_stats=1 -artifact_prefix="build/fuzz/artifacts/$t-" \
-    "build/fuzz/corpus/$t" "fuzz/corpus/$t" >"build/fuzz/logs/$t.log" 2>&1 || rc=$?
-  echo "$t $rc $((SECONDS - start))" >"build/fuzz/logs/$t.result"
+  ASAN_OPTIONS=detect_leaks=1 "$out/fuzz_$t" "$@" -timeout=10 -rss_limit_mb=2048 -max_len=16384 \
+    -close_fd_mask=2 -print_final_stats=1 -artifact_prefix="$out/artifacts/$t-" \
+    "$out/corpus/$t" "fuzz/corpus/$t" >"$out/logs/$t.log" 2>&1 || rc=$?
+  echo "$t $rc $((SECONDS - start))" >"$out/logs/$t.result"
 }
 export -f run_one
 printf '%s\n' "${targets[@]}" | xargs -P "$jobs" -I{} bash -c 'run_one "$@"' _ {} "${limit[@]}"
@@ -45,11 +48,11 @@ printf '%s\n' "${targets[@]}" | xargs -P "$jobs" -I{} bash -c 'run_one "$@"' _ {
 failed=0
 printf '%-10s %14s %8s %10s  %s\n' target executions seconds "exec/s" result
 for t in "${targets[@]}"; do
-  read -r _ rc secs <"build/fuzz/logs/$t.result"
-  runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "build/fuzz/logs/$t.log" | grep -o '[0-9]*$' || echo 0)
+  read -r _ rc secs <"$out/logs/$t.result"
+  runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$out/logs/$t.log" | grep -o '[0-9]*$' || echo 0)
   result=ok
   if [ "$rc" -ne 0 ]; then
-    result="FAILED (rc $rc): $(grep -m1 -E 'ERROR|runtime error|SUMMARY' "build/fuzz/logs/$t.log" || true)"
+    result="FAILED (rc $rc): $(grep -m1 -E 'ERROR|runtime error|SUMMARY' "$out/logs/$t.log" || true)"
     failed=1
   fi
   printf '%-10s %14s %8s %10s  %s\n' "$t" "$runs" "$secs" "$(( runs / (secs > 0 ? secs : 1) ))" "$result"

@@ -1,6 +1,7 @@
 """The wire protocol, recordings, rigs and skeleton file formats from Python."""
 
 import struct
+import subprocess
 import zlib
 from pathlib import Path
 
@@ -170,3 +171,50 @@ def test_replay_reads_the_sensor_frames_of_a_recording(tmp_path, standing):
     assert (tracks[0].body_ids[1] == [0, -1]).all()  # padded where a frame has one body
     with pytest.raises(ValueError, match="no such file"):
         load_tracks([tmp_path / "missing.rec"])
+
+
+def test_signed_datagrams_follow_the_spec_with_pythons_own_hmac(standing):
+    """The tag of docs/protocol.md, checked with the standard library: HMAC-SHA256 of every byte
+    before it, flag bit 1 set, the CRC-32 over the tag too."""
+    import hashlib
+    import hmac
+
+    key = mm.generate_key()
+    assert len(key) == 32 and key != mm.generate_key()
+    data = mm.encode_frame(4, 9, 123456, standing[None], np.full((1, 25), 2, np.uint8), key=key)
+    plain = mm.encode_frame(4, 9, 123456, standing[None], np.full((1, 25), 2, np.uint8))
+    assert len(data) == len(plain) + 32 and data[5] == 0x02
+    assert data[-36:-4] == hmac.new(key, data[:-36], hashlib.sha256).digest()
+    assert struct.unpack("<I", data[-4:])[0] == zlib.crc32(data[:-4])
+    assert data[6:-36] == plain[6:-4]  # the same header and bodies
+    frame = mm.decode_frame(data, key=key)
+    assert frame.tagged and frame.sensor_id == 4
+    assert not mm.decode_frame(plain).tagged
+    with pytest.raises(ValueError, match="not signed"):
+        mm.decode_frame(plain, key=key)
+    with pytest.raises(ValueError, match="not made with this key"):
+        mm.decode_frame(data, key=mm.generate_key())
+    with pytest.raises(ValueError, match="16..64"):
+        mm.encode_frame(4, 9, 0, standing[None], np.full((1, 25), 2, np.uint8), key=b"x" * 8)
+    with pytest.raises(ValueError, match="expected bytes"):
+        mm.encode_frame(4, 9, 0, standing[None], np.full((1, 25), 2, np.uint8), key="00" * 32)
+    with pytest.raises(ValueError, match="2\\*\\*60"):
+        mm.encode_frame(4, 9, 2 ** 61, standing[None], np.full((1, 25), 2, np.uint8))
+
+
+def test_rig_sources_survive_save_load_and_recalibration(tmp_path):
+    from mvmocap.calibrate import update_rig
+
+    path = tmp_path / "rig.json"
+    mm.Rig({0: np.eye(4), 1: np.eye(4)}, reference=0, sources={1: "10.0.0.5:9000"}).save(str(path))
+    assert mm.Rig.load(str(path)).sources == {1: "10.0.0.5:9000"}
+    update_rig(path, 0, 2, mm.Transform(np.eye(3), [1.0, 0.0, 0.0]))  # a third sensor calibrated in
+    back = mm.Rig.load(str(path))
+    assert sorted(back.poses) == [0, 1, 2] and back.sources == {1: "10.0.0.5:9000"}
+    with pytest.raises(ValueError, match="sensor 3 has no pose"):
+        mm.Rig({0: np.eye(4)}, sources={3: "10.0.0.9"})
+    bad = tmp_path / "bad.json"
+    mm.Rig({0: np.eye(4)}, sources={0: "sensor-pc-0"}).save(str(bad))  # a name, not an address
+    done = subprocess.run([mm.net.server_binary(), "--rig", str(bad), "--listen", "127.0.0.1:0"],
+                          capture_output=True, text=True, timeout=20)
+    assert done.returncode != 0 and "is not an IP address" in done.stderr, done.stderr
