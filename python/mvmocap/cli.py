@@ -320,6 +320,10 @@ def cmd_evaluate(args) -> int:
                           "leg_bone_spread_mm": float(np.nanmean([sd for _, sd in legs])),
                           "jitter_mm_s2": evaluate.jitter_mm_s2(positions[:, 0], args.fps)}
         report = {"source": str(path), "ground_truth": False, "methods": rows}
+        if args.rig:  # how far the sensors' views of the fused person lie apart
+            views, view_states, sensors = evaluate.recording_views(rec, mm.Rig.load(args.rig))
+            report["disagreement_mm"] = evaluate.disagreement_mm(views, view_states)
+            report["disagreement_sensors"] = sensors
     if args.json:
         print(json.dumps(report, indent=2))
         return 0
@@ -329,6 +333,9 @@ def cmd_evaluate(args) -> int:
     print(f"{'':<14}" + "".join(f"{k:>20}" for k in keys))
     for name, row in rows.items():
         print(f"{name:<14}" + "".join(f"{row[k]:>20.2f}" if k in row else f"{'-':>20}" for k in keys))
+    if "disagreement_mm" in report:
+        print(f"cross-sensor disagreement (sensors {', '.join(map(str, report['disagreement_sensors']))}): "
+              f"{report['disagreement_mm']:.1f} mm")
     return 0
 
 
@@ -428,6 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("source", help="a scene .npz or a recording")
     ev.add_argument("--profile", help="body profile JSON (a scene's standing phase otherwise)")
     ev.add_argument("--fps", type=float, default=30.0, help="frame rate, for the jitter")
+    ev.add_argument("--rig", help="a recording's rig: also the cross-sensor disagreement (mm) of the sensors' "
+                                  "views of the fused person")
     ev.add_argument("--json", action="store_true", help="print the result as JSON")
     ev.set_defaults(func=cmd_evaluate)
 

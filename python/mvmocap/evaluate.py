@@ -10,7 +10,8 @@ import numpy as np
 
 from . import _core
 
-__all__ = ["LEG_BONES", "mpjpe_mm", "bone_error_mm", "jitter_mm_s2", "disagreement_mm", "compare_methods"]
+__all__ = ["LEG_BONES", "mpjpe_mm", "bone_error_mm", "jitter_mm_s2", "disagreement_mm", "recording_views",
+           "compare_methods"]
 
 #: The paper's Fig. 10 pair: the right thigh and shin.
 LEG_BONES = (("HipRight", "KneeRight"), ("KneeRight", "AnkleRight"))
@@ -60,6 +61,51 @@ def disagreement_mm(positions: np.ndarray, states: np.ndarray) -> float:
             total += d.sum()
             count += d.size
     return float(total / count * 1000.0) if count else float("nan")
+
+
+def recording_views(rec, rig, sync_window_ms: float = 12.0):
+    """The sensors' views of the fused person in a server recording, in the world frame, frame by
+    frame: (F, K, N, 3) positions, (F, K, N) states and the K sensor ids, F the fused frames.
+
+    A sensor's capture time on the server's clock is its timestamp plus the minimum over the
+    recording of (received - timestamp), as the server estimates it (over the whole file here, not
+    a sliding window: fine while the clocks do not drift by more than the sync window). For every
+    fused frame, each sensor's frame captured within half the sync window of it enters, moved by
+    the rig's pose; of several bodies, the one whose centre is nearest the fused body 0's. A sensor
+    that has no frame there, or is not in the rig, enters as NotTracked."""
+    fused = [f for f in rec.frames if f.sensor_id == _core.FUSED_SENSOR_ID]
+    sensors = sorted({f.sensor_id for f in rec.frames if f.sensor_id != _core.FUSED_SENSOR_ID and f.sensor_id in rig.poses})
+    if not fused or not sensors:
+        raise ValueError("recording: needs fused frames and frames of at least one sensor in the rig")
+    n = fused[0].positions.shape[1]
+    times = np.array([f.timestamp_us for f in fused], dtype=np.int64)
+    positions = np.full((len(fused), len(sensors), n, 3), np.nan)
+    states = np.zeros((len(fused), len(sensors), n), dtype=np.uint8)
+    half = sync_window_ms * 500.0
+    poses = rig.poses
+    for k, sensor in enumerate(sensors):
+        own = [(r, f) for r, f in zip(rec.received_us, rec.frames) if f.sensor_id == sensor]
+        offset = min(int(r) - f.timestamp_us for r, f in own)
+        for received, f in own:
+            if f.positions.shape[0] == 0 or f.positions.shape[1] != n:
+                continue
+            i = int(np.searchsorted(times, f.timestamp_us + offset))
+            near = [j for j in (i - 1, i) if 0 <= j < len(times) and abs(times[j] - f.timestamp_us - offset) <= half]
+            if not near:
+                continue
+            j = min(near, key=lambda j: abs(times[j] - f.timestamp_us - offset))
+            target = fused[j]
+            if target.positions.shape[0] == 0:
+                continue
+            world = poses[sensor].apply(f.positions.reshape(-1, 3)).reshape(f.positions.shape)
+            centre = np.nanmean(np.where(target.states[0][:, None] > 0, target.positions[0], np.nan), axis=0)
+            tracked = f.states > 0
+            centres = np.array([np.nanmean(np.where(tracked[b][:, None], world[b], np.nan), axis=0) if tracked[b].any()
+                                else np.full(3, np.inf) for b in range(len(world))])
+            b = int(np.argmin(np.linalg.norm(centres - centre, axis=1)))
+            positions[j, k] = world[b]
+            states[j, k] = f.states[b]
+    return positions, states, sensors
 
 
 def compare_methods(positions, states, model, profile=None, truth=None, methods=None, fps: float = 30.0,

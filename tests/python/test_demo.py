@@ -33,13 +33,18 @@ def test_the_demo_end_to_end(tmp_path):
     assert mm.Rig.load(str(tmp_path / "out" / "rig.json")).poses.keys() == {0, 1, 2}
     # `mvmocap evaluate` on the recording (no ground truth) sees the same fused leg bones.
     ev = subprocess.run([sys.executable, "-m", "mvmocap.cli", "evaluate", str(tmp_path / "out" / "demo.rec"),
-                         "--profile", str(tmp_path / "out" / "profile.json"), "--json"],
+                         "--profile", str(tmp_path / "out" / "profile.json"), "--rig", str(tmp_path / "out" / "rig.json"),
+                         "--json"],
                         capture_output=True, text=True, timeout=60)
     assert ev.returncode == 0, ev.stderr
     rows = json.loads(ev.stdout)["methods"]
     assert set(rows) == {"fused", "sensor 0", "sensor 1", "sensor 2"}
     live = methods["server (physical, live)"]["leg_bone_error_mm"]
     assert abs(rows["fused"]["leg_bone_error_mm"] - live) < 0.5
+    # The three views of the person, grouped and moved into the world as the server did, lie within
+    # centimetres of each other (the simulated noise, the table-occluded legs and mirrored views).
+    report = json.loads(ev.stdout)
+    assert report["disagreement_sensors"] == [0, 1, 2] and 5.0 < report["disagreement_mm"] < 300.0
 
 
 def test_the_scene_is_determined_by_the_seed():

@@ -1,8 +1,13 @@
 """Measures of fused sequences, checked by hand and on a simulated scene."""
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
+import mvmocap as mm
 from mvmocap import evaluate, sim, synthetic
 
 
@@ -62,3 +67,32 @@ def test_robust_fixes_what_confidence_cannot_see(model, profile):
     assert rows["robust"]["mpjpe_mm"] < 0.75 * rows["physical"]["mpjpe_mm"]
     assert rows["robust"]["mpjpe_mm"] < 0.75 * rows["state"]["mpjpe_mm"]
     assert rows["robust"]["jitter_mm_s2"] < rows["state"]["jitter_mm_s2"]
+
+
+def test_recording_views_group_the_sensors_by_capture_time_and_move_them_into_the_world(tmp_path):
+    """Two sensors with clocks seconds apart, sensor 1 a metre to the side in the rig and 1 cm off
+    in its own estimate: 10 mm disagreement, every fused frame matched with both."""
+    walk = synthetic.walking(20) + [0.0, 0.0, 2.5]
+    st = np.full((1, 25), 2, np.uint8)
+    rig = mm.Rig({0: mm.Transform(), 1: mm.Transform(np.eye(3), [1.0, 0.0, 0.0])}, reference=0)
+    path = tmp_path / "two.rec"
+    t0 = 1_700_000_000_000_000
+    with mm.RecordingWriter(str(path)) as w:
+        for f in range(20):
+            capture = t0 + f * 33_333
+            w.append(mm.encode_frame(0, f, capture - 5_000_000, walk[f][None], st), capture + 2_000)
+            w.append(mm.encode_frame(1, f, capture + 7_000_000, walk[f][None] - [0.99, 0, 0], st), capture + 2_500)
+            w.append(mm.encode_frame(mm.FUSED_SENSOR_ID, f, capture + 2_000, walk[f][None], st), capture + 3_000)
+    rec = mm.read_recording(path)
+    views, states, sensors = evaluate.recording_views(rec, rig)
+    assert sensors == [0, 1] and views.shape == (20, 2, 25, 3)
+    assert (states > 0).all()
+    np.testing.assert_allclose(views[:, 0], walk, atol=1e-5)
+    assert evaluate.disagreement_mm(views, states) == pytest.approx(10.0, abs=0.01)
+    rig.save(str(tmp_path / "rig.json"))
+    mm.BodyProfile.measure(walk, np.full((20, 25), 2, np.uint8), mm.kinect_v2()).save(str(tmp_path / "p.json"))
+    done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "evaluate", str(path), "--rig", str(tmp_path / "rig.json"),
+                           "--profile", str(tmp_path / "p.json"), "--json"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert report["disagreement_mm"] == pytest.approx(10.0, abs=0.01) and report["disagreement_sensors"] == [0, 1]
