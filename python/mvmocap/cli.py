@@ -184,6 +184,18 @@ def cmd_keys(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from .export import export
+
+    path = Path(args.recording)
+    if not path.is_file():
+        raise CliError(f"not found: {path}")
+    fmt = args.format or Path(args.out).suffix.lstrip(".").lower()
+    track = export(path, fmt, args.out, body_id=args.body)
+    print(f"wrote {args.out}: body {track.body_id}, {track.frames} frames at {track.rate_hz:.1f} Hz ({fmt})")
+    return 0
+
+
 def cmd_capture(args) -> int:
     from .calibrate import capture_cloud, parse_intrinsics, read_depth_image
 
@@ -423,6 +435,19 @@ def build_parser() -> argparse.ArgumentParser:
     keys.add_argument("--bytes", type=int, default=32, help="key size (16..64)")
     keys.add_argument("--force", action="store_true", help="replace an existing key file")
     keys.set_defaults(func=cmd_keys)
+
+    exp = sub.add_parser(
+        "export", help="write a recording's fused motion as CSV, TRC (OpenSim) or C3D",
+        description="One person's fused frames of a recording (mvmocap-server --record) as a file for other tools: "
+                    "csv (frame, time_s, per joint x y z state; metres), trc (OpenSim markers, mm, Y up) or c3d "
+                    "(virtual markers at the joints, mm, Z up). Written whole or not at all.",
+        epilog="Example: mvmocap export mvmocap-demo/demo.rec --format trc --out walk.trc",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    exp.add_argument("recording", help="a recording with fused frames")
+    exp.add_argument("--format", choices=("csv", "trc", "c3d"), help="default: from the --out extension")
+    exp.add_argument("--out", required=True, help="the file to write")
+    exp.add_argument("--body", type=int, help="the fused body (track) id; default: the one in the most frames")
+    exp.set_defaults(func=cmd_export)
 
     ev = sub.add_parser(
         "evaluate", help="measure fusion against ground truth (a scene) or without it (a recording)",

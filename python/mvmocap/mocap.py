@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from importlib import resources
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -213,7 +214,8 @@ def read_c3d(path, y_up: bool = True) -> C3dMarkers:
 
     path = Path(path)
     try:
-        with open(path, "rb") as f:
+        with open(path, "rb") as f, warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "No analog data found")  # markers only: nothing missing
             reader = c3d.Reader(f)
             labels = [label.strip() for label in reader.point_labels]
             units = reader.get("POINT:UNITS")

@@ -1,0 +1,180 @@
+"""The fused motion of a recording for other tools: CSV, OpenSim's TRC and C3D markers.
+
+Every writer takes one person's fused track (`fused_track`): times (F,) in seconds from the first
+frame, positions (F, N, 3) metres in the rig's world frame (NaN where NotTracked) and states
+(F, N). Files are written whole or not at all (`mvmocap.fileio`).
+
+Axes: mvmocap's world is Y up (a floor-aligned rig) or a reference camera's frame (Y up, Z
+forward). CSV keeps it as it is. TRC (OpenSim: Y up) and C3D (labs: Z up) get the same
+right-handed turn that `mocap.read_c3d` undoes: C3D (x, y, z) = ours (x, -z, y), in millimetres.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from .fileio import atomic_path
+from .net import read_recording
+
+__all__ = ["FusedTrack", "fused_track", "write_csv", "read_csv", "write_trc", "read_trc", "write_c3d", "export",
+           "FORMATS"]
+
+FORMATS = ("csv", "trc", "c3d")
+
+
+@dataclass
+class FusedTrack:
+    body_id: int
+    times_s: np.ndarray      # (F,) from the first fused frame
+    positions: np.ndarray    # (F, N, 3) metres, NaN where NotTracked
+    states: np.ndarray       # (F, N) uint8
+    joint_names: list[str]
+    rate_hz: float           # the median frame rate
+
+    @property
+    def frames(self) -> int:
+        return len(self.times_s)
+
+
+def fused_track(recording, body_id: int | None = None, model=None) -> FusedTrack:
+    """One person's fused frames from a recording (a path or a read Recording): the body id seen
+    in the most frames unless `body_id` is given. Frames without that person are left out."""
+    rec = read_recording(recording) if isinstance(recording, (str, Path)) else recording
+    model = model or _core.kinect_v2()
+    frames = [f for f in rec.frames if f.sensor_id == _core.FUSED_SENSOR_ID]
+    if not frames:
+        raise ValueError("recording: it has no fused frames (was it written by mvmocap-server --record?)")
+    ids, counts = np.unique(np.concatenate([f.body_ids for f in frames]), return_counts=True)
+    if len(ids) == 0:
+        raise ValueError("recording: its fused frames hold no bodies")
+    if body_id is None:
+        body_id = int(ids[np.argmax(counts)])
+    elif body_id not in ids:
+        raise ValueError(f"body_id: {body_id} is not in the recording (its bodies: {', '.join(map(str, ids))})")
+    times, positions, states = [], [], []
+    for f in frames:
+        where = np.flatnonzero(f.body_ids == body_id)
+        if len(where):
+            if f.positions.shape[1] != model.num_joints:
+                raise ValueError(f"recording: {f.positions.shape[1]} joints a body, the model '{model.name}' has "
+                                 f"{model.num_joints}")
+            times.append(f.timestamp_us)
+            positions.append(f.positions[where[0]])
+            states.append(f.states[where[0]])
+    t = np.array(times, dtype=np.int64)
+    rate = float(1e6 / np.median(np.diff(t))) if len(t) > 1 else 30.0
+    return FusedTrack(int(body_id), (t - t[0]) / 1e6, np.array(positions), np.array(states, dtype=np.uint8),
+                      list(model.joint_names), rate)
+
+
+def _csv_header(names):
+    return ["frame", "time_s"] + [f"{j}_{c}" for j in names for c in ("x", "y", "z", "state")]
+
+
+def write_csv(path, track: FusedTrack) -> None:
+    """One row per frame: frame, time_s, then per joint x, y, z (metres; empty where NotTracked)
+    and state (0 NotTracked, 1 Inferred, 2 Tracked)."""
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(_csv_header(track.joint_names))
+        for i in range(track.frames):
+            row = [i, f"{track.times_s[i]:.6f}"]
+            for j in range(len(track.joint_names)):
+                p = track.positions[i, j]
+                row += (["", "", ""] if track.states[i, j] == 0 else [f"{v:.6f}" for v in p]) + [int(track.states[i, j])]
+            w.writerow(row)
+
+
+def read_csv(path, joint_names) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """times_s (F,), positions (F, N, 3) (NaN where empty), states (F, N) of a file write_csv wrote."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows or rows[0] != _csv_header(joint_names):
+        raise ValueError(f"{path}: not an mvmocap fused CSV for these joints")
+    n = len(joint_names)
+    times = np.array([float(r[1]) for r in rows[1:]])
+    values = np.array([[np.nan if v == "" else float(v) for v in r[2:]] for r in rows[1:]]).reshape(-1, n, 4)
+    return times, values[..., :3], values[..., 3].astype(np.uint8)
+
+
+def _z_up_mm(positions: np.ndarray) -> np.ndarray:
+    return np.stack([positions[..., 0], -positions[..., 2], positions[..., 1]], axis=-1) * 1000.0
+
+
+def write_trc(path, track: FusedTrack) -> None:
+    """OpenSim's TRC marker file: one marker per joint, millimetres, Y up (as OpenSim expects);
+    NotTracked joints are empty cells (OpenSim's missing markers)."""
+    n = len(track.joint_names)
+    lines = [
+        f"PathFileType\t4\t(X/Y/Z)\t{Path(path).name}",
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+        f"{track.rate_hz:.6g}\t{track.rate_hz:.6g}\t{track.frames}\t{n}\tmm\t{track.rate_hz:.6g}\t1\t{track.frames}",
+        "Frame#\tTime\t" + "\t\t\t".join(track.joint_names) + "\t\t",
+        "\t\t" + "\t".join(f"X{k}\tY{k}\tZ{k}" for k in range(1, n + 1)),
+        "",
+    ]
+    mm_positions = track.positions * 1000.0
+    for i in range(track.frames):
+        cells = [str(i + 1), f"{track.times_s[i]:.6f}"]
+        for j in range(n):
+            cells += ["", "", ""] if track.states[i, j] == 0 else [f"{v:.3f}" for v in mm_positions[i, j]]
+        lines.append("\t".join(cells))
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
+
+
+def read_trc(path) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """Marker names, times (F,) and positions (F, M, 3) in metres (NaN where empty) of a TRC file."""
+    lines = Path(path).read_text().splitlines()
+    if len(lines) < 6 or not lines[0].startswith("PathFileType"):
+        raise ValueError(f"{path}: not a TRC file")
+    header = dict(zip(lines[1].split("\t"), lines[2].split("\t")))
+    frames, markers = int(header["NumFrames"]), int(header["NumMarkers"])
+    scale = 0.001 if header.get("Units", "mm").strip() == "mm" else 1.0
+    names = [c for c in lines[3].split("\t")[2:] if c]
+    if len(names) != markers:
+        raise ValueError(f"{path}: {len(names)} marker names, NumMarkers says {markers}")
+    times, data = [], []
+    for line in lines[5:]:
+        if not line.strip():
+            continue
+        cells = line.split("\t")
+        cells += [""] * (2 + 3 * markers - len(cells))
+        times.append(float(cells[1]))
+        data.append([np.nan if c == "" else float(c) * scale for c in cells[2:2 + 3 * markers]])
+    if len(times) != frames:
+        raise ValueError(f"{path}: {len(times)} frames, NumFrames says {frames}")
+    return names, np.array(times), np.array(data).reshape(frames, markers, 3)
+
+
+def write_c3d(path, track: FusedTrack) -> None:
+    """Virtual markers at the joints (labels = joint names), millimetres, Z up, with the `c3d`
+    package; a NotTracked joint is an invalid point (residual -1), as C3D marks a hidden marker."""
+    import c3d
+
+    writer = c3d.Writer(point_rate=float(track.rate_hz), analog_rate=0.0, point_scale=-1.0, point_units="mm  ")
+    writer.set_point_labels([name[:30] for name in track.joint_names])
+    points = _z_up_mm(np.nan_to_num(track.positions))
+    frames = []
+    for i in range(track.frames):
+        p = np.zeros((len(track.joint_names), 5), dtype=np.float32)
+        p[:, :3] = points[i]
+        p[:, 3] = np.where(track.states[i] > 0, 0.0, -1.0)
+        frames.append((p, np.zeros((0, 0), dtype=np.float32)))
+    writer.add_frames(frames)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        writer.write(f)
+
+
+def export(recording, fmt: str, out, body_id: int | None = None, model=None) -> FusedTrack:
+    """Writes one person's fused motion of a recording as `fmt` (csv, trc, c3d) to `out`."""
+    if fmt not in FORMATS:
+        raise ValueError(f"format: '{fmt}' (one of {', '.join(FORMATS)}; BVH is not built yet)")
+    track = fused_track(recording, body_id, model)
+    {"csv": write_csv, "trc": write_trc, "c3d": write_c3d}[fmt](out, track)
+    return track

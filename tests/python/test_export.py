@@ -1,0 +1,79 @@
+"""`mvmocap export`: a recording's fused motion as CSV, TRC and C3D, read back and compared."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+from mvmocap import export, mocap, synthetic
+
+
+@pytest.fixture
+def recording(tmp_path):
+    """Fused frames of two people (track 7 in every frame, track 9 in the first half), 30 Hz."""
+    walk = synthetic.walking(40) + [0.0, 0.0, 2.5]
+    st = np.full((1, 25), 2, np.uint8)
+    st[0, 21] = 0  # HandTipLeft lost
+    path = tmp_path / "fused.rec"
+    with mm.RecordingWriter(str(path)) as w:
+        for f in range(40):
+            t = 1_700_000_000_000_000 + f * 33_333
+            bodies = [walk[f]] + ([walk[f] + [2.0, 0, 0]] if f < 20 else [])
+            data = mm.encode_frame(mm.FUSED_SENSOR_ID, f, t, np.array(bodies), np.repeat(st, len(bodies), 0),
+                                   body_ids=[7, 9][:len(bodies)])
+            w.append(data, t)
+    return path, walk, st[0]
+
+
+def test_fused_track_takes_the_longest_person(recording):
+    path, walk, st = recording
+    track = export.fused_track(path)
+    assert track.body_id == 7 and track.frames == 40 and track.rate_hz == pytest.approx(30.0, rel=1e-3)
+    np.testing.assert_allclose(track.positions[:, st > 0], walk[:, st > 0], atol=1e-6)
+    assert np.isnan(track.positions[:, 21]).all()
+    assert export.fused_track(path, body_id=9).frames == 20
+    with pytest.raises(ValueError, match="not in the recording"):
+        export.fused_track(path, body_id=3)
+
+
+@pytest.mark.parametrize("fmt", ["csv", "trc", "c3d"])
+def test_export_reads_back(recording, tmp_path, fmt):
+    path, walk, st = recording
+    out = tmp_path / f"walk.{fmt}"
+    done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "export", str(path), "--out", str(out)],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "body 7, 40 frames" in done.stdout
+    names = mm.kinect_v2().joint_names
+    if fmt == "csv":
+        times, positions, states = export.read_csv(out, names)
+        np.testing.assert_array_equal(states, np.tile(st, (40, 1)))
+    elif fmt == "trc":
+        labels, times, positions = export.read_trc(out)
+        assert labels == list(names)
+    else:  # with the c3d package, through our own C3D reader (Z up in the file, Y up back)
+        markers = mocap.read_c3d(out)
+        assert markers.labels == list(names) and markers.rate == pytest.approx(30.0, rel=1e-3)
+        positions, times = markers.points, np.arange(40) / markers.rate
+    assert positions.shape == (40, 25, 3)
+    np.testing.assert_allclose(times, np.arange(40) * 0.033333, atol=1e-4)
+    atol = 1e-6 if fmt == "csv" else 1e-3 if fmt == "trc" else 2e-3  # C3D stores float32 millimetres
+    np.testing.assert_allclose(positions[:, st > 0], walk[:, st > 0], atol=atol)
+    assert np.isnan(positions[:, 21]).all()  # the lost joint stays missing
+
+
+def test_a_failed_export_leaves_nothing_behind(recording, tmp_path):
+    path, _, _ = recording
+    out = tmp_path / "x.trc"
+    out.write_text("keep me")
+    with pytest.raises(ValueError, match="bvh"):
+        export.export(path, "bvh", out)
+    bad = tmp_path / "empty.rec"
+    with mm.RecordingWriter(str(bad)):
+        pass
+    with pytest.raises(ValueError, match="no fused frames"):
+        export.export(bad, "trc", out)
+    assert out.read_text() == "keep me"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.rec", "fused.rec", "x.trc"]
