@@ -191,7 +191,8 @@ def cmd_export(args) -> int:
     if not path.is_file():
         raise CliError(f"not found: {path}")
     fmt = args.format or Path(args.out).suffix.lstrip(".").lower()
-    track = export(path, fmt, args.out, body_id=args.body)
+    profile = mm.BodyProfile.load(args.profile, mm.kinect_v2()) if args.profile else None
+    track = export(path, fmt, args.out, body_id=args.body, profile=profile)
     print(f"wrote {args.out}: body {track.body_id}, {track.frames} frames at {track.rate_hz:.1f} Hz ({fmt})")
     return 0
 
@@ -437,14 +438,16 @@ def build_parser() -> argparse.ArgumentParser:
     keys.set_defaults(func=cmd_keys)
 
     exp = sub.add_parser(
-        "export", help="write a recording's fused motion as CSV, TRC (OpenSim) or C3D",
+        "export", help="write a recording's fused motion as CSV, TRC (OpenSim), C3D or BVH",
         description="One person's fused frames of a recording (mvmocap-server --record) as a file for other tools: "
                     "csv (frame, time_s, per joint x y z state; metres), trc (OpenSim markers, mm, Y up) or c3d "
-                    "(virtual markers at the joints, mm, Z up). Written whole or not at all.",
+                    "(virtual markers at the joints, mm, Z up) or bvh (an animated skeleton, cm, Y up, bone lengths from --profile "
+                    "or the recording's medians). Written whole or not at all.",
         epilog="Example: mvmocap export mvmocap-demo/demo.rec --format trc --out walk.trc",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     exp.add_argument("recording", help="a recording with fused frames")
-    exp.add_argument("--format", choices=("csv", "trc", "c3d"), help="default: from the --out extension")
+    exp.add_argument("--format", choices=("csv", "trc", "c3d", "bvh"), help="default: from the --out extension")
+    exp.add_argument("--profile", help="body profile JSON: the BVH skeleton's bone lengths")
     exp.add_argument("--out", required=True, help="the file to write")
     exp.add_argument("--body", type=int, help="the fused body (track) id; default: the one in the most frames")
     exp.set_defaults(func=cmd_export)

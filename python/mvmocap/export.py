@@ -1,4 +1,4 @@
-"""The fused motion of a recording for other tools: CSV, OpenSim's TRC and C3D markers.
+"""The fused motion of a recording for other tools: CSV, OpenSim's TRC, C3D markers and BVH.
 
 Every writer takes one person's fused track (`fused_track`): times (F,) in seconds from the first
 frame, positions (F, N, 3) metres in the rig's world frame (NaN where NotTracked) and states
@@ -7,11 +7,13 @@ frame, positions (F, N, 3) metres in the rig's world frame (NaN where NotTracked
 Axes: mvmocap's world is Y up (a floor-aligned rig) or a reference camera's frame (Y up, Z
 forward). CSV keeps it as it is. TRC (OpenSim: Y up) and C3D (labs: Z up) get the same
 right-handed turn that `mocap.read_c3d` undoes: C3D (x, y, z) = ours (x, -z, y), in millimetres.
+BVH keeps ours (Y up, as BVH tools expect), in centimetres.
 """
 
 from __future__ import annotations
 
 import csv
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,10 +23,10 @@ from . import _core
 from .fileio import atomic_path
 from .net import read_recording
 
-__all__ = ["FusedTrack", "fused_track", "write_csv", "read_csv", "write_trc", "read_trc", "write_c3d", "export",
-           "FORMATS"]
+__all__ = ["FusedTrack", "fused_track", "write_csv", "read_csv", "write_trc", "read_trc", "write_c3d", "write_bvh",
+           "bvh_joint_positions", "export", "FORMATS"]
 
-FORMATS = ("csv", "trc", "c3d")
+FORMATS = ("csv", "trc", "c3d", "bvh")
 
 
 @dataclass
@@ -171,10 +173,160 @@ def write_c3d(path, track: FusedTrack) -> None:
         writer.write(f)
 
 
-def export(recording, fmt: str, out, body_id: int | None = None, model=None) -> FusedTrack:
-    """Writes one person's fused motion of a recording as `fmt` (csv, trc, c3d) to `out`."""
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector u to unit vector v (3x3)."""
+    axis = np.cross(u, v)
+    s, c = np.linalg.norm(axis), float(np.dot(u, v))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        other = np.array([1.0, 0, 0]) if abs(u[0]) < 0.9 else np.array([0, 1.0, 0])  # half a turn about a normal
+        axis = _unit(np.cross(u, other))
+        return 2.0 * np.outer(axis, axis) - np.eye(3)
+    k = axis / s
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * kx + (1 - c) * kx @ kx
+
+
+def _euler_zxy_deg(r: np.ndarray) -> tuple[float, float, float]:
+    """(z, x, y) degrees with R = Rz(z) Rx(x) Ry(y), BVH's "Zrotation Xrotation Yrotation"."""
+    x = np.arcsin(np.clip(r[2, 1], -1.0, 1.0))
+    z = np.arctan2(-r[0, 1], r[1, 1])
+    y = np.arctan2(-r[2, 0], r[2, 2])
+    return float(np.degrees(z)), float(np.degrees(x)), float(np.degrees(y))
+
+
+def _bvh_plan(model):
+    """The BVH nodes: (name, parent node, joint it stands for or -1, segment child or -1). A joint
+    with one child turns that child's segment itself; one with several gets a zero-length node per
+    child ("<joint>_to_<child>") turning that child's segment, so every segment follows the data."""
+    parents = list(model.parents)
+    names = list(model.joint_names)
+    children = {j: [c for c in range(len(names)) if parents[c] == j] for j in range(len(names))}
+    root = parents.index(-1)
+    nodes = []
+
+    def add(j, parent_node):
+        kids = children[j]
+        me = len(nodes)
+        nodes.append([names[j], parent_node, j, kids[0] if len(kids) == 1 else -1])
+        if len(kids) > 1:
+            for c in kids:
+                h = len(nodes)
+                nodes.append([f"{names[j]}_to_{names[c]}", me, -1, c])
+                add(c, h)
+        elif kids:
+            add(kids[0], me)
+
+    add(root, -1)
+    return nodes, children
+
+
+def write_bvh(path, track: FusedTrack, model=None, profile=None, scale: float = 100.0) -> None:
+    """A BVH animation of the fused motion: the Kinect skeleton as a hierarchy whose offsets are
+    the profile's bone lengths (else the track's median ones) along a standing rest pose, and per
+    frame the root's position and every joint's rotation (ZXY Euler, degrees) that turns each
+    segment to the fused direction. Forward kinematics of the file gives back the fused skeleton
+    with the profile's bone lengths (`bvh_joint_positions`). Centimetres by default (`scale`).
+    A joint nobody saw keeps its last direction (the rest pose before the first)."""
+    from . import synthetic
+
+    model = model or _core.kinect_v2()
+    if model.num_joints != len(track.joint_names):
+        raise ValueError("model: not the track's skeleton")
+    parents = np.array(model.parents)
+    rest = synthetic.pose()
+    if rest.shape[0] != model.num_joints:
+        raise ValueError(f"model: BVH export needs a rest pose for '{model.name}' (only kinect_v2 has one)")
+    root = int(np.flatnonzero(parents < 0)[0])
+    child = np.flatnonzero(parents >= 0)
+    seen = track.positions[:, child] - track.positions[:, parents[child]]
+    median = np.full(model.num_joints, np.nan)
+    with warnings.catch_warnings():  # a bone never seen: NaN, filled below
+        warnings.simplefilter("ignore", RuntimeWarning)
+        median[child] = np.nanmedian(np.linalg.norm(seen, axis=-1), axis=0)
+    lengths = np.array(profile.bone_lengths, dtype=float) if profile is not None else median
+    rest_len = np.zeros(model.num_joints)
+    rest_len[child] = np.linalg.norm(rest[child] - rest[parents[child]], axis=-1)
+    lengths = np.where(np.isfinite(lengths) & (lengths > 0), lengths, np.where(np.isfinite(median), median, rest_len))
+    lengths[root] = 0.0
+    rest_dir = np.zeros_like(rest)
+    rest_dir[child] = _unit(rest[child] - rest[parents[child]])
+
+    # Each frame's segment directions; a joint not seen keeps its last direction.
+    directions = np.empty((track.frames, model.num_joints, 3))
+    last = rest_dir.copy()
+    for f in range(track.frames):
+        d = track.positions[f, child] - track.positions[f, parents[child]]
+        ok = (track.states[f, child] > 0) & (track.states[f, parents[child]] > 0) & (np.linalg.norm(d, axis=-1) > 1e-9)
+        last[child[ok]] = _unit(d[ok])
+        directions[f] = last
+    root_positions = track.positions[:, root].copy()
+    for f in range(track.frames):  # a root nobody saw: its last position
+        if not np.isfinite(root_positions[f]).all():
+            root_positions[f] = root_positions[f - 1] if f else 0.0
+
+    nodes, children = _bvh_plan(model)
+    kids_of = {i: [k for k, n in enumerate(nodes) if n[1] == i] for i in range(len(nodes))}
+    lines = ["HIERARCHY"]
+
+    def emit(i, depth):
+        name, parent_node, joint, _ = nodes[i]
+        pad = "  " * depth
+        offset = np.zeros(3) if joint < 0 or parent_node < 0 else rest_dir[joint] * lengths[joint] * scale
+        lines.append(f"{pad}{'ROOT' if parent_node < 0 else 'JOINT'} {name}")
+        lines.append(pad + "{")
+        lines.append(f"{pad}  OFFSET {offset[0]:.6f} {offset[1]:.6f} {offset[2]:.6f}")
+        lines.append(f"{pad}  CHANNELS " + ("6 Xposition Yposition Zposition " if parent_node < 0 else "3 ") +
+                     "Zrotation Xrotation Yrotation")
+        if kids_of[i]:
+            for k in kids_of[i]:
+                emit(k, depth + 1)
+        else:  # a leaf joint: a short end along its own segment
+            end = rest_dir[joint] * 0.02 * scale
+            lines.extend([f"{pad}  End Site", pad + "  {", f"{pad}    OFFSET {end[0]:.6f} {end[1]:.6f} {end[2]:.6f}",
+                          pad + "  }"])
+        lines.append(pad + "}")
+
+    emit(0, 0)
+    lines += ["MOTION", f"Frames: {track.frames}", f"Frame Time: {1.0 / track.rate_hz:.6f}"]
+    for f in range(track.frames):
+        global_r = [None] * len(nodes)
+        values = list(root_positions[f] * scale)
+        for i, (_, parent_node, joint, segment) in enumerate(nodes):
+            above = np.eye(3) if parent_node < 0 else global_r[parent_node]
+            if segment >= 0:
+                global_r[i] = _rotation_between(rest_dir[segment], directions[f, segment])
+            else:
+                global_r[i] = above
+            values += _euler_zxy_deg(above.T @ global_r[i])
+        lines.append(" ".join(f"{v:.6f}" for v in values))
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
+
+
+def bvh_joint_positions(path, model=None, scale: float = 0.01) -> np.ndarray:
+    """(F, N, 3) metres: forward kinematics of a BVH that write_bvh wrote, at the model's joints."""
+    from .mocap import read_bvh
+
+    model = model or _core.kinect_v2()
+    bvh = read_bvh(path)
+    every = bvh.positions(scale)
+    return every[:, [bvh.index(name) for name in model.joint_names]]
+
+
+def export(recording, fmt: str, out, body_id: int | None = None, model=None, profile=None) -> FusedTrack:
+    """Writes one person's fused motion of a recording as `fmt` (csv, trc, c3d, bvh) to `out`;
+    BVH takes its offsets from `profile` when given."""
     if fmt not in FORMATS:
-        raise ValueError(f"format: '{fmt}' (one of {', '.join(FORMATS)}; BVH is not built yet)")
+        raise ValueError(f"format: '{fmt}' (one of {', '.join(FORMATS)})")
     track = fused_track(recording, body_id, model)
-    {"csv": write_csv, "trc": write_trc, "c3d": write_c3d}[fmt](out, track)
+    if fmt == "bvh":
+        write_bvh(out, track, model, profile)
+    else:
+        {"csv": write_csv, "trc": write_trc, "c3d": write_c3d}[fmt](out, track)
     return track

@@ -68,8 +68,8 @@ def test_a_failed_export_leaves_nothing_behind(recording, tmp_path):
     path, _, _ = recording
     out = tmp_path / "x.trc"
     out.write_text("keep me")
-    with pytest.raises(ValueError, match="bvh"):
-        export.export(path, "bvh", out)
+    with pytest.raises(ValueError, match="'fbx'"):
+        export.export(path, "fbx", out)
     bad = tmp_path / "empty.rec"
     with mm.RecordingWriter(str(bad)):
         pass
@@ -77,3 +77,37 @@ def test_a_failed_export_leaves_nothing_behind(recording, tmp_path):
         export.export(bad, "trc", out)
     assert out.read_text() == "keep me"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.rec", "fused.rec", "x.trc"]
+
+
+def test_bvh_plays_back_the_fused_skeleton_with_the_profiles_bones(recording, tmp_path):
+    """Forward kinematics of the exported BVH (our reader) = the fused joints' directions laid out
+    with the profile's bone lengths from the fused root."""
+    path, walk, st = recording
+    model = mm.kinect_v2()
+    profile = mm.BodyProfile.measure(walk, np.full((40, 25), 2, np.uint8), model)
+    profile.set_bone_length("KneeLeft", 0.47)  # a profile that disagrees with the data on one bone
+    profile.save(str(tmp_path / "me.json"))
+    out = tmp_path / "walk.bvh"
+    done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "export", str(path), "--out", str(out), "--profile",
+                           str(tmp_path / "me.json")], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    got = export.bvh_joint_positions(out)
+    assert got.shape == (40, 25, 3)
+    parents, lengths = np.array(model.parents), profile.bone_lengths
+    expected = np.zeros_like(walk)
+    order = [0]
+    while len(order) < 25:
+        order += [c for c in range(25) if parents[c] in order and c not in order]
+    last = {}
+    for c in order:
+        if parents[c] < 0:
+            expected[:, c] = walk[:, c]
+            continue
+        d = walk[:, c] - walk[:, parents[c]]
+        if st[c] == 0:  # the lost hand tip keeps the rest pose's direction
+            rest = mm.synthetic.pose()
+            d = np.broadcast_to(rest[c] - rest[parents[c]], d.shape)
+        expected[:, c] = expected[:, parents[c]] + lengths[c] * d / np.linalg.norm(d, axis=-1, keepdims=True)
+    np.testing.assert_allclose(got, expected, atol=1e-5)
+    knee, hip = model.index("KneeLeft"), model.index("HipLeft")
+    np.testing.assert_allclose(np.linalg.norm(got[:, knee] - got[:, hip], axis=-1), 0.47, atol=1e-6)
