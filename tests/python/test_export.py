@@ -98,7 +98,6 @@ def test_bvh_plays_back_the_fused_skeleton_with_the_profiles_bones(recording, tm
     order = [0]
     while len(order) < 25:
         order += [c for c in range(25) if parents[c] in order and c not in order]
-    last = {}
     for c in order:
         if parents[c] < 0:
             expected[:, c] = walk[:, c]
