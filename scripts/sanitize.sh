@@ -10,7 +10,9 @@ cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMVMOCAP_SA
 cmake --build build/asan -j "$jobs"
 # Leaks inside Debian's OpenNI2 drivers are third-party; the file names them, nothing of ours.
 export LSAN_OPTIONS="suppressions=$PWD/tests/sanitizers/lsan.supp"
-export ASAN_OPTIONS="detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1"
+# A small use-after-free quarantine (8 MiB, not 256): the soak's memory-flat check then sees the
+# sanitized server plateau within a second instead of growing through the whole short run.
+export ASAN_OPTIONS="detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1:quarantine_size_mb=8"
 export UBSAN_OPTIONS="print_stacktrace=1"
 ctest --test-dir build/asan --output-on-failure -j "$jobs"
 MVMOCAP_SERVER="$PWD/build/asan/mvmocap-server" .venv/bin/python -m pytest -q \
