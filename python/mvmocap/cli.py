@@ -191,6 +191,8 @@ def cmd_export(args) -> int:
     if not path.is_file():
         raise CliError(f"not found: {path}")
     fmt = args.format or Path(args.out).suffix.lstrip(".").lower()
+    if fmt not in ("csv", "trc", "c3d", "bvh"):
+        raise CliError(f"--out {args.out}: give --format, or a name ending in .csv, .trc, .c3d or .bvh")
     profile = mm.BodyProfile.load(args.profile, mm.kinect_v2()) if args.profile else None
     track = export(path, fmt, args.out, body_id=args.body, profile=profile)
     print(f"wrote {args.out}: body {track.body_id}, {track.frames} frames at {track.rate_hz:.1f} Hz ({fmt})")
