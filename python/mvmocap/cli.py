@@ -442,7 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
     exp = sub.add_parser(
         "export", help="write a recording's fused motion as CSV, TRC (OpenSim), C3D or BVH",
         description="One person's fused frames of a recording (mvmocap-server --record) as a file for other tools: "
-                    "csv (frame, time_s, per joint x y z state; metres), trc (OpenSim markers, mm, Y up) or c3d "
+                    "csv (frame, time_s, per joint x y z state; metres), trc (OpenSim markers, mm, Y up), c3d "
                     "(virtual markers at the joints, mm, Z up) or bvh (an animated skeleton, cm, Y up, bone lengths from --profile "
                     "or the recording's medians). Written whole or not at all.",
         epilog="Example: mvmocap export mvmocap-demo/demo.rec --format trc --out walk.trc",
