@@ -199,6 +199,18 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_picture(args) -> int:
+    from .picture import frames_png
+
+    for flag, value in (("recording", args.recording), ("--rig", args.rig)):
+        if not Path(value).is_file():
+            raise CliError(f"{flag}: not found: {value}")
+    drawn = frames_png(args.recording, args.rig, args.frames, args.out)
+    print(f"wrote {args.out}: " + "; ".join(f"fused frame {k} with sensors {', '.join(map(str, s)) or 'none'}"
+                                            for k, s in drawn.items()))
+    return 0
+
+
 def cmd_capture(args) -> int:
     from .calibrate import capture_cloud, parse_intrinsics, read_depth_image
 
@@ -453,6 +465,21 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--out", required=True, help="the file to write")
     exp.add_argument("--body", type=int, help="the fused body (track) id; default: the one in the most frames")
     exp.set_defaults(func=cmd_export)
+
+    pic = sub.add_parser(
+        "picture", help="a PNG of chosen frames of a recording: every sensor's view and the fused skeleton",
+        description="Draws fused frames of a recording side by side (matplotlib, for reports): each sensor's view of "
+                    "the person in the world frame in its own colour (grouped by capture time as the server does), "
+                    "the fused skeleton in black, the sensors' positions and view directions from the rig. Solid "
+                    "bones: Tracked; faint: Inferred.",
+        epilog="Example: mvmocap picture mvmocap-demo/demo.rec --rig mvmocap-demo/rig.json --frames 0 60 -1 "
+               "--out frames.png",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    pic.add_argument("recording", help="a recording with sensor and fused frames")
+    pic.add_argument("--rig", required=True, help="the recording's rig")
+    pic.add_argument("--frames", type=int, nargs="+", default=[0, -1], help="fused frame indices (negative: from the end)")
+    pic.add_argument("--out", required=True, help="the PNG to write")
+    pic.set_defaults(func=cmd_picture)
 
     ev = sub.add_parser(
         "evaluate", help="measure fusion against ground truth (a scene) or without it (a recording)",

@@ -63,14 +63,15 @@ def disagreement_mm(positions: np.ndarray, states: np.ndarray) -> float:
     return float(total / count * 1000.0) if count else float("nan")
 
 
-def recording_views(rec, rig, sync_window_ms: float = 12.0):
+def recording_views(rec, rig, tolerance_ms: float | None = None):
     """The sensors' views of the fused person in a server recording, in the world frame, frame by
     frame: (F, K, N, 3) positions, (F, K, N) states and the K sensor ids, F the fused frames.
 
     A sensor's capture time on the server's clock is its timestamp plus the minimum over the
     recording of (received - timestamp), as the server estimates it (over the whole file here, not
-    a sliding window: fine while the clocks do not drift by more than the sync window). For every
-    fused frame, each sensor's frame captured within half the sync window of it enters, moved by
+    a sliding window: fine while the clocks drift by less than the tolerance). For every fused
+    frame, each sensor's frame captured closest to it, within `tolerance_ms` (default: 0.45 of the
+    median fused frame interval, so that a frame can only match its own instant), enters, moved by
     the rig's pose; of several bodies, the one whose centre is nearest the fused body 0's. A sensor
     that has no frame there, or is not in the rig, enters as NotTracked."""
     fused = [f for f in rec.frames if f.sensor_id == _core.FUSED_SENSOR_ID]
@@ -81,7 +82,10 @@ def recording_views(rec, rig, sync_window_ms: float = 12.0):
     times = np.array([f.timestamp_us for f in fused], dtype=np.int64)
     positions = np.full((len(fused), len(sensors), n, 3), np.nan)
     states = np.zeros((len(fused), len(sensors), n), dtype=np.uint8)
-    half = sync_window_ms * 500.0
+    if tolerance_ms is not None:
+        half = tolerance_ms * 1000.0
+    else:
+        half = 0.45 * float(np.median(np.diff(times))) if len(times) > 1 else 6000.0
     poses = rig.poses
     for k, sensor in enumerate(sensors):
         own = [(r, f) for r, f in zip(rec.received_us, rec.frames) if f.sensor_id == sensor]

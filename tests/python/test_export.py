@@ -110,3 +110,31 @@ def test_bvh_plays_back_the_fused_skeleton_with_the_profiles_bones(recording, tm
     np.testing.assert_allclose(got, expected, atol=1e-5)
     knee, hip = model.index("KneeLeft"), model.index("HipLeft")
     np.testing.assert_allclose(np.linalg.norm(got[:, knee] - got[:, hip], axis=-1), 0.47, atol=1e-6)
+
+
+def test_picture_draws_each_sensors_view_and_the_fused_skeleton(tmp_path):
+    from PIL import Image
+
+    walk = synthetic.walking(10) + [0.0, 0.0, 2.5]
+    st = np.full((1, 25), 2, np.uint8)
+    rig = mm.Rig({0: mm.Transform(), 1: mm.Transform(np.eye(3), [1.0, 0.0, 0.0])}, reference=0)
+    rig.save(str(tmp_path / "rig.json"))
+    path = tmp_path / "two.rec"
+    with mm.RecordingWriter(str(path)) as w:
+        for f in range(10):
+            t = 1_700_000_000_000_000 + f * 33_333
+            w.append(mm.encode_frame(0, f, t - 10_000, walk[f][None] + [0.3, 0, 0], st), t + 1000)
+            if f != 9:  # sensor 1 misses the last frame
+                w.append(mm.encode_frame(1, f, t - 20_000, walk[f][None] - [1.3, 0, 0], st), t + 1000)
+            w.append(mm.encode_frame(mm.FUSED_SENSOR_ID, f, t, walk[f][None], st), t + 2000)
+    out = tmp_path / "frames.png"
+    done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "picture", str(path), "--rig", str(tmp_path / "rig.json"),
+                           "--frames", "0", "-1", "--out", str(out)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "fused frame 0 with sensors 0, 1; fused frame 9 with sensors 0" in done.stdout
+    image = np.asarray(Image.open(out).convert("L"))
+    assert image.shape[1] > 1.8 * image.shape[0]  # two panels side by side
+    assert (image < 200).mean() > 0.01  # drawn, not blank
+    bad = subprocess.run([sys.executable, "-m", "mvmocap.cli", "picture", str(path), "--rig", str(tmp_path / "rig.json"),
+                          "--frames", "10", "--out", str(tmp_path / "x.png")], capture_output=True, text=True, timeout=60)
+    assert bad.returncode != 0 and "10 is not a fused frame" in bad.stderr and not (tmp_path / "x.png").exists()
