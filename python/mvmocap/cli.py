@@ -134,14 +134,77 @@ def cmd_profile(args) -> int:
     return 0
 
 
+SERVE_HELP = """
+mvmocap serve adds (relayed by this Python process, which then runs the server as a child):
+  --lsl NAME                the fused skeleton as a Lab Streaming Layer outlet NAME (pylsl)
+  --osc HOST:PORT           the fused skeleton as OSC messages to HOST:PORT (python-osc)
+                            (channel layout and addresses: docs/protocol.md, "Live streams")
+"""
+
+
+def _take_stream_flags(argv: list[str]) -> tuple[list[str], str | None, str | None]:
+    rest, lsl, osc = [], None, None
+    i = 0
+    while i < len(argv):
+        flag = argv[i]
+        name, eq, value = flag.partition("=")
+        if name in ("--lsl", "--osc"):
+            if not eq:
+                if i + 1 >= len(argv) or argv[i + 1].startswith("--"):
+                    raise CliError(f"{name} needs a value")
+                value = argv[i + 1]
+                i += 1
+            if name == "--lsl":
+                lsl = value
+            else:
+                osc = value
+        else:
+            rest.append(flag)
+        i += 1
+    return rest, lsl, osc
+
+
 def cmd_serve(args) -> int:
     import os
 
-    from .net import server_binary
+    from .net import parse_endpoint, server_binary
 
+    rest, lsl, osc = _take_stream_flags(list(args.server_args))
     binary = server_binary()
-    os.execv(binary, [binary, *args.server_args])
-    return 0  # not reached
+    if "-h" in rest or "--help" in rest:
+        import subprocess
+
+        subprocess.run([binary, "--help"], check=False)
+        print(SERVE_HELP)
+        return 0
+    if lsl is None and osc is None:
+        os.execv(binary, [binary, *rest])  # the native server as it is
+    from .net import Server
+    from .streams import LslOutlet, OscSender
+
+    outlets = []
+    if lsl is not None:
+        outlets.append(LslOutlet(lsl))
+    if osc is not None:
+        outlets.append(OscSender(*parse_endpoint(osc, "--osc")))
+    import signal
+
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))  # stop the child too
+    server = Server(listen="0.0.0.0:9750", extra=rest, echo=True, start=False)
+    server.start()
+    what = ", ".join(([f"LSL outlet '{lsl}'"] if lsl is not None else []) + ([f"OSC to {osc}"] if osc else []))
+    print(f"mvmocap serve: relaying the fused frames to {what}; Ctrl-C stops", file=sys.stderr, flush=True)
+    try:
+        while server.process.poll() is None:
+            for frame in server.frames(timeout=0.5):
+                for o in outlets:
+                    (o.push if hasattr(o, "push") else o.send)(frame)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        code = server.stop()
+        server.close()
+    return code
 
 
 def cmd_replay(args) -> int:
@@ -570,7 +633,7 @@ def main(argv=None) -> int:
     if argv[:1] == ["serve"]:  # everything after it, --help included, is the server's
         try:
             return cmd_serve(argparse.Namespace(server_args=argv[1:]))
-        except FileNotFoundError as exc:
+        except (CliError, ValueError, OSError, RuntimeError, ImportError) as exc:
             print(f"mvmocap serve: error: {exc}", file=sys.stderr)
             return 2
     parser = build_parser()

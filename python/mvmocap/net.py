@@ -132,7 +132,7 @@ class Server:
 
     def __init__(self, listen: str = "127.0.0.1:0", *, rig=None, profile=None, method: str = "state",
                  outputs: Sequence[str] = (), record=None, stats_interval: float = 0.0, model=None,
-                 config=None, keys=None, extra: Sequence[str] = (), start: bool = True):
+                 config=None, keys=None, extra: Sequence[str] = (), start: bool = True, echo: bool = False):
         self._inbox = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._inbox.bind(("127.0.0.1", 0))
         self._inbox.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
@@ -143,6 +143,7 @@ class Server:
         self.address: tuple[str, int] | None = None
         self.stats: dict | None = None
         self.log: list[str] = []
+        self.echo = echo  # also print the server's log lines on this process's stderr
         self._lines: queue.Queue = queue.Queue()
         if start:
             self.start()
@@ -160,6 +161,8 @@ class Server:
                     self.stats = json.loads(line.split(" ", 1)[1])
                 else:
                     self.log.append(line)
+                if self.echo:
+                    print(line, file=sys.stderr, flush=True)
                 self._lines.put(line)
 
         self._pump = threading.Thread(target=pump, daemon=True)
