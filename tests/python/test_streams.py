@@ -8,15 +8,13 @@ import threading
 import time
 
 import numpy as np
+import pylsl
 import pytest
 
 import mvmocap as mm
 from mvmocap import streams, synthetic
 
 from conftest import tracked
-
-pylsl = pytest.importorskip("pylsl")
-pythonosc = pytest.importorskip("pythonosc")
 
 
 def fused_frame(seq, walk, bodies=(3,)):
