@@ -43,7 +43,6 @@ class OscInbox:
 
 
 def test_lsl_outlet_layout_timestamps_and_samples():
-    model = mm.kinect_v2()
     name = f"mvmocap-test-{time.time_ns()}"
     outlet = streams.LslOutlet(name)
     found = pylsl.resolve_byprop("name", name, timeout=5)
