@@ -145,7 +145,7 @@ BodyProfile BodyProfile::from_json(const std::string& text, const SkeletonModel*
   }
   if (!doc.is_object() || doc.value("format", std::string()) != "mvmocap-body-profile")
     bad_profile("\"format\" must be \"mvmocap-body-profile\"");
-  if (!doc.contains("version") || !doc["version"].is_number_integer() || doc["version"].get<int>() != 1)
+  if (!doc.contains("version") || !doc["version"].is_number_integer() || doc["version"].get<long long>() != 1)
     bad_profile("unsupported \"version\" (this build reads version 1)");
   if (!doc.contains("model") || !doc["model"].is_string()) bad_profile("\"model\" must name the skeleton model");
   const std::string model_name = doc["model"].get<std::string>();

@@ -50,7 +50,9 @@ Rig Rig::from_json(const std::string& text, const std::string& origin) try {
   }
   if (!doc.is_object() || doc.value("format", "") != "mvmocap-rig")
     throw bad("not an mvmocap rig (expected \"format\": \"mvmocap-rig\")");
-  if (doc.value("version", 0) != 1) throw bad("unsupported rig version (this build reads version 1)");
+  // Checked as an integer first: a float such as 5e65 must not be converted to int (undefined).
+  if (!doc.contains("version") || !doc["version"].is_number_integer() || doc["version"].get<long long>() != 1)
+    throw bad("unsupported rig version (this build reads version 1)");
   Rig rig;
   rig.world = doc.value("world", "reference");
   if (rig.world != "reference" && rig.world != "floor") throw bad("world must be \"reference\" or \"floor\"");

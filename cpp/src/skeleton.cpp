@@ -84,7 +84,7 @@ SkeletonModel SkeletonModel::from_json(const std::string& text) try {
   if (!doc.is_object()) bad_model("the document must be a JSON object");
   if (doc.value("format", std::string()) != "mvmocap-skeleton")
     bad_model("\"format\" must be \"mvmocap-skeleton\"");
-  if (!doc.contains("version") || !doc["version"].is_number_integer() || doc["version"].get<int>() != 1)
+  if (!doc.contains("version") || !doc["version"].is_number_integer() || doc["version"].get<long long>() != 1)
     bad_model("unsupported \"version\" (this build reads version 1)");
 
   SkeletonModel m;
