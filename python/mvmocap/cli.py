@@ -274,6 +274,38 @@ def cmd_picture(args) -> int:
     return 0
 
 
+def cmd_view(args) -> int:
+    from . import viewer
+
+    for flag, value in (("recording", args.recording), ("--rig", args.rig)):
+        if not Path(value).is_file():
+            raise CliError(f"{flag}: not found: {value}")
+    if not args.save and not args.web:
+        raise CliError("say where to: --save OUT.rrd (open it with `rerun OUT.rrd`) or --web (a viewer in the browser)")
+    if args.save:
+        count = viewer.save_rrd(args.recording, args.rig, args.save)
+        print(f"wrote {args.save}: {count} fused frames (open it with: rerun {args.save})")
+    if args.web:
+        import time
+
+        import rerun as rr
+
+        rr.init("mvmocap")
+        grpc = rr.serve_grpc(grpc_port=args.grpc_port)
+        count = viewer.log_recording(args.recording, args.rig)
+        rr.serve_web_viewer(web_port=args.port, open_browser=False, connect_to=grpc)
+        from urllib.parse import quote
+
+        print(f"serving {count} fused frames: open http://127.0.0.1:{args.port}/?url={quote(grpc, safe='')} ; "
+              "Ctrl-C stops", flush=True)
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
 def cmd_capture(args) -> int:
     from .calibrate import capture_cloud, parse_intrinsics, read_depth_image
 
@@ -543,6 +575,22 @@ def build_parser() -> argparse.ArgumentParser:
     pic.add_argument("--frames", type=int, nargs="+", default=[0, -1], help="fused frame indices (negative: from the end)")
     pic.add_argument("--out", required=True, help="the PNG to write")
     pic.set_defaults(func=cmd_picture)
+
+    view = sub.add_parser(
+        "view", help="a recording in Rerun: every sensor's view and the fused skeletons, on a time line",
+        description="Logs a recording to Rerun (rerun-sdk): each sensor's view of the person in the world frame in "
+                    "its own colour (joint size by tracking state), the fused skeletons (colour by state), the "
+                    "sensors' poses and view directions from the rig; time lines `time` and `frame` for play, pause "
+                    "and scrub. --save writes an .rrd (open it with `rerun FILE`); --web serves Rerun's web viewer.",
+        epilog="Example: mvmocap view mvmocap-demo/demo.rec --rig mvmocap-demo/rig.json --save demo.rrd",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    view.add_argument("recording", help="a recording with sensor and fused frames")
+    view.add_argument("--rig", required=True, help="the recording's rig")
+    view.add_argument("--save", metavar="OUT.rrd", help="write a Rerun recording file")
+    view.add_argument("--web", action="store_true", help="serve Rerun's web viewer with the recording until Ctrl-C")
+    view.add_argument("--port", type=int, default=9090, help="the web viewer's HTTP port")
+    view.add_argument("--grpc-port", type=int, default=9876, help="the port the web viewer gets the data from")
+    view.set_defaults(func=cmd_view)
 
     ev = sub.add_parser(
         "evaluate", help="measure fusion against ground truth (a scene) or without it (a recording)",

@@ -19,6 +19,9 @@ def atomic_path(path) -> Iterator[Path]:
     work) to write to; on success it replaces `path`, on an exception it is removed."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix or ".tmp", dir=path.parent or ".")
+    umask = os.umask(0)
+    os.umask(umask)
+    os.fchmod(fd, 0o666 & ~umask)  # as a plain open() would create it (mkstemp makes it 0600)
     os.close(fd)
     tmp = Path(tmp)
     try:
