@@ -11,7 +11,6 @@ import urllib.request
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 import mvmocap as mm
 from mvmocap import synthetic
