@@ -126,12 +126,12 @@ def hostile_sender(address, pool, replay_pool, ready, seconds: float, rate: floa
     sock.close()
 
 
-def run(seconds: float, hostile_rate: float, workdir: Path) -> dict:
+def run(seconds: float, hostile_rate: float, workdir: Path, max_wait_ms: float = 100.0) -> dict:
     keys = {s: mm.generate_key() for s in range(SENSORS)}
     mm.write_key_file(str(workdir / "keys.txt"), keys)
     mm.Rig({s: mm.Transform() for s in range(SENSORS)}, reference=0).save(str(workdir / "rig.json"))
     server = mm.Server(rig=str(workdir / "rig.json"), keys=str(workdir / "keys.txt"), record=str(workdir / "soak.rec"),
-                       stats_interval=1.0, extra=["--max-wait", "100"])
+                       stats_interval=1.0, extra=["--max-wait", str(max_wait_ms)])
     port = server.address[1]
     manager = mp.Manager()
     replay_pool, counts_valid, counts_hostile = manager.list(), manager.dict(), manager.dict()
@@ -215,6 +215,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seconds", type=float, default=120.0, help="how long the valid sensors stream")
     parser.add_argument("--hostile-rate", type=float, default=0.0,
                         help="hostile datagrams per second (0: as fast as one Python process sends)")
+    parser.add_argument("--max-wait", type=float, default=100.0,
+                        help="the server's --max-wait (ms): how long a frame waits for a sensor stalled by the load")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--keep", metavar="DIR", help="write the keys, rig and recording there (else a temporary folder)")
     args = parser.parse_args(argv)
@@ -222,10 +224,10 @@ def main(argv=None) -> int:
         parser.error("--seconds: at least 5")
     if args.keep:
         Path(args.keep).mkdir(parents=True, exist_ok=True)
-        r = run(args.seconds, args.hostile_rate, Path(args.keep))
+        r = run(args.seconds, args.hostile_rate, Path(args.keep), args.max_wait)
     else:
         with tempfile.TemporaryDirectory() as tmp:
-            r = run(args.seconds, args.hostile_rate, Path(tmp))
+            r = run(args.seconds, args.hostile_rate, Path(tmp), args.max_wait)
     if args.json:
         print(json.dumps(r))
     else:

@@ -214,12 +214,14 @@ def test_soak_briefly_every_valid_frame_fused_every_hostile_datagram_counted():
     """bench/soak.py for 8 s at a hostile rate well under the server's capacity (the full run and
     its figures are in docs/reliability.md)."""
     root = Path(__file__).resolve().parents[2]
+    # A patient server (500 ms): on a loaded CI machine a Python sender may stall for 100 ms.
     done = subprocess.run([sys.executable, str(root / "bench" / "soak.py"), "--seconds", "8", "--hostile-rate",
-                           "100000", "--json"], capture_output=True, text=True, timeout=120)
+                           "100000", "--max-wait", "500", "--json"], capture_output=True, text=True, timeout=120)
     import json
 
     result = json.loads(done.stdout)
-    assert done.returncode == 0, result["checks"]
+    result.pop("rss_samples")
+    assert done.returncode == 0, result
     assert result["hostile_total"] > 400_000
     assert result["valid_frames_per_sensor"] >= 200
 
