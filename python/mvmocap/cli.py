@@ -23,6 +23,13 @@ class CliError(Exception):
     """A user error: printed as one line, exit status 2."""
 
 
+def existing(**files) -> None:
+    """CliError naming the first argument whose file is missing (recording="a.rec", rig=...)."""
+    for name, value in files.items():
+        if value is not None and not Path(value).is_file():
+            raise CliError(f"{name.replace('_', '-')}: not found: {value}")
+
+
 def load_scene(path: Path) -> dict:
     if not path.is_file():
         raise CliError(f"scene file not found: {path}")
@@ -180,7 +187,7 @@ def cmd_serve(args) -> int:
     if lsl is None and osc is None:
         os.execv(binary, [binary, *rest])  # the native server as it is
     from .net import Server
-    from .streams import LslOutlet, OscSender
+    from .streams import LslOutlet, OscSender, relay
 
     outlets = []
     if lsl is not None:
@@ -195,10 +202,8 @@ def cmd_serve(args) -> int:
     what = ", ".join(([f"LSL outlet '{lsl}'"] if lsl is not None else []) + ([f"OSC to {osc}"] if osc else []))
     print(f"mvmocap serve: relaying the fused frames to {what}; Ctrl-C stops", file=sys.stderr, flush=True)
     try:
-        while server.process.poll() is None:
-            for frame in server.frames(timeout=0.5):
-                for o in outlets:
-                    (o.push if hasattr(o, "push") else o.send)(frame)
+        while server.process.poll() is None:  # frames() ends after 0.5 s without one
+            relay(server.frames(timeout=0.5), outlets)
     except KeyboardInterrupt:
         pass
     finally:
@@ -250,9 +255,8 @@ def cmd_keys(args) -> int:
 def cmd_export(args) -> int:
     from .export import export
 
+    existing(recording=args.recording, profile=args.profile)
     path = Path(args.recording)
-    if not path.is_file():
-        raise CliError(f"not found: {path}")
     fmt = args.format or Path(args.out).suffix.lstrip(".").lower()
     if fmt not in ("csv", "trc", "c3d", "bvh"):
         raise CliError(f"--out {args.out}: give --format, or a name ending in .csv, .trc, .c3d or .bvh")
@@ -265,9 +269,7 @@ def cmd_export(args) -> int:
 def cmd_picture(args) -> int:
     from .picture import frames_png
 
-    for flag, value in (("recording", args.recording), ("--rig", args.rig)):
-        if not Path(value).is_file():
-            raise CliError(f"{flag}: not found: {value}")
+    existing(recording=args.recording, rig=args.rig)
     drawn = frames_png(args.recording, args.rig, args.frames, args.out)
     print(f"wrote {args.out}: " + "; ".join(f"fused frame {k} with sensors {', '.join(map(str, s)) or 'none'}"
                                             for k, s in drawn.items()))
@@ -277,9 +279,7 @@ def cmd_picture(args) -> int:
 def cmd_view(args) -> int:
     from . import viewer
 
-    for flag, value in (("recording", args.recording), ("--rig", args.rig)):
-        if not Path(value).is_file():
-            raise CliError(f"{flag}: not found: {value}")
+    existing(recording=args.recording, rig=args.rig)
     if not args.save and not args.web:
         raise CliError("say where to: --save OUT.rrd (open it with `rerun OUT.rrd`) or --web (a viewer in the browser)")
     if args.save:
@@ -409,9 +409,8 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
+    existing(source=args.source, profile=args.profile, rig=args.rig)
     path = Path(args.source)
-    if not path.is_file():
-        raise CliError(f"not found: {path}")
     if path.suffix.lower() == ".npz":  # a scene: every method and each sensor against the truth
         scene = load_scene(path)
         model = model_of(scene)

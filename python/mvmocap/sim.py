@@ -23,21 +23,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from .depthsim import look_at
+from .depthsim import FOV_DEG, RANGE_M, Box, look_at
 
 __all__ = ["Occluder", "VirtualSensor", "SensorOutput", "ring_of_sensors", "simulate"]
 
-FOV_DEG = (70.6, 60.0)
-RANGE_M = (0.5, 4.5)
 TORSO = ("SpineBase", "SpineMid", "SpineShoulder", "HipLeft", "HipRight", "ShoulderLeft", "ShoulderRight")
 
-
-@dataclass
-class Occluder:
-    """An axis-aligned box in the world (metres), e.g. a table in front of the legs."""
-
-    lo: tuple[float, float, float]
-    hi: tuple[float, float, float]
+#: An axis-aligned box in the world (metres), e.g. a table in front of the legs: the depth
+#: simulator's furniture box.
+Occluder = Box
 
 
 @dataclass

@@ -60,7 +60,7 @@ class LslOutlet:
         self.outlet = pylsl.StreamOutlet(info)
         self.sent = 0
 
-    def push(self, frame) -> bool:
+    def send(self, frame) -> bool:
         """Pushes the frame's first body (lowest track id); False when the frame has none."""
         if len(frame.body_ids) == 0:
             return False
@@ -107,11 +107,12 @@ class OscSender:
 
 
 def relay(frames: Iterable, outlets: Iterable) -> int:
-    """Sends every frame to every outlet (LslOutlet.push / OscSender.send); returns the count."""
+    """Sends every frame to every outlet (LslOutlet, OscSender: anything with .send(frame));
+    returns the count."""
     outlets = list(outlets)
     count = 0
     for frame in frames:
         for o in outlets:
-            (o.push if hasattr(o, "push") else o.send)(frame)
+            o.send(frame)
         count += 1
     return count

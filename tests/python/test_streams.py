@@ -64,7 +64,7 @@ def test_lsl_outlet_layout_timestamps_and_samples():
     walk = synthetic.walking(5) + [0.0, 0.0, 2.5]
     time.sleep(0.2)
     for f in range(5):
-        assert outlet.push(fused_frame(f, walk[f], bodies=(8, 3)))
+        assert outlet.send(fused_frame(f, walk[f], bodies=(8, 3)))
         time.sleep(0.02)
     got = []
     while len(got) < 5:
