@@ -7,7 +7,7 @@ namespace mvmocap::bindings {
 namespace {
 
 struct FusionResult {
-  py::array positions, states, weights;
+  py::array positions, states, weights, confidence;
 };
 
 ConfidenceOptions confidence_options(const py::object& state_weights, const std::string& bone_kernel,
@@ -59,7 +59,9 @@ void define_fusion(py::module_& m) {
       .def_readonly("positions", &FusionResult::positions, "(N, 3) or (F, N, 3) world-frame metres; NaN where NotTracked")
       .def_readonly("states", &FusionResult::states, "(N,) or (F, N) uint8 tracking states")
       .def_readonly("weights", &FusionResult::weights,
-                    "(K, N) or (F, K, N): normalised per-sensor weights (each fused joint's sum is 1)");
+                    "(K, N) or (F, K, N): normalised per-sensor weights (each fused joint's sum is 1)")
+      .def_readonly("confidence", &FusionResult::confidence,
+                    "(N,) or (F, N): each fused joint's confidence, sum_k w_kn c_kn (0 where NotTracked)");
 
   py::class_<Fuser>(m, "Fuser", R"doc(
 Fuses K sensors' skeletons (already in the world frame) joint by joint (paper eq. 2).
@@ -117,14 +119,15 @@ filter_min_cutoff_hz, filter_beta, frame_rate_hz : 'robust': its causal One Euro
             py::array_t<double> pos({n, 3});
             py::array_t<std::uint8_t> st(n);
             py::array_t<double> w({k, n});
+            py::array_t<double> c(n);
             SensorSkeletons s{in.positions.data(), in.states.data(), in.confidence ? in.confidence->data() : nullptr, k};
-            f.fuse(s, {pos.mutable_data(), st.mutable_data(), w.mutable_data()});
-            return FusionResult{pos, st, w};
+            f.fuse(s, {pos.mutable_data(), st.mutable_data(), w.mutable_data(), c.mutable_data()});
+            return FusionResult{pos, st, w, c};
           },
           py::arg("positions"), py::arg("states"), py::arg("confidence") = py::none(), R"doc(
 Fuses one frame: positions (K, N, 3) world-frame metres, states (K, N); optional confidence (K, N)
-reported by the sensors, multiplied in. Returns a FusionResult with positions (N, 3), states (N,)
-and weights (K, N). 'motion' remembers this frame for the next call.
+reported by the sensors, multiplied in. Returns a FusionResult with positions (N, 3), states (N,),
+weights (K, N) and confidence (N,). 'motion' remembers this frame for the next call.
 )doc")
       .def(
           "fuse_batch",
@@ -136,17 +139,18 @@ and weights (K, N). 'motion' remembers this frame for the next call.
             py::array_t<double> pos({frames, static_cast<py::ssize_t>(n), py::ssize_t{3}});
             py::array_t<std::uint8_t> st({frames, static_cast<py::ssize_t>(n)});
             py::array_t<double> w({frames, static_cast<py::ssize_t>(k), static_cast<py::ssize_t>(n)});
+            py::array_t<double> c({frames, static_cast<py::ssize_t>(n)});
             SensorSkeletons s{in.positions.data(), in.states.data(), in.confidence ? in.confidence->data() : nullptr, k};
-            FusedSkeletonView out{pos.mutable_data(), st.mutable_data(), w.mutable_data()};
+            FusedSkeletonView out{pos.mutable_data(), st.mutable_data(), w.mutable_data(), c.mutable_data()};
             {
               py::gil_scoped_release release;
               f.fuse_batch(s, static_cast<int>(frames), out);
             }
-            return FusionResult{pos, st, w};
+            return FusionResult{pos, st, w, c};
           },
           py::arg("positions"), py::arg("states"), py::arg("confidence") = py::none(), R"doc(
 Fuses F consecutive frames: positions (F, K, N, 3), states (F, K, N), optional confidence
-(F, K, N). Returns positions (F, N, 3), states (F, N), weights (F, K, N). Runs without the GIL.
+(F, K, N). Returns positions (F, N, 3), states (F, N), weights (F, K, N), confidence (F, N). Runs without the GIL.
 )doc")
       .def("reset", &Fuser::reset, "Forgets the previous frame ('motion' is stateful).")
       .def("__repr__", [](const Fuser& f) {

@@ -9,6 +9,7 @@ packages=(
   libeigen3-dev libpcl-dev libopenni2-dev openni2-utils
   nlohmann-json3-dev libgtest-dev libssl-dev
   clang libclang-rt-14-dev
+  chromium blender  # tests: Rerun's web viewer in headless Chromium, BVH import in Blender
 )
 
 missing=()

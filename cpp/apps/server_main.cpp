@@ -34,10 +34,13 @@ options:
                             with a key are fused. Without it anyone may send
   --profile FILE            the person's body profile (mvmocap profile); bone_length and
                             physical need it
-  --method NAME             average, state, bone_length, physical, best_view, motion
-                            (default state)
+  --method NAME             average, state, bone_length, physical, best_view, motion,
+                            robust (default state)
   --model NAME|FILE         skeleton model: kinect_v2 (default), azure_kinect or a JSON file
   --output udp://HOST:PORT  send fused frames there; repeatable
+  --raw-output udp://HOST:PORT
+                            send every accepted sensor datagram there as it came (for a live
+                            viewer: mvmocap view --listen); repeatable
   --record FILE             append raw and fused frames to this recording
   --stats-interval SECONDS  print per-sensor statistics this often (default 0: only at exit)
   --stats-format text|json  statistics as text (default) or as JSON lines ("stats {...}")
@@ -88,7 +91,7 @@ void check_key_file_mode(const std::string& path) {
 int main(int argc, char** argv) {
   mvmocap::ServerSettings s;
   try {
-    bool outputs_flagged = false;
+    bool outputs_flagged = false, raw_outputs_flagged = false;
     for (int i = 1; i < argc; ++i) {
       std::string arg = argv[i];
       if (arg == "-h" || arg == "--help") {
@@ -120,6 +123,10 @@ int main(int argc, char** argv) {
           if (!outputs_flagged) s.options.outputs.clear();
           outputs_flagged = true;
           s.options.outputs.push_back(value);
+        } else if (key == "raw-output") {
+          if (!raw_outputs_flagged) s.options.raw_outputs.clear();
+          raw_outputs_flagged = true;
+          s.options.raw_outputs.push_back(value);
         } else {
           s.apply(key, value);
         }

@@ -327,6 +327,14 @@ void Fuser::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView
       double* __restrict ow = out.weights + static_cast<std::size_t>(s) * n;
       for (int j = 0; j < n; ++j) ow[j] = w[j] * acc[j];
     }
+  if (out.confidence) {  // sum_k w_kn c_kn = sum_k c_kn^2 / sum_k c_kn
+    double* __restrict oc = out.confidence;
+    for (int j = 0; j < n; ++j) oc[j] = 0.0;
+    for (int s = 0; s < k; ++s) {
+      const double* __restrict w = raw + static_cast<std::size_t>(s) * n;
+      for (int j = 0; j < n; ++j) oc[j] += w[j] * w[j] * acc[j];
+    }
+  }
   if (method_ == FusionMethod::Robust) robust_filter(out);
 }
 
@@ -488,7 +496,8 @@ FusedSkeleton Fuser::fuse(const SensorSkeletons& input) {
   result.positions.resize(static_cast<std::size_t>(n) * 3);
   result.states.resize(n);
   result.weights.resize(static_cast<std::size_t>(input.sensors > 0 ? input.sensors : 0) * n);
-  fuse(input, {result.positions.data(), result.states.data(), result.weights.data()});
+  result.confidence.resize(n);
+  fuse(input, {result.positions.data(), result.states.data(), result.weights.data(), result.confidence.data()});
   return result;
 }
 
@@ -520,6 +529,7 @@ void Fuser::fuse_batch(const SensorSkeletons& frames, int num_frames, const Fuse
         o.positions = output.positions + static_cast<std::size_t>(3) * n * f;
         o.states = output.states + static_cast<std::size_t>(n) * f;
         o.weights = output.weights ? output.weights + in_stride * f : nullptr;
+        o.confidence = output.confidence ? output.confidence + static_cast<std::size_t>(n) * f : nullptr;
         fuse_unchecked(one, o);
       }
     }

@@ -292,7 +292,7 @@ struct Server::Impl {
   std::int64_t sync_half = 0, max_wait = 0, timeout = 0, offset_window = 0;
   int sock = -1, out_sock = -1;
   std::string bound;
-  std::vector<Endpoint> outputs;
+  std::vector<Endpoint> outputs, raw_outputs;
   std::unique_ptr<RecordingWriter> recording;
   std::function<void(const Frame&)> callback;
 
@@ -383,23 +383,25 @@ struct Server::Impl {
     ::getsockname(sock, reinterpret_cast<sockaddr*>(&actual), &len);
     bound = address_text(actual);
     for (const auto& o : opt.outputs) outputs.push_back(resolve(o, "output", false));
-    if (!outputs.empty()) {
+    for (const auto& o : opt.raw_outputs) raw_outputs.push_back(resolve(o, "raw-output", false));
+    if (!outputs.empty() || !raw_outputs.empty()) {
       out_sock = ::socket(AF_INET6, SOCK_DGRAM | SOCK_CLOEXEC, 0);
       if (out_sock >= 0) {
         int off = 0;  // dual stack: IPv4 outputs as v4-mapped addresses
         ::setsockopt(out_sock, IPPROTO_IPV6, IPV6_V6ONLY, &off, sizeof off);
       }
-      for (auto& e : outputs)
-        if (e.addr.ss_family == AF_INET && out_sock >= 0) {
-          const auto v4 = *reinterpret_cast<const sockaddr_in*>(&e.addr);
-          sockaddr_in6 v6{};
-          v6.sin6_family = AF_INET6;
-          v6.sin6_port = v4.sin_port;
-          v6.sin6_addr.s6_addr[10] = v6.sin6_addr.s6_addr[11] = 0xFF;
-          std::memcpy(&v6.sin6_addr.s6_addr[12], &v4.sin_addr, 4);
-          std::memcpy(&e.addr, &v6, sizeof v6);
-          e.len = sizeof v6;
-        }
+      for (auto* list : {&outputs, &raw_outputs})
+        for (auto& e : *list)
+          if (e.addr.ss_family == AF_INET && out_sock >= 0) {
+            const auto v4 = *reinterpret_cast<const sockaddr_in*>(&e.addr);
+            sockaddr_in6 v6{};
+            v6.sin6_family = AF_INET6;
+            v6.sin6_port = v4.sin_port;
+            v6.sin6_addr.s6_addr[10] = v6.sin6_addr.s6_addr[11] = 0xFF;
+            std::memcpy(&v6.sin6_addr.s6_addr[12], &v4.sin_addr, 4);
+            std::memcpy(&e.addr, &v6, sizeof v6);
+            e.len = sizeof v6;
+          }
       if (out_sock < 0) throw std::runtime_error(std::string("output socket: ") + std::strerror(errno));
     }
   }
@@ -525,6 +527,8 @@ struct Server::Impl {
     s.offset.add(now, now - scratch.timestamp_us, offset_window);
     s.stats.clock_offset_us = s.offset.offset();
     record(data, size, now + wall_minus_steady);
+    for (const auto& o : raw_outputs)
+      ::sendto(out_sock, data, size, 0, reinterpret_cast<const sockaddr*>(&o.addr), o.len);
     const std::int64_t capture = scratch.timestamp_us + s.stats.clock_offset_us;
     if (emitted_any && capture <= last_emitted_ref + sync_half) {
       if (s.stats.late++ < 3)
@@ -697,7 +701,7 @@ struct Server::Impl {
     std::vector<bool> taken(tracks.size(), false);
     std::vector<double> positions(static_cast<std::size_t>(k) * n * 3), confidence(static_cast<std::size_t>(k) * n);
     std::vector<std::uint8_t> states(static_cast<std::size_t>(k) * n);
-    std::vector<double> fused_p(static_cast<std::size_t>(n) * 3);
+    std::vector<double> fused_p(static_cast<std::size_t>(n) * 3), fused_c(n);
     std::vector<std::uint8_t> fused_s(n);
     for (auto& [r, members] : groups) {
       Eigen::Vector3d centre = Eigen::Vector3d::Zero();
@@ -723,13 +727,16 @@ struct Server::Impl {
       for (std::size_t i = 0; i < states.size(); ++i)
         if (!states[i]) positions[3 * i] = positions[3 * i + 1] = positions[3 * i + 2] = 0.0;
       track.fuser->fuse({positions.data(), states.data(), any_confidence ? confidence.data() : nullptr, k},
-                        {fused_p.data(), fused_s.data(), nullptr});
+                        {fused_p.data(), fused_s.data(), nullptr, fused_c.data()});
       track.centre = centre;
       track.last_seen = now;
       out.body_ids.push_back(track.id);
       out.positions.insert(out.positions.end(), fused_p.begin(), fused_p.end());
       out.states.insert(out.states.end(), fused_s.begin(), fused_s.end());
-      if (out.bodies() == protocol::kMaxBodies) break;
+      out.confidence.insert(out.confidence.end(), fused_c.begin(), fused_c.end());
+      if (out.bodies() == protocol::kMaxBodies ||
+          protocol::datagram_size(out.bodies() + 1, n, true) > protocol::kMaxDatagram)
+        break;  // the fused datagram is full (16 bodies of 25 joints fit)
     }
     encoded.clear();
     encode_frame(out, encoded);

@@ -25,6 +25,7 @@ void ServerSettings::apply(const std::string& key, const std::string& value) {
   else if (key == "method") method = value;
   else if (key == "model") o.model = value;
   else if (key == "output") o.outputs.push_back(value);
+  else if (key == "raw-output") o.raw_outputs.push_back(value);
   else if (key == "record") o.record = value;
   else if (key == "stats-interval") o.stats_interval_s = number(key, value);
   else if (key == "stats-format") {
@@ -59,7 +60,8 @@ void ServerSettings::apply_config(const std::string& text, const std::string& or
       if (c == '_') c = '-';
     if (key == "config" || key == "help" || key == "version")
       throw std::invalid_argument(origin + ": key '" + raw_key + "' is not allowed");
-    if (value.is_array() && key != "output") throw std::invalid_argument(origin + ": only \"output\" may be a list");
+    if (value.is_array() && key != "output" && key != "raw-output")
+      throw std::invalid_argument(origin + ": only \"output\" and \"raw_output\" may be lists");
     const auto values = value.is_array() ? value : nlohmann::json::array({value});
     for (const auto& v : values) {
       if (!(v.is_string() || v.is_number() || v.is_boolean()))

@@ -97,6 +97,7 @@ class FusionResult:
     positions: NDArray[np.float64]
     states: NDArray[np.uint8]
     weights: NDArray[np.float64]
+    confidence: NDArray[np.float64]
 
 class Fuser:
     def __init__(self, model: SkeletonModel, profile: Optional[BodyProfile] = None, method: str = "physical", *,

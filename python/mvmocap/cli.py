@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
+import textwrap
+import time
 from importlib import resources
 from pathlib import Path
 
@@ -17,6 +20,24 @@ from mvmocap import evaluate
 
 def bundled_scene() -> Path:
     return Path(str(resources.files("mvmocap") / "data" / "sample_scene.npz"))
+
+
+class Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Defaults shown where there is one; the line breaks of a description or epilog kept (an
+    example a line, its continuation indented); options never broken at their hyphens."""
+
+    def _fill_text(self, text, width, indent):
+        out = []
+        for line in text.splitlines():
+            lead = indent + " " * (len(line) - len(line.lstrip()))
+            out.append(textwrap.fill(line.strip(), width, initial_indent=lead, break_on_hyphens=False,
+                                     subsequent_indent=lead + ("    " if lead.strip() == "" and line[:1] == " " else "")))
+        return "\n".join(out)
+
+    def _get_help_string(self, action):
+        if action.default in (None, False) or action.default is argparse.SUPPRESS:
+            return action.help
+        return super()._get_help_string(action)
 
 
 class CliError(Exception):
@@ -277,32 +298,74 @@ def cmd_picture(args) -> int:
 
 
 def cmd_view(args) -> int:
+    import os
+
     from . import viewer
 
+    live = args.listen is not None
+    if live == (args.recording is not None):
+        raise CliError("give a RECORDING to view, or --listen HOST:PORT for a running server's stream, not both")
+    if not live and not args.rig:
+        raise CliError("--rig: a recording is viewed with its rig (the one its server ran with)")
+    if not live and (args.frames is not None or args.seconds is not None):
+        raise CliError("--frames and --seconds are for --listen (a recording is logged whole)")
     existing(recording=args.recording, rig=args.rig)
-    if not args.save and not args.web:
-        raise CliError("say where to: --save OUT.rrd (open it with `rerun OUT.rrd`) or --web (a viewer in the browser)")
-    if args.save:
+    sock = viewer.listen_socket(args.listen) if live else None
+    spawn = not args.save and not args.web
+    if spawn and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise CliError("no display for Rerun's viewer: say --save OUT.rrd (open it later with `rerun OUT.rrd`) or "
+                       "--web (a viewer in the browser)")
+    if args.save and not live:
         count = viewer.save_rrd(args.recording, args.rig, args.save)
         print(f"wrote {args.save}: {count} fused frames (open it with: rerun {args.save})")
-    if args.web:
-        import time
+        if not args.web:
+            return 0
+    import rerun as rr
 
-        import rerun as rr
+    from .fileio import atomic_path
 
-        rr.init("mvmocap")
-        grpc = rr.serve_grpc(grpc_port=args.grpc_port)
-        count = viewer.log_recording(args.recording, args.rig)
-        rr.serve_web_viewer(web_port=args.port, open_browser=False, connect_to=grpc)
-        from urllib.parse import quote
+    rig = mm.Rig.load(args.rig) if args.rig else None
+    stream = rr.RecordingStream("mvmocap")
+    with atomic_path(args.save) if live and args.save else contextlib.nullcontext() as tmp:
+        sinks = []
+        if live and args.save:
+            sinks.append(rr.FileSink(str(tmp)))
+        if args.web:  # only on this machine: the viewer shows what the sensors see
+            server = rr.GrpcServerSink("127.0.0.1", args.grpc_port)
+            sinks.append(server)
+            grpc = server.uri
+            rr.serve_web_viewer(web_port=args.port, open_browser=False, connect_to=grpc)
+            from urllib.parse import quote
 
-        print(f"serving {count} fused frames: open http://127.0.0.1:{args.port}/?url={quote(grpc, safe='')} ; "
-              "Ctrl-C stops", flush=True)
+            where = f"http://127.0.0.1:{args.port}/?url={quote(grpc, safe='')}"
+        if spawn:
+            rr.spawn(connect=False)
+            sinks.append(rr.GrpcSink())
+        if sinks:
+            stream.set_sinks(*sinks)
+        if not live:
+            count = viewer.log_recording(args.recording, rig, recording=stream)
+            print(f"serving {count} fused frames: open {where} ; Ctrl-C stops" if args.web
+                  else f"{count} fused frames sent to the viewer", flush=True)
+            try:
+                while args.web:
+                    time.sleep(1.0)
+            except KeyboardInterrupt:
+                pass
+            return 0
+        print(f"listening on {args.listen} for a server's --output (fused) and --raw-output (sensors)"
+              + (f"; open {where}" if args.web else "") + (f"; writing {args.save}" if args.save else "")
+              + "; Ctrl-C stops", flush=True)
         try:
-            while True:
-                time.sleep(1.0)
-        except KeyboardInterrupt:
-            pass
+            counts = viewer.log_live(sock, rig, recording=stream, frames=args.frames, seconds=args.seconds)
+        finally:
+            sock.close()
+        stream.flush()
+        if live and args.save:
+            stream.disconnect()
+    print(f"{counts['fused']} fused frames, {counts['sensor']} sensor frames"
+          + "".join(f", {v} {k.replace('_', ' ')}" for k, v in counts.items() if k in ("bad", "unknown_sensor") and v)
+          + (f"; wrote {args.save}" if args.save else ""))
     return 0
 
 
@@ -489,7 +552,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "sensor_positions (K,3), model) and prints, per method, MPJPE against the truth and the "
                     "bone-length error against the profile.",
         epilog="Example: mvmocap fuse --methods state,physical --json",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=Formatter)
     fuse.add_argument("scene", nargs="?", help="scene .npz (default: the bundled sample scene)")
     fuse.add_argument("--methods", default="all", help="comma-separated fusion methods, or 'all'")
     fuse.add_argument("--profile", help="body profile JSON (default: measured from the scene's standing phase)")
@@ -501,7 +564,7 @@ def build_parser() -> argparse.ArgumentParser:
         "profile", help="measure a body profile (bone lengths) from frames of one sensor",
         description="Measures each bone's length as the median over frames in which both its joints are Tracked.",
         epilog="Example: mvmocap profile scene.npz --out me.profile.json",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=Formatter)
     prof.add_argument("scene", help="scene .npz")
     prof.add_argument("--sensor", type=int, help="use this sensor's frames (default: the standing phase)")
     prof.add_argument("--min-frames", type=int, default=10, help="Tracked frames required per bone")
@@ -521,7 +584,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "sensor each, numbered by their camera Cxxx) and CSV (sensor_id,timestamp_us,body_id, then "
                     "<joint>_x,_y,_z,_state per joint).",
         epilog="Example: mvmocap replay S001C001P001R001A001.skeleton S001C002P001R001A001.skeleton --to 127.0.0.1:9750",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=Formatter)
     rep.add_argument("files", nargs="+", help="recordings, .skeleton or .csv files")
     rep.add_argument("--to", default="127.0.0.1:9750", help="the server, HOST:PORT")
     rep.add_argument("--speed", type=float, default=1.0, help="x real time")
@@ -538,7 +601,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "HMAC-SHA256 key for each sensor. Give the same file to `mvmocap-server --keys` and each "
                     "sensor PC its own line (mm.SensorClient(..., key=...), `mvmocap replay --keys`).",
         epilog="Example: mvmocap keys --sensors 0 1 2 --out keys.txt",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=Formatter)
     keys.add_argument("--sensors", type=int, nargs="+", required=True, help="sensor ids")
     keys.add_argument("--out", required=True, help="the key file to write")
     keys.add_argument("--bytes", type=int, default=32, help="key size (16..64)")
@@ -548,11 +611,11 @@ def build_parser() -> argparse.ArgumentParser:
     exp = sub.add_parser(
         "export", help="write a recording's fused motion as CSV, TRC (OpenSim), C3D or BVH",
         description="One person's fused frames of a recording (mvmocap-server --record) as a file for other tools: "
-                    "csv (frame, time_s, per joint x y z state; metres), trc (OpenSim markers, mm, Y up), c3d "
+                    "csv (frame, time_s, per joint x y z state confidence; metres), trc (OpenSim markers, mm, Y up), c3d "
                     "(virtual markers at the joints, mm, Z up) or bvh (an animated skeleton, cm, Y up, bone lengths from --profile "
                     "or the recording's medians). Written whole or not at all.",
         epilog="Example: mvmocap export mvmocap-demo/demo.rec --format trc --out walk.trc",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=Formatter)
     exp.add_argument("recording", help="a recording with fused frames")
     exp.add_argument("--format", choices=("csv", "trc", "c3d", "bvh"), help="default: from the --out extension")
     exp.add_argument("--profile", help="body profile JSON: the BVH skeleton's bone lengths")
@@ -568,7 +631,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "bones: Tracked; faint: Inferred.",
         epilog="Example: mvmocap picture mvmocap-demo/demo.rec --rig mvmocap-demo/rig.json --frames 0 60 -1 "
                "--out frames.png",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=Formatter)
     pic.add_argument("recording", help="a recording with sensor and fused frames")
     pic.add_argument("--rig", required=True, help="the recording's rig")
     pic.add_argument("--frames", type=int, nargs="+", default=[0, -1], help="fused frame indices (negative: from the end)")
@@ -576,17 +639,26 @@ def build_parser() -> argparse.ArgumentParser:
     pic.set_defaults(func=cmd_picture)
 
     view = sub.add_parser(
-        "view", help="a recording in Rerun: every sensor's view and the fused skeletons, on a time line",
-        description="Logs a recording to Rerun (rerun-sdk): each sensor's view of the person in the world frame in "
-                    "its own colour (joint size by tracking state), the fused skeletons (colour by state), the "
-                    "sensors' poses and view directions from the rig; time lines `time` and `frame` for play, pause "
-                    "and scrub. --save writes an .rrd (open it with `rerun FILE`); --web serves Rerun's web viewer.",
-        epilog="Example: mvmocap view mvmocap-demo/demo.rec --rig mvmocap-demo/rig.json --save demo.rrd",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    view.add_argument("recording", help="a recording with sensor and fused frames")
-    view.add_argument("--rig", required=True, help="the recording's rig")
+        "view", help="a recording or a running server in Rerun: every sensor's view and the fused skeletons",
+        description="Shows a recording, or live what a running server sends (--listen), in Rerun (rerun-sdk): each "
+                    "sensor's view in the world frame in its own colour (joint size by tracking state), the fused "
+                    "skeletons (joint colour by fused confidence, red to green), the sensors' poses and view "
+                    "directions from the rig; time lines `time` and `frame` for play, pause and scrub. Opens "
+                    "Rerun's native viewer where there is a display; --save writes an .rrd (open it with "
+                    "`rerun FILE`); --web serves Rerun's web viewer. Live: start the server with "
+                    "--output udp://HOST:PORT (fused frames) and, for the sensors' views, --raw-output "
+                    "udp://HOST:PORT, both to the address given to --listen.",
+        epilog="Examples:\n  mvmocap view mvmocap-demo/demo.rec --rig mvmocap-demo/rig.json --save demo.rrd\n"
+               "  mvmocap-server --rig rig.json --output udp://127.0.0.1:9760 --raw-output udp://127.0.0.1:9760 &\n"
+               "  mvmocap view --listen 127.0.0.1:9760 --rig rig.json --web",
+        formatter_class=Formatter)
+    view.add_argument("recording", nargs="?", help="a recording with sensor and fused frames")
+    view.add_argument("--listen", metavar="HOST:PORT", help="live: receive a running server's --output/--raw-output here")
+    view.add_argument("--rig", help="the rig (needed for a recording; live, without it sensors' frames are the world)")
     view.add_argument("--save", metavar="OUT.rrd", help="write a Rerun recording file")
-    view.add_argument("--web", action="store_true", help="serve Rerun's web viewer with the recording until Ctrl-C")
+    view.add_argument("--web", action="store_true", help="serve Rerun's web viewer until Ctrl-C")
+    view.add_argument("--frames", type=int, help="live: stop after this many fused frames")
+    view.add_argument("--seconds", type=float, help="live: stop after this long")
     view.add_argument("--port", type=int, default=9090, help="the web viewer's HTTP port")
     view.add_argument("--grpc-port", type=int, default=9876, help="the port the web viewer gets the data from")
     view.set_defaults(func=cmd_view)
@@ -598,7 +670,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "no ground truth, so the fused body's and each sensor's bone lengths against --profile (mean "
                     "error and spread over time) and jitter.",
         epilog="Example: mvmocap evaluate mvmocap-demo/demo.rec --profile mvmocap-demo/profile.json --json",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=Formatter)
     ev.add_argument("source", help="a scene .npz or a recording")
     ev.add_argument("--profile", help="body profile JSON (a scene's standing phase otherwise)")
     ev.add_argument("--fps", type=float, default=30.0, help="frame rate, for the jitter")
@@ -615,7 +687,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "UDP on 127.0.0.1, and compares every fusion method and each sensor alone with the truth. "
                     "Writes the rig, the profile, the recording, the plots and result.json into --out.",
         epilog="Example: mvmocap demo --sensors 4 --seed 2 --out demo-out",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=Formatter)
     dem.add_argument("--clip", help="a CMU BVH clip (default: the bundled walk, cmu_131_01)")
     dem.add_argument("--sensors", type=int, default=3, help="virtual sensors")
     dem.add_argument("--seed", type=int, default=0, help="for the sensors' noise, failures and clocks")
@@ -631,7 +703,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "Dummy, OpenNI2's test device), combines them by per-pixel median and writes the cloud "
                     "(metres, in the sensor's camera space); or converts a 16-bit depth image (PNG/TIFF, mm).",
         epilog="Example: mvmocap capture --device Dummy --intrinsics 365.5,365.5,160,120 --frames 30 --out view.pcd",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=Formatter)
     cap.add_argument("--device", help="OpenNI2 device URI, .oni file or Dummy")
     cap.add_argument("--depth-image", help="a 16-bit depth image in millimetres instead of a device")
     cap.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels (default: from the device's field of view)")
@@ -655,7 +727,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "and the fitness and warns when the result looks wrong; refuses when ICP cannot be trusted.",
         epilog="Example: mvmocap calibrate --reference-cloud s0.pcd --sensor-cloud s1.pcd --pairs pairs.json "
                "--sensor-id 1 --out rig.json",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=Formatter)
     cal.add_argument("--reference-cloud", help="the reference sensor's cloud (.pcd/.ply)")
     cal.add_argument("--sensor-cloud", help="the other sensor's cloud")
     cal.add_argument("--pairs", help="picked corresponding points (JSON or CSV, see docs/calibration.md)")

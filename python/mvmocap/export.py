@@ -1,8 +1,8 @@
 """The fused motion of a recording for other tools: CSV, OpenSim's TRC, C3D markers and BVH.
 
 Every writer takes one person's fused track (`fused_track`): times (F,) in seconds from the first
-frame, positions (F, N, 3) metres in the rig's world frame (NaN where NotTracked) and states
-(F, N). Files are written whole or not at all (`mvmocap.fileio`).
+frame, positions (F, N, 3) metres in the rig's world frame (NaN where NotTracked), states (F, N)
+and confidence (F, N; NaN where the fused frames carry none). Files are written whole or not at all (`mvmocap.fileio`).
 
 Axes: mvmocap's world is Y up (a floor-aligned rig) or a reference camera's frame (Y up, Z
 forward). CSV keeps it as it is. TRC (OpenSim: Y up) and C3D (labs: Z up) get the same
@@ -35,6 +35,7 @@ class FusedTrack:
     times_s: np.ndarray      # (F,) from the first fused frame
     positions: np.ndarray    # (F, N, 3) metres, NaN where NotTracked
     states: np.ndarray       # (F, N) uint8
+    confidence: np.ndarray   # (F, N) the fused joints' confidence (docs/method.md); NaN if not recorded
     joint_names: list[str]
     rate_hz: float           # the median frame rate
 
@@ -58,7 +59,7 @@ def fused_track(recording, body_id: int | None = None, model=None) -> FusedTrack
         body_id = int(ids[np.argmax(counts)])
     elif body_id not in ids:
         raise ValueError(f"body_id: {body_id} is not in the recording (its bodies: {', '.join(map(str, ids))})")
-    times, positions, states = [], [], []
+    times, positions, states, confidence = [], [], [], []
     for f in frames:
         where = np.flatnonzero(f.body_ids == body_id)
         if len(where):
@@ -68,19 +69,22 @@ def fused_track(recording, body_id: int | None = None, model=None) -> FusedTrack
             times.append(f.timestamp_us)
             positions.append(f.positions[where[0]])
             states.append(f.states[where[0]])
+            c = f.confidence
+            confidence.append(np.full(model.num_joints, np.nan) if c is None else c[where[0]])
     t = np.array(times, dtype=np.int64)
     rate = float(1e6 / np.median(np.diff(t))) if len(t) > 1 else 30.0
     return FusedTrack(int(body_id), (t - t[0]) / 1e6, np.array(positions), np.array(states, dtype=np.uint8),
-                      list(model.joint_names), rate)
+                      np.array(confidence), list(model.joint_names), rate)
 
 
 def _csv_header(names):
-    return ["frame", "time_s"] + [f"{j}_{c}" for j in names for c in ("x", "y", "z", "state")]
+    return ["frame", "time_s"] + [f"{j}_{c}" for j in names for c in ("x", "y", "z", "state", "confidence")]
 
 
 def write_csv(path, track: FusedTrack) -> None:
-    """One row per frame: frame, time_s, then per joint x, y, z (metres; empty where NotTracked)
-    and state (0 NotTracked, 1 Inferred, 2 Tracked)."""
+    """One row per frame: frame, time_s, then per joint x, y, z (metres; empty where NotTracked),
+    state (0 NotTracked, 1 Inferred, 2 Tracked) and confidence (the fused joint's, 0..1; empty
+    where the recording has none)."""
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(_csv_header(track.joint_names))
@@ -88,20 +92,23 @@ def write_csv(path, track: FusedTrack) -> None:
             row = [i, f"{track.times_s[i]:.6f}"]
             for j in range(len(track.joint_names)):
                 p = track.positions[i, j]
+                c = track.confidence[i, j]
                 row += (["", "", ""] if track.states[i, j] == 0 else [f"{v:.6f}" for v in p]) + [int(track.states[i, j])]
+                row.append("" if np.isnan(c) else f"{c:.4f}")
             w.writerow(row)
 
 
-def read_csv(path, joint_names) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """times_s (F,), positions (F, N, 3) (NaN where empty), states (F, N) of a file write_csv wrote."""
+def read_csv(path, joint_names) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """times_s (F,), positions (F, N, 3) (NaN where empty), states (F, N) and confidence (F, N; NaN
+    where empty) of a file write_csv wrote."""
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
     if not rows or rows[0] != _csv_header(joint_names):
         raise ValueError(f"{path}: not an mvmocap fused CSV for these joints")
     n = len(joint_names)
     times = np.array([float(r[1]) for r in rows[1:]])
-    values = np.array([[np.nan if v == "" else float(v) for v in r[2:]] for r in rows[1:]]).reshape(-1, n, 4)
-    return times, values[..., :3], values[..., 3].astype(np.uint8)
+    values = np.array([[np.nan if v == "" else float(v) for v in r[2:]] for r in rows[1:]]).reshape(-1, n, 5)
+    return times, values[..., :3], values[..., 3].astype(np.uint8), values[..., 4]
 
 
 def _z_up_mm(positions: np.ndarray) -> np.ndarray:

@@ -50,6 +50,11 @@ TEST(Fusion, Equation2ByHand) {
   EXPECT_EQ(out.states[5], 0);
   EXPECT_EQ(out.weights[5], 0.0);
   EXPECT_EQ(out.weights[25 + 5], 0.0);
+  // The fused joint's confidence: sum_k w_kn c_kn.
+  EXPECT_DOUBLE_EQ(out.confidence[0], 0.7);
+  EXPECT_DOUBLE_EQ(out.confidence[3], 0.7 * 0.7 + 0.3 * 0.3);
+  EXPECT_DOUBLE_EQ(out.confidence[4], 0.7);
+  EXPECT_EQ(out.confidence[5], 0.0);
   // 'average' ignores the states' weights but not NotTracked.
   Fuser avg(m, std::nullopt, FusionMethod::Average);
   EXPECT_DOUBLE_EQ(avg.fuse(v.input()).positions[3 * 3], 1.5);
@@ -151,13 +156,14 @@ TEST(Fusion, BatchEqualsFrameByFrame) {
     }
   for (FusionMethod method : {FusionMethod::Physical, FusionMethod::Motion}) {
     Fuser batch(m, test::exact_profile(m), method), single(m, test::exact_profile(m), method);
-    std::vector<double> bp(4 * 75), bw(4 * 75);
+    std::vector<double> bp(4 * 75), bw(4 * 75), bc(4 * 25);
     std::vector<std::uint8_t> bs(4 * 25);
-    batch.fuse_batch({positions.data(), states.data(), nullptr, 3}, 4, {bp.data(), bs.data(), bw.data()});
+    batch.fuse_batch({positions.data(), states.data(), nullptr, 3}, 4, {bp.data(), bs.data(), bw.data(), bc.data()});
     for (int frame = 0; frame < 4; ++frame) {
       const FusedSkeleton one = single.fuse({positions.data() + frame * 225, states.data() + frame * 75, nullptr, 3});
       for (int i = 0; i < 75; ++i) EXPECT_DOUBLE_EQ(bp[frame * 75 + i], one.positions[i]);
       for (int i = 0; i < 75; ++i) EXPECT_DOUBLE_EQ(bw[frame * 75 + i], one.weights[i]);
+      for (int i = 0; i < 25; ++i) EXPECT_DOUBLE_EQ(bc[frame * 25 + i], one.confidence[i]);
     }
   }
 }

@@ -1,7 +1,10 @@
 """`mvmocap export`: a recording's fused motion as CSV, TRC and C3D, read back and compared."""
 
+import json
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +24,9 @@ def recording(tmp_path):
         for f in range(40):
             t = 1_700_000_000_000_000 + f * 33_333
             bodies = [walk[f]] + ([walk[f] + [2.0, 0, 0]] if f < 20 else [])
+            conf = np.where(st > 0, 0.5 + 0.01 * np.arange(25), 0.0)
             data = mm.encode_frame(mm.FUSED_SENSOR_ID, f, t, np.array(bodies), np.repeat(st, len(bodies), 0),
-                                   body_ids=[7, 9][:len(bodies)])
+                                   body_ids=[7, 9][:len(bodies)], confidence=np.repeat(conf, len(bodies), 0))
             w.append(data, t)
     return path, walk, st[0]
 
@@ -48,8 +52,10 @@ def test_export_reads_back(recording, tmp_path, fmt):
     assert "body 7, 40 frames" in done.stdout
     names = mm.kinect_v2().joint_names
     if fmt == "csv":
-        times, positions, states = export.read_csv(out, names)
+        times, positions, states, confidence = export.read_csv(out, names)
         np.testing.assert_array_equal(states, np.tile(st, (40, 1)))
+        np.testing.assert_allclose(confidence[:, st > 0], np.tile(0.5 + 0.01 * np.arange(25)[st > 0], (40, 1)), atol=1e-4)
+        assert (confidence[:, 21] == 0).all()
     elif fmt == "trc":
         labels, times, positions = export.read_trc(out)
         assert labels == list(names)
@@ -110,6 +116,49 @@ def test_bvh_plays_back_the_fused_skeleton_with_the_profiles_bones(recording, tm
     np.testing.assert_allclose(got, expected, atol=1e-5)
     knee, hip = model.index("KneeLeft"), model.index("HipLeft")
     np.testing.assert_allclose(np.linalg.norm(got[:, knee] - got[:, hip], axis=-1), 0.47, atol=1e-6)
+
+
+def exported_bvh(recording, tmp_path):
+    path, walk, st = recording
+    out = tmp_path / "walk.bvh"
+    export.export(path, "bvh", out)
+    return out, export.bvh_joint_positions(out)
+
+
+def test_bvh_reads_back_with_bvhio(recording, tmp_path):
+    """A BVH library of PyPI (bvhio) reads the file and its forward kinematics agree with ours."""
+    import bvhio
+
+    out, ours = exported_bvh(recording, tmp_path)
+    root = bvhio.readAsHierarchy(str(out))
+    names = mm.kinect_v2().joint_names
+    theirs = np.zeros_like(ours)
+    for f in range(len(ours)):
+        root.loadPose(f)
+        joints = {joint.Name: joint for joint, _, _ in root.layout()}
+        theirs[f] = [[*joints[name].PositionWorld] for name in names]
+    np.testing.assert_allclose(theirs * 0.01, ours, atol=1e-5)  # centimetres in the file
+
+
+BLENDER = shutil.which("blender")
+
+
+@pytest.mark.skipif(BLENDER is None, reason="Debian's blender is not installed (scripts/install-debian-deps.sh)")
+def test_bvh_imports_into_blender_with_the_same_joint_positions(recording, tmp_path):
+    """Blender in background mode imports the BVH with its own importer; every joint's position on
+    every frame (pose bone heads, Z up back to Y up) matches ours, at the file's frame rate."""
+    out, ours = exported_bvh(recording, tmp_path)
+    script = Path(__file__).with_name("blender_bvh_positions.py")
+    done = subprocess.run([BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python", str(script), "--",
+                           str(out), str(tmp_path / "blender.json")], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    result = json.loads((tmp_path / "blender.json").read_text())
+    assert result["fps"] == pytest.approx(30.0, rel=1e-3)
+    names = mm.kinect_v2().joint_names
+    z_up = np.array([[frame[name] for name in names] for frame in result["frames"]])
+    assert z_up.shape == ours.shape == (40, 25, 3)
+    y_up = np.stack([z_up[..., 0], z_up[..., 2], -z_up[..., 1]], axis=-1)
+    np.testing.assert_allclose(y_up, ours, atol=1e-5)
 
 
 def test_picture_draws_each_sensors_view_and_the_fused_skeleton(tmp_path):

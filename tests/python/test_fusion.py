@@ -48,6 +48,8 @@ def test_equation_2_by_hand(model):
     np.testing.assert_allclose(out.positions[0], 1.5)
     np.testing.assert_allclose(out.positions[3], (0.7 * 1 + 0.3 * 2) / 1.0)
     np.testing.assert_allclose(out.weights[:, 3], [0.7, 0.3])
+    # each fused joint's confidence: the sensors' confidences weighted as in the fusion
+    np.testing.assert_allclose(out.confidence[[0, 3]], [0.7, 0.7 * 0.7 + 0.3 * 0.3])
     np.testing.assert_allclose(out.weights.sum(axis=0), 1.0)
 
 
@@ -81,6 +83,7 @@ def test_batch_equals_frame_by_frame(model, profile, method):
         one = single.fuse(pos[f], states[f])
         np.testing.assert_array_equal(one.positions, batch.positions[f])
         np.testing.assert_array_equal(one.weights, batch.weights[f])
+        np.testing.assert_array_equal(one.confidence, batch.confidence[f])
 
 
 def random_rigid(rng):

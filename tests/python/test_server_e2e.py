@@ -132,6 +132,7 @@ def test_fused_output_equals_the_in_process_fuser(rig_file, profile_file, model,
         ok = expected.states[i] > 0
         np.testing.assert_array_equal(frame.states[0], expected.states[i])
         np.testing.assert_allclose(frame.positions[0][ok], expected.positions[i][ok], atol=1e-6)
+        np.testing.assert_allclose(frame.confidence[0], expected.confidence[i], atol=1e-6)
     for s in srv.stats["sensors"]:
         # late: at most the warm-up frame, which came after sensor 0's had been fused alone
         assert s["received"] == 61 and s["malformed"] == 0 and s["late"] <= 1
@@ -285,12 +286,14 @@ def test_server_flags_and_files_are_checked(tmp_path):
         (["--rig", str(tmp_path / "none.json")], "cannot open rig"),
         (["--listen", "nowhere"], "expected HOST:PORT"),
         (["--output", "tcp://127.0.0.1:1"], "only udp://"),
+        (["--raw-output", "127.0.0.1"], "raw-output"),
         (["--stats-interval", "soon"], "not a number"),
         (["--frobnicate", "1"], "unknown option"),
     ]:
         done = subprocess.run([exe, *args], capture_output=True, text=True, timeout=10)
         assert done.returncode != 0 and message in done.stderr, (args, done.stderr)
-    (tmp_path / "c.json").write_text('{"method": "average", "listen": "127.0.0.1:0", "stats_interval": 0.1}')
+    (tmp_path / "c.json").write_text('{"method": "average", "listen": "127.0.0.1:0", "stats_interval": 0.1, '
+                                     '"raw_output": ["udp://127.0.0.1:9", "udp://127.0.0.1:10"]}')
     proc = subprocess.Popen([exe, "--config", str(tmp_path / "c.json"), "--stats-format", "json"],
                             stderr=subprocess.PIPE, text=True)
     assert "method average" in proc.stderr.readline()

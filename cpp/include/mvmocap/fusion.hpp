@@ -56,17 +56,21 @@ struct SensorSkeletons {
 };
 
 /// Where fuse() writes: positions N x 3 (NaN where not fused), states N, weights K x N
-/// (normalised: each fused joint's column sums to 1; all 0 where the joint is NotTracked).
+/// (normalised: each fused joint's column sums to 1; all 0 where the joint is NotTracked),
+/// confidence N: the fused joint's confidence, the mean of the contributing sensors' confidences
+/// weighted as in the fusion (sum_k w_kn c_kn; 0 where not fused; docs/method.md).
 struct FusedSkeletonView {
   double* positions = nullptr;
   std::uint8_t* states = nullptr;
-  double* weights = nullptr;  ///< may be null
+  double* weights = nullptr;     ///< may be null
+  double* confidence = nullptr;  ///< may be null
 };
 
 struct FusedSkeleton {
   std::vector<double> positions;  ///< N x 3
   std::vector<std::uint8_t> states;
   std::vector<double> weights;    ///< K x N
+  std::vector<double> confidence; ///< N
 };
 
 class Fuser {
@@ -84,7 +88,7 @@ class Fuser {
   void fuse(const SensorSkeletons& input, const FusedSkeletonView& output);
   FusedSkeleton fuse(const SensorSkeletons& input);
   /// F consecutive frames: input arrays F x K x N x 3 / F x K x N, outputs F x N x 3 / F x N /
-  /// F x K x N. When a frame is invalid it throws naming the frame; the fuser's state is then
+  /// F x K x N / F x N. When a frame is invalid it throws naming the frame; the fuser's state is then
   /// as before the call and the outputs' contents are unspecified.
   void fuse_batch(const SensorSkeletons& frames, int num_frames, const FusedSkeletonView& output);
   /// Forgets the previous frame (Motion is stateful across frames).

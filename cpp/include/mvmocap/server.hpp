@@ -33,6 +33,9 @@ struct ServerOptions {
   FusionMethod method = FusionMethod::State;
   FuserOptions fuser;                   ///< sensor_positions are taken from the rig
   std::vector<std::string> outputs;     ///< "udp://HOST:PORT" or "HOST:PORT"
+  /// Destinations that also get every accepted sensor datagram as it came (signed ones with their
+  /// tag), besides the fused frames when they are outputs too: a viewer's raw views.
+  std::vector<std::string> raw_outputs;
   std::string record;                   ///< recording file (raw and fused frames), empty: none
   double stats_interval_s = 0.0;        ///< 0: no periodic statistics
   bool stats_json = false;              ///< statistics as JSON lines instead of text
