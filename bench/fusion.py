@@ -53,7 +53,7 @@ def make_input(frames: int, sensors: int, seed: int):
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="Example: .venv/bin/python bench/fusion.py --frames 100000 --sensors 3")
     parser.add_argument("--frames", type=int, default=100_000)
     parser.add_argument("--sensors", type=int, default=3)
     parser.add_argument("--repeats", type=int, default=5)

@@ -39,7 +39,7 @@ def errors(truth, estimate):
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="Example: .venv/bin/python bench/icp.py --repeats 3")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--noise", action=argparse.BooleanOptionalAction, default=True, help="depth noise")
     args = parser.parse_args()

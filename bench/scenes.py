@@ -28,7 +28,7 @@ METHODS = ["state", "bone_length", "physical", "robust"]
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="Example: .venv/bin/python bench/scenes.py")
     parser.add_argument("--seeds", default="0,1", help="comma-separated seeds; the table shows their mean")
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]

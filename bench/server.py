@@ -118,7 +118,7 @@ def ingest_run(rate: int, seconds: float, sensors: int = 8):
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="Example: .venv/bin/python bench/server.py --seconds 10")
     parser.add_argument("--seconds", type=float, default=20.0, help="length of the latency run")
     parser.add_argument("--method", default="physical")
     parser.add_argument("--rates", default="25000,50000,100000,150000,200000,300000")

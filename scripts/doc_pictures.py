@@ -41,7 +41,8 @@ def viewer_screenshot(recording: Path, rig: Path, out: Path, seconds: float = 20
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 epilog="Example: .venv/bin/python scripts/doc_pictures.py --demo mvmocap-demo")
     ap.add_argument("--demo", type=Path, help="an existing `mvmocap demo --out DIR` folder (default: run the demo)")
     ap.add_argument("--out", type=Path, default=Path("docs/img"))
     args = ap.parse_args()

@@ -30,6 +30,9 @@ options:
   --record FILE.oni         also record the frames read
   --list                    list the OpenNI2 devices
   --version, -h/--help
+
+example:
+  mvmocap-capture --device Dummy --intrinsics 365.5,365.5,160,120 --frames 30 --out view.pcd
 )";
 
 struct Usage : std::runtime_error {

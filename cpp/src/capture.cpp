@@ -15,15 +15,25 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
+// OpenNI2's message on one line: its tabs and line breaks become spaces, trimmed.
+std::string last_error() {
+  std::string text = openni::OpenNI::getExtendedError(), out;
+  for (char c : text) {
+    const bool space = c == '\t' || c == '\n' || c == '\r' || c == ' ';
+    if (space && (out.empty() || out.back() == ' ')) continue;
+    out += space ? ' ' : c;
+  }
+  while (!out.empty() && out.back() == ' ') out.pop_back();
+  return out;
+}
+
 void initialise() {
   static std::once_flag once;
   static openni::Status status = openni::STATUS_OK;
   std::call_once(once, [] { status = openni::OpenNI::initialize(); });
   if (status != openni::STATUS_OK)
-    throw std::runtime_error(std::string("OpenNI2 could not be initialised: ") + openni::OpenNI::getExtendedError());
+    throw std::runtime_error(std::string("OpenNI2 could not be initialised: ") + last_error());
 }
-
-std::string last_error() { return openni::OpenNI::getExtendedError(); }
 
 }  // namespace
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import evaluate
+from mvmocap import evaluate, progress
 
 
 
@@ -52,8 +52,12 @@ def existing(**files) -> None:
 
 
 def load_scene(path: Path) -> dict:
+    import zipfile
+
     if not path.is_file():
         raise CliError(f"scene file not found: {path}")
+    if not zipfile.is_zipfile(path):
+        raise CliError(f"{path}: not an .npz scene (a NumPy archive of arrays; see `mvmocap fuse --help`)")
     try:
         with np.load(path, allow_pickle=False) as data:
             scene = {key: data[key] for key in data.files}
@@ -246,18 +250,9 @@ def cmd_replay(args) -> int:
     print(f"replaying {len(tracks)} sensors ({', '.join(str(t.sensor_id) for t in tracks)}), {frames} frames, "
           f"to {host}:{port} at {args.speed:g}x: about {duration:.1f} s", file=sys.stderr)
 
-    def progress(done: int, total: int) -> None:
-        if done == total or done % 50 == 0:
-            width = 30
-            filled = width * done // total
-            print(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} datagrams", end="",
-                  file=sys.stderr, flush=True)
-
     keys = mm.read_key_file(args.keys) if args.keys else None
     sent = replay(tracks, host, port, speed=args.speed, loops=args.loop, keep_timestamps=args.keep_timestamps,
-                  progress=None if args.quiet else progress, keys=keys)
-    if not args.quiet:
-        print(file=sys.stderr)
+                  progress=progress.bar("replaying", args.quiet, "datagrams"), keys=keys)
     print(f"sent {sent} datagrams")
     return 0
 
@@ -316,7 +311,7 @@ def cmd_view(args) -> int:
         raise CliError("no display for Rerun's viewer: say --save OUT.rrd (open it later with `rerun OUT.rrd`) or "
                        "--web (a viewer in the browser)")
     if args.save and not live:
-        count = viewer.save_rrd(args.recording, args.rig, args.save)
+        count = viewer.save_rrd(args.recording, args.rig, args.save, progress=progress.bar("writing the .rrd", unit="frames"))
         print(f"wrote {args.save}: {count} fused frames (open it with: rerun {args.save})")
         if not args.web:
             return 0
@@ -344,7 +339,8 @@ def cmd_view(args) -> int:
         if sinks:
             stream.set_sinks(*sinks)
         if not live:
-            count = viewer.log_recording(args.recording, rig, recording=stream)
+            count = viewer.log_recording(args.recording, rig, recording=stream,
+                                         progress=progress.bar("logging", unit="frames"))
             print(f"serving {count} fused frames: open {where} ; Ctrl-C stops" if args.web
                   else f"{count} fused frames sent to the viewer", flush=True)
             try:
@@ -393,11 +389,9 @@ def cmd_capture(args) -> int:
         points = mm.depth_to_points(depth, k, args.min_depth, args.max_depth, args.convention)
         info = {"depth_image": args.depth_image, "size": [depth.shape[1], depth.shape[0]], "points": int(len(points))}
     else:
-        def progress(done, total):
-            print(f"\rframe {done}/{total}", end="", file=sys.stderr, flush=True)
         points, info = capture_cloud(args.device, args.frames, k, not args.no_median, args.record,
-                                     args.min_depth, args.max_depth, args.convention, progress)
-        print(file=sys.stderr)
+                                     args.min_depth, args.max_depth, args.convention,
+                                     progress.bar("capturing", unit="frames"))
     if len(points) == 0:
         raise CliError(f"no depth readings between {args.min_depth} and {args.max_depth} m: nothing written")
     mm.write_point_cloud(args.out, points)

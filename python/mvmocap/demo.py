@@ -16,22 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _core, evaluate, mocap, sim
+from . import _core, evaluate, mocap, progress, sim
 from .fileio import atomic_path, write_text_atomic
 from .net import SensorClient, Server
 
 FPS = 30.0
-
-
-def _progress(done: int, total: int, label: str, quiet: bool) -> None:
-    width = 30
-    filled = width * done // max(total, 1)
-    if quiet or (filled == width * (done - 1) // max(total, 1) and done < total):
-        return  # redrawn only when the bar grows
-    print(f"\r{label:<28}[{'#' * filled}{'.' * (width - filled)}] {done}/{total}", end="", file=sys.stderr,
-          flush=True)
-    if done >= total:
-        print(file=sys.stderr)
 
 
 def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None):
@@ -114,6 +103,7 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
     with Server(rig=str(rig_file), profile=str(out / "profile.json"), method=method, record=str(recording),
                 extra=["--sensor-timeout", "2"]) as server:
         clients = [SensorClient(*server.address, sensor_id=o.sensor.sensor_id) for o in outputs]
+        streaming = progress.bar("streaming to the server", quiet)
         t0 = time.monotonic()
         for f in range(frames):
             for o, client in zip(outputs, clients):
@@ -124,7 +114,7 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
                     stamp = o.timestamps_us[0] + (o.timestamps_us[f] - o.timestamps_us[0]) / speed
                     client.send(np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None],
                                 timestamp_us=int(stamp))
-            _progress(f + 1, frames, "streaming to the server", quiet)
+            streaming(f + 1, frames)
             time.sleep(max(0.0, t0 + (f + 1) / (FPS * speed) - time.monotonic()))
         fused = list(server.frames(timeout=1.0))
         for c in clients:

@@ -111,9 +111,10 @@ class SkeletonLogger:
                                                     radii=0.01), recording=self.recording)
 
 
-def log_recording(rec, rig, model=None, recording=None) -> int:
+def log_recording(rec, rig, model=None, recording=None, progress=None) -> int:
     """Logs a recording (path or Recording) with its rig (path or Rig) to a Rerun recording stream
-    (default: the global one). Returns the number of fused frames logged."""
+    (default: the global one), calling progress(done, total) per fused frame if given. Returns
+    the number of fused frames logged."""
     rec = read_recording(rec) if not hasattr(rec, "frames") else rec
     rig = _core.Rig.load(str(rig)) if not hasattr(rig, "poses") else rig
     log = SkeletonLogger(model, recording)
@@ -127,10 +128,12 @@ def log_recording(rec, rig, model=None, recording=None) -> int:
         for s, sensor in enumerate(sensors):
             log.sensor_view(sensor, views[k, s], view_states[k, s])
         log.fused(frame)
+        if progress:
+            progress(k + 1, len(fused))
     return len(fused)
 
 
-def save_rrd(rec, rig, out, model=None) -> int:
+def save_rrd(rec, rig, out, model=None, progress=None) -> int:
     """Writes the recording as a Rerun .rrd file (written beside, then moved into place)."""
     import rerun as rr
 
@@ -139,7 +142,7 @@ def save_rrd(rec, rig, out, model=None) -> int:
     with atomic_path(out) as tmp:
         stream = rr.RecordingStream("mvmocap")
         stream.save(str(tmp))
-        count = log_recording(rec, rig, model, recording=stream)
+        count = log_recording(rec, rig, model, recording=stream, progress=progress)
         stream.flush()
         stream.disconnect()
     return count
