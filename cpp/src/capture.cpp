@@ -4,11 +4,15 @@
 #include <OpenNI.h>
 
 #include <algorithm>
-#include <cmath>
 #include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <mutex>
-#include <thread>
 #include <stdexcept>
+#include <thread>
+
+#include "file_io.hpp"
 
 namespace mvmocap {
 namespace {
@@ -25,6 +29,121 @@ std::string last_error() {
   }
   while (!out.empty() && out.back() == ' ') out.pop_back();
   return out;
+}
+
+// ---- .oni recordings ---------------------------------------------------------------------
+// OpenNI2 2.2's file player drops every frame of a stream whose recording has no cropping
+// property (PlayerStream asks for it per frame), but its recorder writes that property only for
+// streams that support cropping: recordings of the Dummy device, and of drivers without
+// cropping, play back no frames. complete_oni_file() adds "Cropping" and "xnCropping" (cropping
+// off, as the recorder writes it for a device that has it) after each such stream's NODE_ADDED
+// record and moves every absolute file position behind it (undo positions, the seek table and
+// its position). The layout is OpenNI2's (Source/Core/OniDataRecords.cpp): a 24-byte file
+// header, then records of a 28-byte header {magic "NIR\0", type, node id, fields size
+// (header included), payload size, undo position (u64)}, fields and payload.
+constexpr std::uint32_t kOniRecordMagic = 0x0052494E;
+constexpr std::size_t kOniFileHeader = 24, kOniRecordHeader = 28, kOniSeekEntry = 20;
+enum : std::uint32_t { kOniIntProperty = 0x03, kOniGeneralProperty = 0x06, kOniEnd = 0x0B, kOniNodeAdded = 0x0D,
+                       kOniSeekTable = 0x0E };
+
+template <class T>
+T oni_get(const std::string& b, std::size_t at) {
+  T v;
+  std::memcpy(&v, b.data() + at, sizeof v);
+  return v;
+}
+template <class T>
+void oni_put(std::string& b, std::size_t at, T v) {
+  std::memcpy(b.data() + at, &v, sizeof v);
+}
+template <class T>
+void oni_append(std::string& b, T v) {
+  b.append(reinterpret_cast<const char*>(&v), sizeof v);
+}
+
+std::string oni_property_record(std::uint32_t type, std::uint32_t node, const std::string& name, const void* data,
+                                std::uint32_t size) {
+  std::string r;
+  oni_append(r, kOniRecordMagic);
+  oni_append(r, type);
+  oni_append(r, node);
+  oni_append(r, static_cast<std::uint32_t>(kOniRecordHeader + 4 + name.size() + 1 + 4 + size));
+  oni_append(r, std::uint32_t{0});  // payload
+  oni_append(r, std::uint64_t{0});  // undo position: the first record of this property
+  oni_append(r, static_cast<std::uint32_t>(name.size() + 1));
+  r.append(name.c_str(), name.size() + 1);
+  oni_append(r, size);
+  r.append(static_cast<const char*>(data), size);
+  return r;
+}
+
+struct OniRecord {
+  std::size_t at;
+  std::uint32_t type, node, fields, payload;
+  std::string property;  // property records: the name
+};
+
+std::vector<OniRecord> oni_records(const std::string& b, const std::string& path) {
+  std::vector<OniRecord> records;
+  if (b.size() < kOniFileHeader || b.compare(0, 4, "NI10") != 0)
+    throw std::runtime_error("recording '" + path + "' is not an .oni file");
+  for (std::size_t at = kOniFileHeader;;) {
+    if (at + kOniRecordHeader > b.size() || oni_get<std::uint32_t>(b, at) != kOniRecordMagic)
+      throw std::runtime_error("recording '" + path + "': unexpected record layout at byte " + std::to_string(at));
+    OniRecord r{at, oni_get<std::uint32_t>(b, at + 4), oni_get<std::uint32_t>(b, at + 8),
+                oni_get<std::uint32_t>(b, at + 12), oni_get<std::uint32_t>(b, at + 16), {}};
+    if (r.fields < kOniRecordHeader || at + r.fields + r.payload > b.size())
+      throw std::runtime_error("recording '" + path + "': a record overruns the file at byte " + std::to_string(at));
+    if ((r.type == kOniIntProperty || r.type == kOniGeneralProperty) && r.fields >= kOniRecordHeader + 4) {
+      const std::uint32_t length = oni_get<std::uint32_t>(b, at + kOniRecordHeader);
+      if (length > 0 && kOniRecordHeader + 4 + length <= r.fields)
+        r.property.assign(b.data() + at + kOniRecordHeader + 4, length - 1);
+    }
+    records.push_back(r);
+    if (r.type == kOniEnd) return records;
+    at += r.fields + r.payload;
+  }
+}
+
+void complete_oni_file(const std::string& path) {
+  std::string b = detail::read_text_file(path, "recording");
+  for (;;) {
+    const std::vector<OniRecord> records = oni_records(b, path);
+    const OniRecord* lacking = nullptr;
+    for (const OniRecord& r : records) {
+      if (r.type != kOniNodeAdded) continue;
+      const bool has = std::any_of(records.begin(), records.end(), [&](const OniRecord& q) {
+        return q.node == r.node && q.property == "xnCropping";
+      });
+      if (!has) {
+        lacking = &r;
+        break;
+      }
+    }
+    if (!lacking) break;
+    const std::size_t insert_at = lacking->at + lacking->fields + lacking->payload;
+    const std::uint64_t supported = 1;
+    const struct {
+      std::uint32_t enabled;
+      std::uint16_t x, y, width, height;
+    } off = {0, 0, 0, 0, 0};
+    static_assert(sizeof off == 12, "OpenNI's XnCropping is 12 bytes");
+    const std::string extra = oni_property_record(kOniIntProperty, lacking->node, "Cropping", &supported, 8) +
+                              oni_property_record(kOniGeneralProperty, lacking->node, "xnCropping", &off, sizeof off);
+    auto shift = [&](std::size_t field) {
+      const auto v = oni_get<std::uint64_t>(b, field);
+      if (v >= insert_at) oni_put<std::uint64_t>(b, field, v + extra.size());
+    };
+    for (const OniRecord& r : records) {
+      if (r.at >= insert_at) shift(r.at + 20);                                     // undo position
+      if (r.type == kOniNodeAdded && r.fields >= kOniRecordHeader + 8) shift(r.at + r.fields - 8);  // seek table
+      if (r.type == kOniSeekTable)
+        for (std::size_t e = r.at + r.fields; e + kOniSeekEntry <= r.at + r.fields + r.payload; e += kOniSeekEntry)
+          shift(e + 12);
+    }
+    b.insert(insert_at, extra);
+  }
+  detail::write_file_atomic(path, b, "recording");
 }
 
 void initialise() {
@@ -95,6 +214,8 @@ struct DepthCamera::Impl {
   openni::VideoStream stream;
   openni::Recorder recorder;
   bool recording = false;
+  std::string record_path;
+  int frames_read = 0;  // from a recording
 };
 
 DepthCamera::DepthCamera(const std::string& uri) : impl_(std::make_unique<Impl>()) {
@@ -109,6 +230,11 @@ DepthCamera::DepthCamera(const std::string& uri) : impl_(std::make_unique<Impl>(
     mode.setPixelFormat(openni::PIXEL_FORMAT_DEPTH_1_MM);
     impl_->stream.setVideoMode(mode);  // best effort: some devices only offer 100 um
   }
+  // A recording plays frame by frame as it is read, once: every frame in order, none dropped.
+  if (openni::PlaybackControl* playback = impl_->device.getPlaybackControl()) {
+    playback->setRepeatEnabled(false);
+    playback->setSpeed(-1.0f);
+  }
   if (impl_->stream.start() != openni::STATUS_OK)
     throw std::runtime_error("cannot start the depth stream of '" + uri + "': " + last_error());
   // A live stream is only handed out once it delivers: this also lets a driver's thread settle
@@ -122,7 +248,12 @@ DepthCamera::DepthCamera(const std::string& uri) : impl_(std::make_unique<Impl>(
 }
 
 DepthCamera::~DepthCamera() {
-  if (impl_->recording) impl_->recorder.stop();
+  if (impl_->recording) {
+    try {
+      stop_recording();
+    } catch (const std::exception&) {  // the file stays as OpenNI2 wrote it
+    }
+  }
   impl_->recorder.destroy();
   impl_->stream.stop();
   // OpenNI2's Dummy driver keeps producing a frame for a moment after stop(); closing the device
@@ -133,6 +264,9 @@ DepthCamera::~DepthCamera() {
 }
 
 DepthFrame DepthCamera::read(int timeout_ms) {
+  if (impl_->device.isFile() && impl_->frames_read >= recorded_frames())
+    throw std::runtime_error("end of recording '" + impl_->uri + "': it holds " + std::to_string(recorded_frames()) +
+                             " depth frames");
   openni::VideoStream* streams[] = {&impl_->stream};
   int ready = -1;
   if (openni::OpenNI::waitForAnyStream(streams, 1, &ready, timeout_ms) != openni::STATUS_OK)
@@ -141,6 +275,7 @@ DepthFrame DepthCamera::read(int timeout_ms) {
   openni::VideoFrameRef ref;
   if (impl_->stream.readFrame(&ref) != openni::STATUS_OK || !ref.isValid())
     throw std::runtime_error("reading a depth frame from '" + impl_->uri + "' failed: " + last_error());
+  ++impl_->frames_read;
   DepthFrame f;
   f.width = ref.getWidth();
   f.height = ref.getHeight();
@@ -178,13 +313,15 @@ void DepthCamera::start_recording(const std::string& path) {
       impl_->recorder.attach(impl_->stream, false) != openni::STATUS_OK || impl_->recorder.start() != openni::STATUS_OK)
     throw std::runtime_error("cannot record '" + impl_->uri + "' to '" + path + "': " + last_error());
   impl_->recording = true;
+  impl_->record_path = path;
 }
 
 void DepthCamera::stop_recording() {
   if (!impl_->recording) return;
   impl_->recorder.stop();
-  impl_->recorder.destroy();
+  impl_->recorder.destroy();  // the file is complete once the recorder is gone
   impl_->recording = false;
+  complete_oni_file(impl_->record_path);
 }
 
 std::vector<DeviceInfo> list_devices() {

@@ -3,7 +3,10 @@
 #include <mvmocap/capture.hpp>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
+#include <string>
+#include <vector>
 
 using namespace mvmocap;
 
@@ -92,4 +95,31 @@ TEST(Capture, DepthToPointsAndTheDummyDevice) {
   EXPECT_GT(f2.timestamp_us, f1.timestamp_us);
   EXPECT_FALSE(camera.intrinsics().valid());
   EXPECT_THROW(DepthCamera("no-such-device"), std::runtime_error);
+}
+
+TEST(Capture, AnOniRecordingPlaysBackTheFramesRead) {
+  const std::string path = ::testing::TempDir() + "mvmocap_capture_test.oni";
+  std::vector<DepthFrame> read;
+  {
+    DepthCamera camera("Dummy");
+    camera.start_recording(path);
+    for (int i = 0; i < 5; ++i) read.push_back(camera.read());
+    camera.stop_recording();
+  }
+  DepthCamera playback(path);
+  const int count = playback.recorded_frames();
+  ASSERT_GE(count, 4);
+  std::vector<DepthFrame> played;
+  for (int i = 0; i < count; ++i) played.push_back(playback.read());
+  // The last frame read is in the recording, bit for bit, after the one read before it.
+  auto index_of = [&](const DepthFrame& f) {
+    for (int i = 0; i < count; ++i)
+      if (played[i].depth_mm == f.depth_mm) return i;
+    return -1;
+  };
+  const int last = index_of(read.back()), before = index_of(read[read.size() - 2]);
+  EXPECT_GE(before, 0);
+  EXPECT_GT(last, before);
+  EXPECT_THROW(playback.read(), std::runtime_error);  // past its end
+  std::remove(path.c_str());
 }

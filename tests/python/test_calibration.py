@@ -169,7 +169,7 @@ def test_depth_capture_from_openni2_dummy_device(tmp_path):
     assert (camera.width, camera.height) == (320, 240)
     assert camera.intrinsics is None  # the test device reports no field of view
     camera.start_recording(str(tmp_path / "dummy.oni"))
-    frames = [camera.read() for _ in range(4)]
+    frames = [camera.read() for _ in range(6)]
     camera.stop_recording()
     assert all(depth.shape == (240, 320) and depth.dtype == np.uint16 for depth, _ in frames)
     times = [t for _, t in frames]
@@ -177,10 +177,21 @@ def test_depth_capture_from_openni2_dummy_device(tmp_path):
     assert (tmp_path / "dummy.oni").stat().st_size > 10_000
     assert camera.recorded_frames == -1
     del camera
+
+    # Played back through OpenNI2's own file player: the same frames, in order, none lost.
     playback = mm.DepthCamera(str(tmp_path / "dummy.oni"))  # the recording opens as a device
     assert (playback.width, playback.height) == (320, 240)
-    assert 3 <= playback.recorded_frames <= 4  # OpenNI2 may miss the frame in flight at start
-    # Not tested: reading those frames back. OpenNI2 2.2's file player delivers none from a
-    # recording of the Dummy device here (its wait times out); see the issue's note.
+    count = playback.recorded_frames
+    played = [playback.read()[0] for _ in range(count)]
+    # Every frame read while recording is in it, bit for bit (OpenNI2's 16z codec is lossless)
+    # and in order; the frame in flight when recording started may be missing, and frames the
+    # stream made between two reads are in it too.
+    where = [next((j for j, again in enumerate(played) if np.array_equal(again, depth)), None) for depth, _ in frames]
+    assert None not in where[1:], where
+    found = [j for j in where if j is not None]
+    assert found == sorted(set(found)) and len(found) >= len(frames) - 1
+    assert len(frames) - 1 <= count <= len(frames) + 2
+    with pytest.raises(RuntimeError, match=f"end of recording .* {count} depth frames"):
+        playback.read()
     with pytest.raises(RuntimeError, match="cannot open depth device"):
         mm.DepthCamera("no-such-device")

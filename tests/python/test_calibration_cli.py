@@ -45,6 +45,13 @@ def test_capture_from_the_dummy_device(tmp_path):
     assert info["frames"] == 5 and info["size"] == [320, 240] and info["points"] > 0
     assert len(mm.read_point_cloud(tmp_path / "view.pcd")) == info["points"]
     assert (tmp_path / "view.oni").stat().st_size > 0
+    # The recording is a device too: a cloud from its frames, and a clear error past its end.
+    again = json.loads(run("capture", "--device", str(tmp_path / "view.oni"), "--intrinsics", "365.5,365.5,160,120",
+                           "--frames", "4", "--out", str(tmp_path / "again.pcd"), "--json").stdout)
+    assert again["frames"] == 4 and again["points"] > 0
+    err = run("capture", "--device", str(tmp_path / "view.oni"), "--intrinsics", "365.5,365.5,160,120", "--frames",
+              "50", "--out", str(tmp_path / "x.pcd"), expect=2).stderr
+    assert "end of recording" in err and not (tmp_path / "x.pcd").exists()
     err = run("capture", "--device", "Dummy", "--out", str(tmp_path / "x.pcd"), expect=2).stderr
     assert "reports no field of view" in err and "--intrinsics" in err
     assert "--device" in run("capture", "--out", str(tmp_path / "x.pcd"), expect=2).stderr

@@ -221,7 +221,8 @@ def test_soak_briefly_every_valid_frame_fused_every_hostile_datagram_counted():
 
     result = json.loads(done.stdout)
     result.pop("rss_samples")
-    assert done.returncode == 0, result
+    failed = [name for name, ok in result["checks"].items() if not ok]
+    assert done.returncode == 0 and not failed, (failed, {k: v for k, v in result.items() if k != "checks"})
     assert result["hostile_total"] > 400_000
     assert result["valid_frames_per_sensor"] >= 200
 

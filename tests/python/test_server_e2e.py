@@ -83,8 +83,10 @@ def warm_up(server, camera, states):
     for s, c in clients.items():
         c.send(camera[s][0], states[s][0], timestamp_us=now + CLOCK_OFFSETS_US[s % 3])
         c.close()
-    time.sleep(0.1)
-    list(server.frames(timeout=0.2))
+    # Its fused frame comes once --max-wait (250 ms) has passed since the first frame (no group is
+    # complete early while sensors are still joining): wait for it, then for any straggler.
+    assert len(list(server.frames(timeout=3.0, count=1))) == 1
+    list(server.frames(timeout=0.4))
 
 
 def in_process(sent, poses, model, profile, method):

@@ -40,7 +40,9 @@ struct DeviceInfo {
 };
 
 /// A depth stream of an OpenNI2 device: a real sensor by URI, an .oni recording (its path) or the
-/// test device "Dummy". std::runtime_error with OpenNI2's reason when it cannot be opened.
+/// test device "Dummy". std::runtime_error with OpenNI2's reason when it cannot be opened. A
+/// recording plays once, frame by frame as read (every frame in order); reading past its end is
+/// a std::runtime_error.
 class DepthCamera {
  public:
   explicit DepthCamera(const std::string& uri);
@@ -54,7 +56,8 @@ class DepthCamera {
   Intrinsics intrinsics() const;
   int width() const;
   int height() const;
-  /// Starts recording every frame read from now on into an .oni file; stop_recording() ends it.
+  /// Starts recording the stream's frames from now on into an .oni file; stop_recording() ends it
+  /// (and completes the file so that OpenNI2's player delivers its frames, see capture.cpp).
   void start_recording(const std::string& path);
   void stop_recording();
   const std::string& uri() const;
