@@ -214,15 +214,18 @@ def test_soak_briefly_every_valid_frame_fused_every_hostile_datagram_counted():
     """bench/soak.py for 8 s at a hostile rate well under the server's capacity (the full run and
     its figures are in docs/reliability.md)."""
     root = Path(__file__).resolve().parents[2]
-    # A patient server (500 ms): on a loaded CI machine a Python sender may stall for 100 ms.
+    # A patient server (2 s): on a 2-core CI machine the hostile sender, the server and the Python
+    # sender of the valid frames share the cores, and the sender may stall for hundreds of ms.
     done = subprocess.run([sys.executable, str(root / "bench" / "soak.py"), "--seconds", "8", "--hostile-rate",
-                           "100000", "--max-wait", "500", "--json"], capture_output=True, text=True, timeout=120)
+                           "100000", "--max-wait", "2000", "--json"], capture_output=True, text=True, timeout=120)
     import json
 
     result = json.loads(done.stdout)
     result.pop("rss_samples")
     failed = [name for name, ok in result["checks"].items() if not ok]
-    assert done.returncode == 0 and not failed, (failed, {k: v for k, v in result.items() if k != "checks"})
+    figures = {k: result[k] for k in ("exit_code", "valid_frames_per_sensor", "valid_received", "late", "fused_frames",
+                                      "fused_bodies", "hostile_sent", "hostile_counted", "kernel_drops", "rss_kib")}
+    assert done.returncode == 0 and not failed, f"{failed}: {json.dumps(figures)}"
     assert result["hostile_total"] > 400_000
     assert result["valid_frames_per_sensor"] >= 200
 
