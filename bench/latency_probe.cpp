@@ -2,11 +2,17 @@
 // server, each frame's fused datagram awaited (busy-polling, so that this process's own wake-up
 // is not measured). Prints one JSON line with the latencies in microseconds.
 // Usage: mvmocap-latency-probe SERVER_PORT LISTEN_PORT SENSORS BODIES FPS FRAMES
+//
+// The floor of this machine: `mvmocap-latency-probe reflect LISTEN_PORT REPLY_PORT SENSORS SPIN`
+// stands in for the server: it answers every SENSORS-th datagram with one of a fused frame's size
+// at once, with no fusion at all, sleeping in poll() (SPIN 0) or busy-polling (SPIN 1) as the
+// server does. It ends after 3 s without a datagram.
 #include <mvmocap/protocol.hpp>
 #include <mvmocap/skeleton.hpp>
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -18,7 +24,48 @@
 #include <thread>
 #include <vector>
 
+namespace {
+
+int reflect(int listen_port, int reply_port, int sensors, bool spin) {
+  const int sock = ::socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in here{}, reply{};
+  here.sin_family = reply.sin_family = AF_INET;
+  here.sin_addr.s_addr = reply.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  here.sin_port = htons(static_cast<std::uint16_t>(listen_port));
+  reply.sin_port = htons(static_cast<std::uint16_t>(reply_port));
+  if (::bind(sock, reinterpret_cast<sockaddr*>(&here), sizeof here) != 0) {
+    std::perror("bind");
+    return 1;
+  }
+  std::printf("ready\n");
+  std::fflush(stdout);
+  std::vector<std::uint8_t> buffer(65536), answer(894, 0);  // a fused frame of 2 bodies x 25 joints
+  long long count = 0;
+  auto last = std::chrono::steady_clock::now();
+  for (;;) {
+    if (!spin) {
+      pollfd p{sock, POLLIN, 0};
+      if (::poll(&p, 1, 3000) <= 0) break;
+    }
+    const ssize_t got = ::recv(sock, buffer.data(), buffer.size(), MSG_DONTWAIT);
+    const auto now = std::chrono::steady_clock::now();
+    if (got <= 0) {
+      if (now - last > std::chrono::seconds(3)) break;
+      continue;
+    }
+    last = now;
+    if (++count % sensors == 0)
+      ::sendto(sock, answer.data(), answer.size(), 0, reinterpret_cast<sockaddr*>(&reply), sizeof reply);
+  }
+  std::printf("{\"datagrams\": %lld}\n", count);
+  return 0;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
+  if (argc == 6 && std::string(argv[1]) == "reflect")
+    return reflect(std::atoi(argv[2]), std::atoi(argv[3]), std::atoi(argv[4]), std::atoi(argv[5]) != 0);
   if (argc != 7) {
     std::fprintf(stderr, "usage: %s SERVER_PORT LISTEN_PORT SENSORS BODIES FPS FRAMES\n", argv[0]);
     return 2;

@@ -3,7 +3,8 @@
 1. Latency at the nominal load: 8 sensors x 30 Hz x 2 bodies. For each frame the 8 datagrams are
    sent back to back by a native probe (bench/latency_probe.cpp, built on first use); latency = the
    last one sent -> the fused datagram received, by the probe's clock. With the server sleeping in
-   poll() (the default) and with --spin. The server's CPU use comes from /proc/PID/stat.
+   poll() (the default) and with --spin, each beside the machine's floor: the same probe against
+   a reflector that answers at once without fusing. The CPU use comes from /proc/PID/stat.
 2. Ingest: datagrams/s offered at increasing rates (8 sensors, 1 body each, pre-encoded, sent in
    1 ms bursts); the server's count of received datagrams against the count sent. The highest
    rate with no loss is reported.
@@ -82,6 +83,29 @@ def latency_run(seconds: float, method: str, profile: str | None, sensors: int =
             "server_p50_us": inside["p50"], "server_p99_us": inside["p99"]}
 
 
+def floor_run(seconds: float, sensors: int = 8, fps: float = 30.0, people: int = 2, spin: bool = False):
+    """The same probe against a reflector (bench/latency_probe.cpp `reflect`) that answers each
+    frame's last datagram at once with no fusion: this machine's floor for the same measurement."""
+    frames = int(seconds * fps)
+    listen, reply = free_port(), free_port()
+    reflector = subprocess.Popen([str(ensure_probe()), "reflect", str(listen), str(reply), str(sensors),
+                                  "1" if spin else "0"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert reflector.stdout.readline().strip() == "ready"
+        cpu0, wall0 = cpu_seconds(reflector.pid), time.monotonic()
+        done = subprocess.run([str(ensure_probe()), str(listen), str(reply), str(sensors), str(people), str(fps),
+                               str(frames)], check=True, capture_output=True, text=True)
+        cpu = (cpu_seconds(reflector.pid) - cpu0) / (time.monotonic() - wall0)
+    finally:
+        reflector.terminate()
+        reflector.wait(10)
+    result = json.loads(done.stdout)
+    steady = np.array(result["latencies_us"][int(fps):])
+    return {"frames": frames, "lost": result["missing"], "p50_us": float(np.percentile(steady, 50)),
+            "p99_us": float(np.percentile(steady, 99)), "max_us": float(steady.max()), "cpu": cpu,
+            "server_p50_us": float("nan"), "server_p99_us": float("nan")}
+
+
 def ingest_run(rate: int, seconds: float, sensors: int = 8):
     """Offers `rate` datagrams/s for `seconds`; returns (sent, received by the server)."""
     rng = np.random.default_rng(1)
@@ -129,18 +153,25 @@ def main() -> int:
         if mm.method_needs_profile(args.method):
             profile = str(Path(tmp) / "profile.json")
             mm.BodyProfile.measure(synthetic.walking(60), np.full((60, 25), 2), mm.kinect_v2()).save(profile)
+        # Side by side, interleaved: the server and the machine's floor (a reflector, no fusion).
         runs = {"sleeping in poll (default)": latency_run(args.seconds, args.method, profile),
-                "--spin": latency_run(args.seconds, args.method, profile, spin=True)}
+                "floor: reflector, poll": floor_run(args.seconds),
+                "--spin": latency_run(args.seconds, args.method, profile, spin=True),
+                "floor: reflector, spinning": floor_run(args.seconds, spin=True)}
     frames = next(iter(runs.values()))["frames"]
     print(f"latency, 8 sensors x 30 Hz x 2 bodies, method '{args.method}', {frames} frames each "
           f"(first second left out)")
     print(f"{'server mode':<28}{'p50 us':>9}{'p99 us':>9}{'max us':>9}{'in-server p50':>15}{'p99':>7}"
           f"{'CPU':>8}{'missing':>9}")
     for name, lat in runs.items():
+        inside = "" if np.isnan(lat["server_p50_us"]) else f"{lat['server_p50_us']:.0f}"
+        inside_p99 = "" if np.isnan(lat["server_p99_us"]) else f"{lat['server_p99_us']:.0f}"
         print(f"{name:<28}{lat['p50_us']:>9.0f}{lat['p99_us']:>9.0f}{lat['max_us']:>9.0f}"
-              f"{lat['server_p50_us']:>15.0f}{lat['server_p99_us']:>7.0f}{lat['cpu'] * 100:>7.1f}%{lat['lost']:>9}")
+              f"{inside:>15}{inside_p99:>7}{lat['cpu'] * 100:>7.1f}%{lat['lost']:>9}")
     print("p50/p99/max: last datagram sent -> fused datagram received, by the native probe;")
     print("in-server: the server's own, from receiving the last datagram to sending. Target: p99 < 1000 us")
+    print("floor: the same probe against a reflector that answers each frame's last datagram at once, with no")
+    print("fusion: what loopback UDP and this machine's scheduling cost by themselves")
     print()
     print("ingest, 8 sensors x 1 body, 2 s per rate, one server thread")
     print(f"{'offered/s':>10}{'achieved/s':>12}{'sent':>9}{'received':>10}{'lost':>7}{'fused':>8}")
