@@ -74,8 +74,9 @@ target_link_libraries(mvmocap PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohma
 target_include_directories(mvmocap SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(mvmocap PRIVATE ${PCL_DEFINITIONS})
 # -fno-math-errno -fno-trapping-math: sqrt compiles to one instruction and branch-free loops
-# vectorise (nothing here reads errno or floating-point exception flags).
-target_compile_options(mvmocap PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -fno-math-errno -fno-trapping-math>)
+# vectorise (nothing here reads errno or floating-point exception flags); -fopenmp-simd: the
+# reductions marked "omp simd" may be reordered (no OpenMP runtime).
+target_compile_options(mvmocap PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -fno-math-errno -fno-trapping-math -fopenmp-simd>)
 # GCC 12 misreads Eigen's SSE loads inlined from PCL's templates (-Warray-bounds false positives).
 set_source_files_properties(cpp/src/calibration.cpp PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU>:-Wno-array-bounds>")
 set_target_properties(mvmocap PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})

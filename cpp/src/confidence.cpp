@@ -37,42 +37,50 @@ inline double kernel_t(double x) {
   else return std::exp(-x * x);
 }
 
-// Every angle is atan2(y, x) of two cheap components; returns false where it is undefined.
-bool angle_xy(const JointAngleDef& a, const double* p, const std::uint8_t* s, const detail::BodyFrame* frames,
-              double& x, double& y) {
-  using detail::joint_position;
-  if (a.kind == AngleKind::Elevation) {
+using Axes = detail::BodyFrame;
+
+void make_axes(const SkeletonModel& model, const double* p, const std::uint8_t* s, Axes* axes) {
+  const auto& defs = model.frames();
+  for (std::size_t i = 0; i < defs.size() && i < kMaxFrames; ++i) axes[i] = detail::make_body_frame(defs[i], p, s);
+}
+
+inline double dot3(const double* u, const double* v) { return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]; }
+
+// Every angle is atan2(y, x) of two cheap components; returns false where it is undefined. A is
+// a JointAngleDef or the plan's Angle (the same fields).
+template <class A>
+inline bool angle_xy(const A& a, const double* p, const std::uint8_t* s, const Axes* axes, double& x, double& y) {
+  const int kind = static_cast<int>(a.kind);
+  const double* pa = p + 3 * a.a;
+  const double* pb = p + 3 * a.b;
+  if (kind == static_cast<int>(AngleKind::Elevation)) {
     if (s[a.a] == 0 || s[a.b] == 0) return false;
-    const detail::BodyFrame& f = frames[a.frame];
+    const Axes& f = axes[a.frame];
     if (!f.valid) return false;
-    const Eigen::Vector3d d = joint_position(p, a.b) - joint_position(p, a.a);
-    y = a.sign * d.dot(f.axis(a.axis));
-    x = -d.dot(f.up);
-    const double dd = d.squaredNorm();
+    const double d[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
+    y = a.sign * dot3(d, f.axis[static_cast<int>(a.axis)]);
+    x = -dot3(d, f.axis[0]);
+    const double dd = dot3(d, d);
     return dd > 0.0 && x * x + y * y >= kMinInPlane * kMinInPlane * dd;
   }
   if (s[a.a] == 0 || s[a.b] == 0 || s[a.c] == 0) return false;
-  const Eigen::Vector3d u = joint_position(p, a.b) - joint_position(p, a.a);
-  const Eigen::Vector3d v = joint_position(p, a.c) - joint_position(p, a.b);
-  const double uv = std::sqrt(u.squaredNorm() * v.squaredNorm());
-  if (!(uv > 0.0)) return false;
-  const Eigen::Vector3d cr = u.cross(v);
-  const double sin_part = cr.norm();
-  x = u.dot(v);
+  const double* pc = p + 3 * a.c;
+  const double u[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
+  const double v[3] = {pc[0] - pb[0], pc[1] - pb[1], pc[2] - pb[2]};
+  const double uu_vv = dot3(u, u) * dot3(v, v);
+  if (!(uu_vv > 0.0)) return false;
+  const double cr[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+  const double sin_part = std::sqrt(dot3(cr, cr));
+  x = dot3(u, v);
   y = sin_part;
-  if (a.kind == AngleKind::Hinge) return true;
-  const detail::BodyFrame& f = frames[a.frame];
+  if (kind == static_cast<int>(AngleKind::Hinge)) return true;
+  const Axes& f = axes[a.frame];
   if (!f.valid) return false;
-  if (sin_part <= 1e-12 * uv) return true;  // straight (or folded): the sign does not matter
-  const double along = cr.dot(f.axis(a.axis));  // sin_part x cos(bend axis, frame axis)
+  if (sin_part * sin_part <= 1e-24 * uu_vv) return true;  // straight (or folded): the sign does not matter
+  const double along = dot3(cr, f.axis[static_cast<int>(a.axis)]);  // sin_part x cos(bend axis, frame axis)
   if (std::abs(along) < kMinInPlane * sin_part) return false;  // bent mostly about another axis
   y = a.sign * std::copysign(sin_part, along);
   return true;
-}
-
-void make_frames(const SkeletonModel& model, const double* p, const std::uint8_t* s, detail::BodyFrame* frames) {
-  const auto& defs = model.frames();
-  for (std::size_t i = 0; i < defs.size() && i < kMaxFrames; ++i) frames[i] = detail::make_body_frame(defs[i], p, s);
 }
 
 }  // namespace
@@ -111,11 +119,11 @@ void ConfidenceOptions::validate() const {
 
 void joint_angles(const SkeletonModel& model, const double* positions, const std::uint8_t* states, double* angles_deg) {
   if (model.frames().size() > kMaxFrames) throw std::invalid_argument("a skeleton model may define at most 16 body frames");
-  detail::BodyFrame frames[kMaxFrames];
-  make_frames(model, positions, states, frames);
+  Axes axes[kMaxFrames];
+  make_axes(model, positions, states, axes);
   for (std::size_t i = 0; i < model.angles().size(); ++i) {
     double x = 0.0, y = 0.0;
-    angles_deg[i] = angle_xy(model.angles()[i], positions, states, frames, x, y) ? std::atan2(y, x) * kDeg : kNaN;
+    angles_deg[i] = angle_xy(model.angles()[i], positions, states, axes, x, y) ? std::atan2(y, x) * kDeg : kNaN;
   }
 }
 
@@ -127,26 +135,34 @@ ConfidenceModel::ConfidenceModel(SkeletonModel model, std::optional<BodyProfile>
   if (profile_ && (profile_->model().name() != model_.name() || profile_->model().num_joints() != model_.num_joints()))
     throw std::invalid_argument("profile: it is for skeleton model '" + profile_->model().name() +
                                 "', the fusion uses '" + model_.name() + "'");
-  order_ = model_.topological_order();
-  parents_ = model_.parents();
-  // expected_ <= 0 (here: 0) marks a bone without a measured length.
-  expected_.assign(model_.num_joints(), 0.0);
-  if (profile_)
-    for (int j = 0; j < model_.num_joints(); ++j)
-      if (!std::isnan(profile_->bone_lengths()[j])) expected_[j] = profile_->bone_lengths()[j];
-  // Without a profile the model's published default ranges apply.
+  // Every bone in topological order (parents first), with its measured length or 0.
+  const std::vector<int> parents = model_.parents();
+  for (int j : model_.topological_order()) {
+    if (parents[j] < 0) continue;
+    const double length = profile_ ? profile_->bone_lengths()[j] : 0.0;
+    links_.push_back({j, parents[j], !std::isnan(length) && length > 0.0 ? length : 0.0});
+  }
+  // Without a profile the model's published default ranges apply; a full circle never penalises.
   for (std::size_t i = 0; i < model_.angles().size(); ++i) {
-    const auto& a = model_.angles()[i];
-    Arc arc;
-    arc.lo = (profile_ ? profile_->angle_min_deg()[i] : a.default_min_deg) / kDeg;
-    arc.hi = (profile_ ? profile_->angle_max_deg()[i] : a.default_max_deg) / kDeg;
-    arc.full = arc.hi - arc.lo >= 2.0 * kPi;
-    arc.short_arc = arc.hi - arc.lo <= kPi;
-    arc.lo_x = std::cos(arc.lo);
-    arc.lo_y = std::sin(arc.lo);
-    arc.hi_x = std::cos(arc.hi);
-    arc.hi_y = std::sin(arc.hi);
-    arcs_.push_back(arc);
+    const auto& d = model_.angles()[i];
+    Angle a;
+    a.lo = (profile_ ? profile_->angle_min_deg()[i] : d.default_min_deg) / kDeg;
+    a.hi = (profile_ ? profile_->angle_max_deg()[i] : d.default_max_deg) / kDeg;
+    if (a.hi - a.lo >= 2.0 * kPi) continue;
+    a.joint = d.joint;
+    a.kind = static_cast<int>(d.kind);
+    a.a = d.a;
+    a.b = d.b;
+    a.c = d.c;
+    a.frame = d.frame;
+    a.axis = static_cast<int>(d.axis);
+    a.sign = d.sign;
+    a.short_arc = a.hi - a.lo <= kPi;
+    a.lo_x = std::cos(a.lo);
+    a.lo_y = std::sin(a.lo);
+    a.hi_x = std::cos(a.hi);
+    a.hi_y = std::sin(a.hi);
+    angles_.push_back(a);
   }
 }
 
@@ -154,80 +170,71 @@ void ConfidenceModel::state_term(const std::uint8_t* states, double* out) const 
   for (int j = 0; j < model_.num_joints(); ++j) out[j] = options_.state_weights[states[j]];
 }
 
-template <Kernel K>
-void ConfidenceModel::own_bone_terms(const double* __restrict p, const std::uint8_t* __restrict s,
-                                     double* __restrict out) const {
+// Eq. 4 down the chain: each joint's term = its own bone's term x its own terms so far (the
+// range of motion's, when given) x its parent's term.
+template <Kernel K, bool Bones>
+void ConfidenceModel::chain(const double* __restrict p, const std::uint8_t* __restrict s, double* __restrict out) const {
   const double inv_scale = 1.0 / options_.bone_scale;
-  const int n = static_cast<int>(parents_.size());
-  for (int j = 0; j < n; ++j) {
-    const int parent = parents_[j];
-    const double expected = expected_[j];
+  for (const Link& link : links_) {
+    const int j = link.joint, parent = link.parent;
     double own = 1.0;
-    if (parent >= 0 && s[j] != 0 && s[parent] != 0 && expected > 0.0) {
+    if (Bones && link.expected > 0.0 && s[j] != 0 && s[parent] != 0) {
       const double dx = p[3 * j] - p[3 * parent], dy = p[3 * j + 1] - p[3 * parent + 1],
                    dz = p[3 * j + 2] - p[3 * parent + 2];
-      own = kernel_t<K>(std::abs(expected - std::sqrt(dx * dx + dy * dy + dz * dz)) * inv_scale);
+      own = kernel_t<K>(std::abs(link.expected - std::sqrt(dx * dx + dy * dy + dz * dz)) * inv_scale);
     }
-    out[j] = own;
+    out[j] = own * out[j] * out[parent];
   }
 }
 
-void ConfidenceModel::bone_terms(const double* p, const std::uint8_t* s, double* out) const {
+template <bool Bones>
+void ConfidenceModel::chain(const double* p, const std::uint8_t* s, double* out) const {
   switch (options_.bone_kernel) {
-    case Kernel::Inverse: return own_bone_terms<Kernel::Inverse>(p, s, out);
-    case Kernel::Cauchy: return own_bone_terms<Kernel::Cauchy>(p, s, out);
-    case Kernel::Gaussian: return own_bone_terms<Kernel::Gaussian>(p, s, out);
+    case Kernel::Inverse: return chain<Kernel::Inverse, Bones>(p, s, out);
+    case Kernel::Cauchy: return chain<Kernel::Cauchy, Bones>(p, s, out);
+    case Kernel::Gaussian: return chain<Kernel::Gaussian, Bones>(p, s, out);
   }
 }
 
 void ConfidenceModel::multiply_rom_terms(const double* __restrict p, const std::uint8_t* __restrict s,
                                          double* __restrict out) const {
-  if (arcs_.empty()) return;
-  detail::BodyFrame frames[kMaxFrames];
-  make_frames(model_, p, s, frames);
-  const auto& defs = model_.angles();
-  for (std::size_t i = 0; i < defs.size(); ++i) {
-    const Arc& arc = arcs_[i];
-    if (arc.full) continue;
+  if (angles_.empty()) return;
+  Axes axes[kMaxFrames];
+  make_axes(model_, p, s, axes);
+  for (const Angle& a : angles_) {
     double x = 0.0, y = 0.0;
-    if (!angle_xy(defs[i], p, s, frames, x, y)) continue;
+    if (!angle_xy(a, p, s, axes, x, y)) continue;
     // Inside test without trigonometry: the direction (x, y) against the bounds' directions.
-    const double after_lo = arc.lo_x * y - arc.lo_y * x, before_hi = x * arc.hi_y - y * arc.hi_x;
-    const bool inside = arc.short_arc ? (after_lo >= 0.0 && before_hi >= 0.0) : (after_lo >= 0.0 || before_hi >= 0.0);
+    const double after_lo = a.lo_x * y - a.lo_y * x, before_hi = x * a.hi_y - y * a.hi_x;
+    const bool inside = a.short_arc ? (after_lo >= 0.0 && before_hi >= 0.0) : (after_lo >= 0.0 || before_hi >= 0.0);
     if (inside) continue;
     // Outside: the distance to the nearer bound, the shorter way round the circle.
     double wrapped = std::atan2(y, x);
-    while (wrapped < arc.lo) wrapped += kTwoPi;
-    while (wrapped >= arc.lo + kTwoPi) wrapped -= kTwoPi;
-    const double above = wrapped - arc.hi, below = arc.lo + kTwoPi - wrapped;
+    while (wrapped < a.lo) wrapped += kTwoPi;
+    while (wrapped >= a.lo + kTwoPi) wrapped -= kTwoPi;
+    const double above = wrapped - a.hi, below = a.lo + kTwoPi - wrapped;
     if (above <= 0.0) continue;  // on the boundary to rounding
-    out[defs[i].joint] *= above <= below
-                              ? kernel_value(options_.rom_kernel, above * kDeg, options_.rom_scale_above_deg)
-                              : kernel_value(options_.rom_kernel, below * kDeg, options_.rom_scale_below_deg);
+    out[a.joint] *= above <= below ? kernel_value(options_.rom_kernel, above * kDeg, options_.rom_scale_above_deg)
+                                   : kernel_value(options_.rom_kernel, below * kDeg, options_.rom_scale_below_deg);
   }
 }
 
-void ConfidenceModel::propagate(double* out) const {
-  // Eq. 4: a joint's term is its parent's term times its own.
-  for (std::size_t i = 1; i < order_.size(); ++i) out[order_[i]] *= out[parents_[order_[i]]];
-}
-
 void ConfidenceModel::bone_length_term(const double* p, const std::uint8_t* s, double* out) const {
-  bone_terms(p, s, out);
-  propagate(out);
+  std::fill(out, out + model_.num_joints(), 1.0);
+  chain<true>(p, s, out);
 }
 
 void ConfidenceModel::range_of_motion_term(const double* p, const std::uint8_t* s, double* out) const {
   std::fill(out, out + model_.num_joints(), 1.0);
   multiply_rom_terms(p, s, out);
-  propagate(out);
+  chain<false>(p, s, out);
 }
 
 void ConfidenceModel::physical_term(const double* p, const std::uint8_t* s, double* out) const {
   // Both terms propagate multiplicatively down the same chain, so their product propagates as one.
-  bone_terms(p, s, out);
+  std::fill(out, out + model_.num_joints(), 1.0);
   multiply_rom_terms(p, s, out);
-  propagate(out);
+  chain<true>(p, s, out);
 }
 
 }  // namespace mvmocap

@@ -79,9 +79,7 @@ Fuser::Fuser(SkeletonModel model, std::optional<BodyProfile> profile, FusionMeth
   for (const auto& c : options_.sensor_positions)
     if (!c.allFinite()) throw std::invalid_argument("sensor_positions contains NaN or inf");
   const int n = confidence_.model().num_joints();
-  term_.resize(n);
-  accumulator_.resize(static_cast<std::size_t>(4) * n);
-  best_state_.resize(n);
+  accumulator_.resize(n);
   // Left/right counterparts by name ("HipLeft" <-> "HipRight", "SHOULDER_LEFT" <-> ...).
   const auto& names = confidence_.model().joint_names();
   mirror_.resize(n);
@@ -128,12 +126,20 @@ void Fuser::validate(const SensorSkeletons& in, int num_frames, int first_frame)
   // (x - x is 0 for a finite x and NaN for NaN or inf.)
   const std::uint8_t* __restrict st = in.states;
   const double* __restrict p = in.positions;
-  bool bad_state = false;
-  for (std::size_t i = 0; i < count; ++i) bad_state |= st[i] >= kNumTrackingStates;
+  std::uint8_t max_state = 0;  // a max, not an |=, so that it vectorises
+  for (std::size_t i = 0; i < count; ++i) max_state = st[i] > max_state ? st[i] : max_state;
+  const bool bad_state = max_state >= kNumTrackingStates;
+  // Every coordinate finite (the usual case, one vectorised pass), else only the tracked ones
+  // (NaN and inf are allowed where a joint is NotTracked).
   double sum = 0.0;
-  for (std::size_t i = 0; i < count; ++i) {
-    const double z = (p[3 * i] - p[3 * i]) + (p[3 * i + 1] - p[3 * i + 1]) + (p[3 * i + 2] - p[3 * i + 2]);
-    sum += st[i] != 0 ? z : 0.0;
+#pragma omp simd reduction(+ : sum)
+  for (std::size_t i = 0; i < 3 * count; ++i) sum += p[i] - p[i];
+  if (sum != 0.0) {  // NaN
+    sum = 0.0;
+    for (std::size_t i = 0; i < count; ++i) {
+      const double z = (p[3 * i] - p[3 * i]) + (p[3 * i + 1] - p[3 * i + 1]) + (p[3 * i + 2] - p[3 * i + 2]);
+      sum += st[i] != 0 ? z : 0.0;
+    }
   }
   bool bad_confidence = false;
   if (in.confidence)
@@ -175,10 +181,10 @@ void Fuser::best_view_weights(const SensorSkeletons& in, double* raw) const {
     Eigen::Vector3d forward = Eigen::Vector3d::Zero();
     for (const auto& def : model.frames()) {
       const detail::BodyFrame f = detail::make_body_frame(def, p, st);
-      if (f.valid) forward += f.forward;
+      if (f.valid) forward += f.forward();
     }
     if (forward.norm() < 1e-9 || st[model.root()] == 0) continue;
-    const Eigen::Vector3d to_sensor = options_.sensor_positions[s] - detail::joint_position(p, model.root());
+    const Eigen::Vector3d to_sensor = options_.sensor_positions[s] - Eigen::Vector3d(p[3 * model.root()], p[3 * model.root() + 1], p[3 * model.root() + 2]);
     if (to_sensor.norm() < 1e-9) continue;
     score[s] = forward.normalized().dot(to_sensor.normalized());
   }
@@ -222,13 +228,13 @@ void Fuser::compute_weights(const SensorSkeletons& in, double* raw) {
         for (int j = 0; j < n; ++j) w[j] = sw[st[j]];
         break;
       case FusionMethod::BoneLength:
-        confidence_.bone_length_term(p, st, term_.data());
-        for (int j = 0; j < n; ++j) w[j] = sw[st[j]] * term_[j];
+        confidence_.bone_length_term(p, st, w);
+        for (int j = 0; j < n; ++j) w[j] *= sw[st[j]];
         break;
       case FusionMethod::Physical:
       case FusionMethod::Robust:
-        confidence_.physical_term(p, st, term_.data());
-        for (int j = 0; j < n; ++j) w[j] = sw[st[j]] * term_[j];
+        confidence_.physical_term(p, st, w);
+        for (int j = 0; j < n; ++j) w[j] *= sw[st[j]];
         break;
       case FusionMethod::Motion: {
         const double* q = have_previous ? previous_positions_.data() + static_cast<std::size_t>(s) * n * 3 : nullptr;
@@ -260,38 +266,6 @@ void Fuser::compute_weights(const SensorSkeletons& in, double* raw) {
   }
 }
 
-namespace {
-
-template <bool First>
-void accumulate_sensor(int n, double* __restrict w, const std::uint8_t* __restrict st, const double* __restrict p,
-                       double* __restrict acc, std::uint8_t* __restrict best) {
-  // Branch-free so that it vectorises; a NotTracked joint's position (maybe NaN) is never used.
-  // w: the sensor's raw weights in, the weights used (0 where the joint is not used) out.
-  for (int j = 0; j < n; ++j) {
-    const double wr = w[j], px = p[3 * j], py = p[3 * j + 1], pz = p[3 * j + 2];
-    const std::uint8_t sr = st[j];
-    const bool use = (sr != 0) & (wr > 0.0);
-    const double wj = use ? wr : 0.0, x = use ? px : 0.0, y = use ? py : 0.0, z = use ? pz : 0.0;
-    const std::uint8_t sj = use ? sr : 0;
-    w[j] = wj;
-    if constexpr (First) {
-      acc[j] = wj;
-      acc[n + j] = wj * x;
-      acc[2 * n + j] = wj * y;
-      acc[3 * n + j] = wj * z;
-      best[j] = sj;
-    } else {
-      acc[j] += wj;
-      acc[n + j] += wj * x;
-      acc[2 * n + j] += wj * y;
-      acc[3 * n + j] += wj * z;
-      best[j] = sj > best[j] ? sj : best[j];
-    }
-  }
-}
-
-}  // namespace
-
 void Fuser::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView& out) {
   const SensorSkeletons in = method_ == FusionMethod::Robust ? robust_unmirror(given) : given;
   const int k = in.sensors, n = confidence_.model().num_joints();
@@ -300,39 +274,49 @@ void Fuser::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView
   double* raw = raw_weights_.data();
   compute_weights(in, raw);
   if (method_ == FusionMethod::Robust) robust_reject_outliers(in, raw);
-  // Eq. 2, accumulated sensor by sensor into W, W x, W y, W z (each N long).
-  double* __restrict acc = accumulator_.data();
-  std::uint8_t* __restrict best = best_state_.data();
-  for (int s = 0; s < k; ++s) {
-    double* w = raw + static_cast<std::size_t>(s) * n;
-    const std::uint8_t* st = in.states + static_cast<std::size_t>(s) * n;
-    const double* p = in.positions + static_cast<std::size_t>(s) * n * 3;
-    if (s == 0) accumulate_sensor<true>(n, w, st, p, acc, best);
-    else accumulate_sensor<false>(n, w, st, p, acc, best);
-  }
+  // Eq. 2, joint by joint over the sensors (the sums in registers, sensors in order). Branch-free;
+  // a joint that is not used (NotTracked, or no weight) adds 0 and its position (maybe NaN) is
+  // never read into a sum. raw: the raw weights in, the weights used out.
+  double* __restrict inv_total = accumulator_.data();  // 1 / the joint's total weight, 0 where none
+  const std::uint8_t* __restrict states = in.states;
+  const double* __restrict positions = in.positions;
   double* __restrict op = out.positions;
   std::uint8_t* __restrict os = out.states;
   for (int j = 0; j < n; ++j) {
-    const double total = acc[j];
+    double total = 0.0, x = 0.0, y = 0.0, z = 0.0;
+    std::uint8_t best = 0;
+    for (int s = 0; s < k; ++s) {
+      const std::size_t i = static_cast<std::size_t>(s) * n + j;
+      const double wr = raw[i], px = positions[3 * i], py = positions[3 * i + 1], pz = positions[3 * i + 2];
+      const std::uint8_t sr = states[i];
+      const bool use = (sr != 0) & (wr > 0.0);
+      const double wj = use ? wr : 0.0;
+      raw[i] = wj;
+      total += wj;
+      x += wj * (use ? px : 0.0);
+      y += wj * (use ? py : 0.0);
+      z += wj * (use ? pz : 0.0);
+      best = use && sr > best ? sr : best;
+    }
     const double inv = total > 0.0 ? 1.0 / total : kNaN;  // NaN positions where nobody gives the joint
-    acc[j] = total > 0.0 ? inv : 0.0;                      // reused below for the weights
-    op[3 * j] = acc[n + j] * inv;
-    op[3 * j + 1] = acc[2 * n + j] * inv;
-    op[3 * j + 2] = acc[3 * n + j] * inv;
-    os[j] = total > 0.0 ? best[j] : 0;
+    inv_total[j] = total > 0.0 ? inv : 0.0;
+    op[3 * j] = x * inv;
+    op[3 * j + 1] = y * inv;
+    op[3 * j + 2] = z * inv;
+    os[j] = total > 0.0 ? best : 0;
   }
   if (out.weights)
     for (int s = 0; s < k; ++s) {
       const double* __restrict w = raw + static_cast<std::size_t>(s) * n;
       double* __restrict ow = out.weights + static_cast<std::size_t>(s) * n;
-      for (int j = 0; j < n; ++j) ow[j] = w[j] * acc[j];
+      for (int j = 0; j < n; ++j) ow[j] = w[j] * inv_total[j];
     }
   if (out.confidence) {  // sum_k w_kn c_kn = sum_k c_kn^2 / sum_k c_kn
     double* __restrict oc = out.confidence;
     for (int j = 0; j < n; ++j) oc[j] = 0.0;
     for (int s = 0; s < k; ++s) {
       const double* __restrict w = raw + static_cast<std::size_t>(s) * n;
-      for (int j = 0; j < n; ++j) oc[j] += w[j] * w[j] * acc[j];
+      for (int j = 0; j < n; ++j) oc[j] += w[j] * w[j] * inv_total[j];
     }
   }
   if (method_ == FusionMethod::Robust) robust_filter(out);
@@ -412,7 +396,7 @@ SensorSkeletons Fuser::robust_unmirror(const SensorSkeletons& in) {
     }
     if (model.frames().empty()) return Eigen::Vector3d(Eigen::Vector3d::Zero());
     const detail::BodyFrame f = detail::make_body_frame(model.frames().front(), mean.data(), mean_states.data());
-    return f.valid ? f.forward : Eigen::Vector3d(Eigen::Vector3d::Zero());
+    return f.valid ? f.forward() : Eigen::Vector3d(Eigen::Vector3d::Zero());
   };
   const Eigen::Vector3d forward_best = facing(best), forward_other = facing(complement);
   unsigned chosen = best;

@@ -65,18 +65,25 @@ class ConfidenceModel {
   SkeletonModel model_;
   std::optional<BodyProfile> profile_;
   ConfidenceOptions options_;
-  struct Arc {  // an angle's range [lo, hi] in radians, with the bounds' directions
+  // Flat plans for the hot loops. An angle whose range is not the full circle: its definition
+  // (JointAngleDef without the name) and its range [lo, hi] in radians with the bounds' directions.
+  struct Angle {
+    int joint = -1, kind = 0, a = -1, b = -1, c = -1, frame = -1, axis = 0;
+    double sign = 1.0;
     double lo = 0.0, hi = 0.0, lo_x = 1.0, lo_y = 0.0, hi_x = 1.0, hi_y = 0.0;
-    bool full = false, short_arc = true;
+    bool short_arc = true;
   };
-  std::vector<Arc> arcs_;
-  std::vector<int> order_, parents_;  // flat copies for the hot loops
-  std::vector<double> expected_;      // bone lengths, 0 where unknown
-  template <Kernel K>
-  void own_bone_terms(const double* positions, const std::uint8_t* states, double* out) const;
-  void bone_terms(const double* positions, const std::uint8_t* states, double* out) const;
+  struct Link {  // a bone, parent -> joint, with its measured length (0: none)
+    int joint = -1, parent = -1;
+    double expected = 0.0;
+  };
+  std::vector<Angle> angles_;
+  std::vector<Link> links_;  // topological order
+  template <Kernel K, bool Bones>
+  void chain(const double* positions, const std::uint8_t* states, double* out) const;
+  template <bool Bones>
+  void chain(const double* positions, const std::uint8_t* states, double* out) const;
   void multiply_rom_terms(const double* positions, const std::uint8_t* states, double* out) const;
-  void propagate(double* terms) const;
 };
 
 }  // namespace mvmocap

@@ -112,8 +112,7 @@ class Fuser {
   FusionMethod method_;
   FuserOptions options_;
   ConfidenceModel confidence_;
-  std::vector<double> raw_weights_, term_, accumulator_;
-  std::vector<std::uint8_t> best_state_;
+  std::vector<double> raw_weights_, accumulator_;  // accumulator_: 1 / each joint's total weight
   std::vector<double> previous_positions_;   // Motion: K x N x 3 of the last frame
   std::vector<int> mirror_;                  // joint -> its left/right counterpart (itself on the midline)
   std::vector<double> robust_positions_;     // Robust: the input with mirrored sensors swapped back
