@@ -26,17 +26,29 @@
 
 namespace {
 
-int reflect(int listen_port, int reply_port, int sensors, bool spin) {
+sockaddr_in loopback(int port) {
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  return a;
+}
+
+// A UDP socket bound to 127.0.0.1:port, or -1 (said on stderr).
+int bound_socket(int port) {
   const int sock = ::socket(AF_INET, SOCK_DGRAM, 0);
-  sockaddr_in here{}, reply{};
-  here.sin_family = reply.sin_family = AF_INET;
-  here.sin_addr.s_addr = reply.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  here.sin_port = htons(static_cast<std::uint16_t>(listen_port));
-  reply.sin_port = htons(static_cast<std::uint16_t>(reply_port));
-  if (::bind(sock, reinterpret_cast<sockaddr*>(&here), sizeof here) != 0) {
+  const sockaddr_in here = loopback(port);
+  if (::bind(sock, reinterpret_cast<const sockaddr*>(&here), sizeof here) != 0) {
     std::perror("bind");
-    return 1;
+    return -1;
   }
+  return sock;
+}
+
+int reflect(int listen_port, int reply_port, int sensors, bool spin) {
+  const int sock = bound_socket(listen_port);
+  if (sock < 0) return 1;
+  sockaddr_in reply = loopback(reply_port);
   std::printf("ready\n");
   std::fflush(stdout);
   std::vector<std::uint8_t> buffer(65536), answer(894, 0);  // a fused frame of 2 bodies x 25 joints
@@ -73,16 +85,9 @@ int main(int argc, char** argv) {
   const int server_port = std::atoi(argv[1]), listen_port = std::atoi(argv[2]), sensors = std::atoi(argv[3]),
             bodies = std::atoi(argv[4]), frames = std::atoi(argv[6]);
   const double fps = std::atof(argv[5]);
-  const int send_sock = ::socket(AF_INET, SOCK_DGRAM, 0), recv_sock = ::socket(AF_INET, SOCK_DGRAM, 0);
-  sockaddr_in server{}, here{};
-  server.sin_family = here.sin_family = AF_INET;
-  server.sin_addr.s_addr = here.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  server.sin_port = htons(static_cast<std::uint16_t>(server_port));
-  here.sin_port = htons(static_cast<std::uint16_t>(listen_port));
-  if (::bind(recv_sock, reinterpret_cast<sockaddr*>(&here), sizeof here) != 0) {
-    std::perror("bind");
-    return 1;
-  }
+  const int send_sock = ::socket(AF_INET, SOCK_DGRAM, 0), recv_sock = bound_socket(listen_port);
+  if (recv_sock < 0) return 1;
+  sockaddr_in server = loopback(server_port);
   using clock = std::chrono::steady_clock;
   const auto wall0 = std::chrono::duration_cast<std::chrono::microseconds>(
                          std::chrono::system_clock::now().time_since_epoch()).count();
