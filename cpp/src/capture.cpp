@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <fstream>
 #include <mutex>
 #include <stdexcept>
 #include <thread>
@@ -47,16 +48,6 @@ enum : std::uint32_t { kOniIntProperty = 0x03, kOniGeneralProperty = 0x06, kOniE
                        kOniSeekTable = 0x0E };
 
 template <class T>
-T oni_get(const std::string& b, std::size_t at) {
-  T v;
-  std::memcpy(&v, b.data() + at, sizeof v);
-  return v;
-}
-template <class T>
-void oni_put(std::string& b, std::size_t at, T v) {
-  std::memcpy(b.data() + at, &v, sizeof v);
-}
-template <class T>
 void oni_append(std::string& b, T v) {
   b.append(reinterpret_cast<const char*>(&v), sizeof v);
 }
@@ -77,73 +68,100 @@ std::string oni_property_record(std::uint32_t type, std::uint32_t node, const st
   return r;
 }
 
-struct OniRecord {
-  std::size_t at;
-  std::uint32_t type, node, fields, payload;
-  std::string property;  // property records: the name
-};
-
-std::vector<OniRecord> oni_records(const std::string& b, const std::string& path) {
-  std::vector<OniRecord> records;
-  if (b.size() < kOniFileHeader || b.compare(0, 4, "NI10") != 0)
-    throw std::runtime_error("recording '" + path + "' is not an .oni file");
-  for (std::size_t at = kOniFileHeader;;) {
-    if (at + kOniRecordHeader > b.size() || oni_get<std::uint32_t>(b, at) != kOniRecordMagic)
-      throw std::runtime_error("recording '" + path + "': unexpected record layout at byte " + std::to_string(at));
-    OniRecord r{at, oni_get<std::uint32_t>(b, at + 4), oni_get<std::uint32_t>(b, at + 8),
-                oni_get<std::uint32_t>(b, at + 12), oni_get<std::uint32_t>(b, at + 16), {}};
-    if (r.fields < kOniRecordHeader || at + r.fields + r.payload > b.size())
-      throw std::runtime_error("recording '" + path + "': a record overruns the file at byte " + std::to_string(at));
-    if ((r.type == kOniIntProperty || r.type == kOniGeneralProperty) && r.fields >= kOniRecordHeader + 4) {
-      const std::uint32_t length = oni_get<std::uint32_t>(b, at + kOniRecordHeader);
-      if (length > 0 && kOniRecordHeader + 4 + length <= r.fields)
-        r.property.assign(b.data() + at + kOniRecordHeader + 4, length - 1);
-    }
-    records.push_back(r);
-    if (r.type == kOniEnd) return records;
-    at += r.fields + r.payload;
-  }
-}
-
 void complete_oni_file(const std::string& path) {
-  std::string b = detail::read_text_file(path, "recording");
-  for (;;) {
-    const std::vector<OniRecord> records = oni_records(b, path);
-    const OniRecord* lacking = nullptr;
-    for (const OniRecord& r : records) {
-      if (r.type != kOniNodeAdded) continue;
-      const bool has = std::any_of(records.begin(), records.end(), [&](const OniRecord& q) {
-        return q.node == r.node && q.property == "xnCropping";
-      });
-      if (!has) {
-        lacking = &r;
-        break;
+  std::ifstream in(path, std::ios::binary);
+  auto fail = [&](const std::string& why) { throw std::runtime_error("recording '" + path + "': " + why); };
+  auto read_at = [&](std::uint64_t at, void* into, std::size_t size) {
+    in.clear();
+    in.seekg(static_cast<std::streamoff>(at));
+    if (!in.read(static_cast<char*>(into), static_cast<std::streamsize>(size))) fail("cut short at byte " + std::to_string(at));
+  };
+  char magic[4];
+  read_at(0, magic, 4);
+  if (std::memcmp(magic, "NI10", 4) != 0) fail("not an .oni file");
+  // Pass 1, the records' headers: which streams lack the cropping property, and where the file
+  // holds absolute positions (every undo position, each stream's seek-table position, the seek
+  // tables' entries).
+  std::vector<std::uint64_t> position_fields, node_added_ends;
+  std::vector<std::uint32_t> nodes, cropped;
+  std::uint64_t at = kOniFileHeader;
+  for (bool end = false; !end;) {
+    std::uint32_t h[5];
+    read_at(at, h, sizeof h);
+    const std::uint32_t type = h[1], node = h[2], fields = h[3], payload = h[4];
+    if (h[0] != kOniRecordMagic || fields < kOniRecordHeader + (type == kOniNodeAdded ? 8 : 0))
+      fail("unexpected record layout at byte " + std::to_string(at));
+    position_fields.push_back(at + 20);
+    if (type == kOniNodeAdded) {
+      position_fields.push_back(at + fields - 8);
+      nodes.push_back(node);
+      node_added_ends.push_back(at + fields + payload);
+    } else if (type == kOniIntProperty || type == kOniGeneralProperty) {
+      char name[16] = {};
+      std::uint32_t length = 0;
+      read_at(at + kOniRecordHeader, &length, 4);
+      if (length == sizeof "xnCropping" && kOniRecordHeader + 4 + length <= fields) {
+        read_at(at + kOniRecordHeader + 4, name, length);
+        if (std::strcmp(name, "xnCropping") == 0) cropped.push_back(node);
+      }
+    } else if (type == kOniSeekTable) {
+      for (std::uint64_t e = at + fields; e + kOniSeekEntry <= at + fields + payload; e += kOniSeekEntry)
+        position_fields.push_back(e + 12);
+    }
+    end = type == kOniEnd;
+    at += static_cast<std::uint64_t>(fields) + payload;
+  }
+  // Where the two records go: after each such stream's NODE_ADDED record.
+  std::vector<std::pair<std::uint64_t, std::string>> inserts;
+  const std::uint64_t supported = 1;
+  const struct {
+    std::uint32_t enabled;
+    std::uint16_t x, y, width, height;
+  } off = {0, 0, 0, 0, 0};
+  static_assert(sizeof off == 12, "OpenNI's XnCropping is 12 bytes");
+  for (std::size_t i = 0; i < nodes.size(); ++i)
+    if (std::find(cropped.begin(), cropped.end(), nodes[i]) == cropped.end())
+      inserts.emplace_back(node_added_ends[i],
+                           oni_property_record(kOniIntProperty, nodes[i], "Cropping", &supported, 8) +
+                               oni_property_record(kOniGeneralProperty, nodes[i], "xnCropping", &off, sizeof off));
+  if (inserts.empty()) return;
+  // A position in the file as it is -> the same place once the records are in.
+  auto moved = [&](std::uint64_t v) {
+    for (const auto& [where, records] : inserts)
+      if (v >= where) v += records.size();
+    return v;
+  };
+  // Pass 2: a copy with the records inserted and the positions moved, streamed, written whole or
+  // not at all.
+  std::vector<std::pair<std::uint64_t, int>> events;  // (offset, -1: a position field; i: insert i)
+  for (std::uint64_t f : position_fields) events.emplace_back(f, -1);
+  for (std::size_t i = 0; i < inserts.size(); ++i) events.emplace_back(inserts[i].first, static_cast<int>(i));
+  std::sort(events.begin(), events.end());
+  detail::write_file_atomic_with(path, "recording", 0644, [&](auto& write) {
+    std::vector<char> buffer(1 << 20);
+    std::uint64_t done = 0;
+    auto copy_to = [&](std::uint64_t until) {
+      while (done < until) {
+        const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(buffer.size(), until - done));
+        read_at(done, buffer.data(), n);
+        write(buffer.data(), n);
+        done += n;
+      }
+    };
+    for (const auto& [offset, what] : events) {
+      copy_to(offset);
+      if (what >= 0) {
+        write(inserts[what].second.data(), inserts[what].second.size());
+      } else {
+        std::uint64_t v;
+        read_at(offset, &v, 8);
+        v = moved(v);  // 0 (no position) stays 0: every insert lies past the file header
+        write(&v, 8);
+        done += 8;
       }
     }
-    if (!lacking) break;
-    const std::size_t insert_at = lacking->at + lacking->fields + lacking->payload;
-    const std::uint64_t supported = 1;
-    const struct {
-      std::uint32_t enabled;
-      std::uint16_t x, y, width, height;
-    } off = {0, 0, 0, 0, 0};
-    static_assert(sizeof off == 12, "OpenNI's XnCropping is 12 bytes");
-    const std::string extra = oni_property_record(kOniIntProperty, lacking->node, "Cropping", &supported, 8) +
-                              oni_property_record(kOniGeneralProperty, lacking->node, "xnCropping", &off, sizeof off);
-    auto shift = [&](std::size_t field) {
-      const auto v = oni_get<std::uint64_t>(b, field);
-      if (v >= insert_at) oni_put<std::uint64_t>(b, field, v + extra.size());
-    };
-    for (const OniRecord& r : records) {
-      if (r.at >= insert_at) shift(r.at + 20);                                     // undo position
-      if (r.type == kOniNodeAdded && r.fields >= kOniRecordHeader + 8) shift(r.at + r.fields - 8);  // seek table
-      if (r.type == kOniSeekTable)
-        for (std::size_t e = r.at + r.fields; e + kOniSeekEntry <= r.at + r.fields + r.payload; e += kOniSeekEntry)
-          shift(e + 12);
-    }
-    b.insert(insert_at, extra);
-  }
-  detail::write_file_atomic(path, b, "recording");
+    copy_to(at);  // up to the end record's end
+  });
 }
 
 void initialise() {

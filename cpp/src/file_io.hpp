@@ -24,10 +24,12 @@ inline std::string read_text_file(const std::string& path, const char* what) {
   return buffer.str();
 }
 
-/// Writes a new temporary file beside `path` (created with `mode`), syncs it and renames it over
-/// `path`, then syncs the directory: a crash or a full disk at any moment leaves either the old
+/// Writes a new temporary file beside `path` (created with `mode`) with what `fill(write)` writes
+/// (`write(data, size)` appends; IoError on failure), syncs it and renames it over `path`, then
+/// syncs the directory: a crash, a full disk or an exception at any moment leaves either the old
 /// file or the new one, never a half-written one.
-inline void write_file_atomic(const std::string& path, const std::string& text, const char* what, mode_t mode = 0644) {
+template <class Fill>
+void write_file_atomic_with(const std::string& path, const char* what, mode_t mode, Fill&& fill) {
   std::string tmp = path + ".tmp-XXXXXX";
   const int fd = ::mkstemp(tmp.data());
   if (fd < 0) throw IoError(std::string("cannot write ") + what + " beside '" + path + "': " + std::strerror(errno));
@@ -38,11 +40,27 @@ inline void write_file_atomic(const std::string& path, const std::string& text, 
     throw IoError(std::string("cannot ") + step + " " + what + " '" + path + "': " + std::strerror(err));
   };
   if (::fchmod(fd, mode) != 0) fail("write");
-  for (std::size_t done = 0; done < text.size();) {
-    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) fail("write");
-    done += static_cast<std::size_t>(n);
+  bool failed = false;
+  auto write = [&](const void* data, std::size_t size) {
+    const char* bytes = static_cast<const char*>(data);
+    for (std::size_t done = 0; done < size;) {
+      const ssize_t n = ::write(fd, bytes + done, size - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        failed = true;
+        fail("write");
+      }
+      done += static_cast<std::size_t>(n);
+    }
+  };
+  try {
+    fill(write);
+  } catch (...) {
+    if (!failed) {  // the filler's own error: the temporary file goes, the old file stays
+      ::close(fd);
+      ::unlink(tmp.c_str());
+    }
+    throw;
   }
   if (::fsync(fd) != 0) fail("write");
   if (::close(fd) != 0) {
@@ -62,6 +80,10 @@ inline void write_file_atomic(const std::string& path, const std::string& text, 
     ::fsync(dfd);
     ::close(dfd);
   }
+}
+
+inline void write_file_atomic(const std::string& path, const std::string& text, const char* what, mode_t mode = 0644) {
+  write_file_atomic_with(path, what, mode, [&](auto& write) { write(text.data(), text.size()); });
 }
 
 }  // namespace mvmocap::detail

@@ -311,7 +311,8 @@ def cmd_view(args) -> int:
         raise CliError("no display for Rerun's viewer: say --save OUT.rrd (open it later with `rerun OUT.rrd`) or "
                        "--web (a viewer in the browser)")
     if args.save and not live:
-        count = viewer.save_rrd(args.recording, args.rig, args.save, progress=progress.bar("writing the .rrd", unit="frames"))
+        count = viewer.save_rrd(args.recording, args.rig, args.save,
+                                progress=progress.bar("writing the .rrd", unit="frames"))
         print(f"wrote {args.save}: {count} fused frames (open it with: rerun {args.save})")
         if not args.web:
             return 0
@@ -341,6 +342,7 @@ def cmd_view(args) -> int:
         if not live:
             count = viewer.log_recording(args.recording, rig, recording=stream,
                                          progress=progress.bar("logging", unit="frames"))
+            stream.flush()
             print(f"serving {count} fused frames: open {where} ; Ctrl-C stops" if args.web
                   else f"{count} fused frames sent to the viewer", flush=True)
             try:
