@@ -4,18 +4,21 @@ Both take the fused frames as `mm.Server.frames()` (or `mm.decode_frame`) gives 
 runs the loop. `mvmocap serve ... --lsl NAME --osc HOST:PORT` does the same from the command line.
 
 LSL (`pylsl`): one outlet, type "MoCap", one sample per fused frame of the first fused body (the
-lowest track id in the frame), 4 float32 channels per joint: x, y, z (metres, world frame; NaN
-where NotTracked) and the tracking state (0, 1, 2). The stream's metadata describes every channel
-(label `<Joint>_<x|y|z|state>`, type `PositionX/Y/Z` or `TrackingState`, unit) and the skeleton
+lowest track id in the frame), 5 float32 channels per joint: x, y, z (metres, world frame; NaN
+where NotTracked), the tracking state (0, 1, 2) and the fused joint's confidence (0..1,
+docs/method.md; NaN when the frame carries none). The stream's metadata describes every channel
+(label `<Joint>_<x|y|z|state|confidence>`, type `PositionX/Y/Z`, `TrackingState` or
+`Confidence`, unit) and the skeleton
 (`desc/skeleton/joint`: name and parent). Sample timestamps are LSL clock times of the frame's
 capture: the frame's capture time on the server's clock, moved onto `pylsl.local_clock()`.
 
 OSC (`python-osc`), one bundle per fused frame, to HOST:PORT over UDP:
 
     /mvmocap/frame                  int sequence, double capture time (Unix seconds), int bodies
-    /mvmocap/body/<id>/<Joint>      float x, float y, float z, int state   (one per joint)
+    /mvmocap/body/<id>/<Joint>      float x, float y, float z, int state, float confidence
 
-(the prefix `/mvmocap` is settable; NotTracked joints are sent with NaN coordinates and state 0).
+(one message per joint; the prefix `/mvmocap` is settable; NotTracked joints are sent with NaN
+coordinates and state 0; the confidence is NaN when the frame carries none).
 """
 
 from __future__ import annotations
@@ -30,6 +33,13 @@ from . import _core
 __all__ = ["LslOutlet", "OscSender", "relay"]
 
 
+def _confidence(frame, b: int) -> np.ndarray:
+    """Body b's per-joint fused confidence, NaN when the frame carries none."""
+    if frame.confidence is None:
+        return np.full(frame.positions.shape[1], np.nan)
+    return frame.confidence[b]
+
+
 class LslOutlet:
     def __init__(self, name: str = "mvmocap", model=None, rate_hz: float = 30.0, source_id: str | None = None):
         import pylsl
@@ -37,7 +47,7 @@ class LslOutlet:
         self._pylsl = pylsl
         self.model = model or _core.kinect_v2()
         n = self.model.num_joints
-        info = pylsl.StreamInfo(name, "MoCap", 4 * n, rate_hz, "float32", source_id or f"mvmocap-{name}")
+        info = pylsl.StreamInfo(name, "MoCap", 5 * n, rate_hz, "float32", source_id or f"mvmocap-{name}")
         desc = info.desc()
         desc.append_child_value("manufacturer", "mvmocap")
         desc.append_child_value("model", self.model.name)
@@ -52,6 +62,10 @@ class LslOutlet:
             ch.append_child_value("label", f"{joint}_state")
             ch.append_child_value("type", "TrackingState")
             ch.append_child_value("unit", "0 NotTracked, 1 Inferred, 2 Tracked")
+            ch = channels.append_child("channel")
+            ch.append_child_value("label", f"{joint}_confidence")
+            ch.append_child_value("type", "Confidence")
+            ch.append_child_value("unit", "0..1, the fused joint's (docs/method.md)")
         skeleton = desc.append_child("skeleton")
         for joint, parent in zip(self.model.joint_names, self.model.parents):
             j = skeleton.append_child("joint")
@@ -67,7 +81,8 @@ class LslOutlet:
         b = int(np.argmin(frame.body_ids))
         if frame.positions.shape[1] != self.model.num_joints:
             raise ValueError(f"frame: {frame.positions.shape[1]} joints, the outlet's model has {self.model.num_joints}")
-        sample = np.concatenate([frame.positions[b], frame.states[b][:, None].astype(np.float64)], axis=1).ravel()
+        sample = np.concatenate([frame.positions[b], frame.states[b][:, None].astype(np.float64),
+                                 _confidence(frame, b)[:, None]], axis=1).ravel()
         age_s = time.time() - frame.timestamp_us / 1e6  # how long ago it was captured
         self.outlet.push_sample(sample.astype(np.float32).tolist(), self._pylsl.local_clock() - age_s)
         self.sent += 1
@@ -96,11 +111,13 @@ class OscSender:
         head.add_arg(len(frame.body_ids), "i")
         bundle.add_content(head.build())
         for b, body in enumerate(frame.body_ids):
+            confidence = _confidence(frame, b)
             for j, joint in enumerate(self.model.joint_names):
                 m = OscMessageBuilder(f"{self.prefix}/body/{int(body)}/{joint}")
                 for v in frame.positions[b, j]:
                     m.add_arg(float(v), "f")
                 m.add_arg(int(frame.states[b, j]), "i")
+                m.add_arg(float(confidence[j]), "f")
                 bundle.add_content(m.build())
         self.client.send(bundle.build())
         self.sent += 1

@@ -20,8 +20,10 @@ from conftest import tracked
 def fused_frame(seq, walk, bodies=(3,)):
     st = tracked(1, len(bodies), 25)[0]
     st[:, 21] = 0
+    confidence = np.where(st > 0, 0.5 + 0.01 * np.arange(25), 0.0)
     data = mm.encode_frame(mm.FUSED_SENSOR_ID, seq, time.time_ns() // 1000 - 20_000,
-                           np.stack([walk + [2.0 * b, 0, 0] for b in range(len(bodies))]), st, body_ids=list(bodies))
+                           np.stack([walk + [2.0 * b, 0, 0] for b in range(len(bodies))]), st, body_ids=list(bodies),
+                           confidence=confidence)
     return mm.decode_frame(data)
 
 
@@ -49,15 +51,16 @@ def test_lsl_outlet_layout_timestamps_and_samples():
     assert len(found) == 1
     inlet = pylsl.StreamInlet(found[0])
     info = inlet.info(timeout=5)
-    assert info.type() == "MoCap" and info.channel_count() == 100 and info.channel_format() == pylsl.cf_float32
+    assert info.type() == "MoCap" and info.channel_count() == 125 and info.channel_format() == pylsl.cf_float32
     ch = info.desc().child("channels").child("channel")
     labels, types = [], []
     while not ch.empty():
         labels.append(ch.child_value("label"))
         types.append(ch.child_value("type"))
         ch = ch.next_sibling()
-    assert labels[:5] == ["SpineBase_x", "SpineBase_y", "SpineBase_z", "SpineBase_state", "SpineMid_x"]
-    assert len(labels) == 100 and types[:4] == ["PositionX", "PositionY", "PositionZ", "TrackingState"]
+    assert labels[:6] == ["SpineBase_x", "SpineBase_y", "SpineBase_z", "SpineBase_state", "SpineBase_confidence",
+                          "SpineMid_x"]
+    assert len(labels) == 125 and types[:5] == ["PositionX", "PositionY", "PositionZ", "TrackingState", "Confidence"]
     joint = info.desc().child("skeleton").child("joint").next_sibling()
     assert joint.child_value("name") == "SpineMid" and joint.child_value("parent") == "SpineBase"
     inlet.open_stream(timeout=5)
@@ -70,11 +73,12 @@ def test_lsl_outlet_layout_timestamps_and_samples():
     while len(got) < 5:
         sample, stamp = inlet.pull_sample(timeout=5)
         assert sample is not None, f"only {len(got)} samples arrived"
-        got.append((np.array(sample).reshape(25, 4), stamp))
+        got.append((np.array(sample).reshape(25, 5), stamp))
     for f, (s, stamp) in enumerate(got):
         # Body 3 (the lowest id) was second in the frame: 2 m to the side.
         np.testing.assert_allclose(s[[0, 5], :3], (walk[f] + [2.0, 0, 0])[[0, 5]], atol=1e-5)
         assert s[21, 3] == 0 and np.isnan(s[21, :3]).all() and s[0, 3] == 2
+        np.testing.assert_allclose(s[[0, 13], 4], [0.5, 0.63], atol=1e-6)  # the fused joints' confidence
         assert abs(pylsl.local_clock() - stamp) < 5.0  # on LSL's clock, captured just before
     assert got[-1][1] > got[0][1]
 
@@ -92,9 +96,9 @@ def test_osc_messages_per_joint():
         inbox.close()
     got = dict(inbox.messages)
     assert got["/mvmocap/frame"][0] == 7 and got["/mvmocap/frame"][2] == 2
-    x, y, z, state = got["/mvmocap/body/3/KneeLeft"]
+    x, y, z, state, confidence = got["/mvmocap/body/3/KneeLeft"]
     np.testing.assert_allclose([x, y, z], walk[0][13], atol=1e-5)
-    assert state == 2
+    assert state == 2 and confidence == pytest.approx(0.63, abs=1e-6)
     assert got["/mvmocap/body/4/SpineBase"][0] == pytest.approx(walk[0][0][0] + 2.0, abs=1e-5)
     assert got["/mvmocap/body/3/HandTipLeft"][3] == 0
     assert len(inbox.messages) == 1 + 2 * 25
@@ -129,7 +133,9 @@ def test_mvmocap_serve_relays_to_lsl_and_osc():
                 break
             samples.append(sample)
         assert len(samples) >= 25
-        np.testing.assert_allclose(np.array(samples[-1]).reshape(25, 4)[0, :3], walk[-1][0], atol=1e-4)
+        last = np.array(samples[-1]).reshape(25, 5)
+        np.testing.assert_allclose(last[0, :3], walk[-1][0], atol=1e-4)
+        assert last[0, 4] == pytest.approx(0.7)  # one Tracked sensor under 'state': its weight
         assert sum(1 for a, _ in inbox.messages if a == "/mvmocap/frame") >= 25
     finally:
         serve.send_signal(signal.SIGTERM)
