@@ -184,7 +184,7 @@ void Fuser::best_view_weights(const SensorSkeletons& in, double* raw) const {
       if (f.valid) forward += f.forward();
     }
     if (forward.norm() < 1e-9 || st[model.root()] == 0) continue;
-    const Eigen::Vector3d to_sensor = options_.sensor_positions[s] - Eigen::Vector3d(p[3 * model.root()], p[3 * model.root() + 1], p[3 * model.root() + 2]);
+    const Eigen::Vector3d to_sensor = options_.sensor_positions[s] - Eigen::Map<const Eigen::Vector3d>(p + 3 * model.root());
     if (to_sensor.norm() < 1e-9) continue;
     score[s] = forward.normalized().dot(to_sensor.normalized());
   }
