@@ -16,6 +16,7 @@ Targets (issue 4): p99 < 1 ms at the nominal load; >= 100,000 datagrams/s ingest
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import socket
@@ -52,6 +53,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+@functools.cache
 def ensure_probe() -> Path:
     subprocess.run(["cmake", "-S", str(ROOT), "-B", str(PROBE.parent), "-G", "Ninja", "-DCMAKE_BUILD_TYPE=Release",
                     "-DMVMOCAP_BUILD_BENCH=ON"], check=True, stdout=subprocess.DEVNULL)
@@ -60,50 +62,48 @@ def ensure_probe() -> Path:
     return PROBE
 
 
-def latency_run(seconds: float, method: str, profile: str | None, sensors: int = 8, fps: float = 30.0,
-                people: int = 2, spin: bool = False):
-    """The native probe (bench/latency_probe.cpp) sends and receives; it busy-polls for the fused
-    datagram, so its own wake-up is not counted."""
-    frames = int(seconds * fps)
-    port = free_port()
-    server = mm.Server(method=method, profile=profile, outputs=[f"udp://127.0.0.1:{port}"],
-                       extra=["--spin"] if spin else [])
-    try:
-        cpu0, wall0 = cpu_seconds(server.process.pid), time.monotonic()
-        done = subprocess.run([str(ensure_probe()), str(server.address[1]), str(port), str(sensors), str(people),
-                               str(fps), str(frames)], check=True, capture_output=True, text=True)
-        cpu = (cpu_seconds(server.process.pid) - cpu0) / (time.monotonic() - wall0)
-    finally:
-        server.close()
-    result = json.loads(done.stdout)
-    steady = np.array(result["latencies_us"][int(fps):])  # the first second: sensors joining
-    inside = server.stats["latency_us"]  # the server's own: last contributing datagram in -> fused out
-    return {"frames": frames, "lost": result["missing"], "p50_us": float(np.percentile(steady, 50)),
-            "p99_us": float(np.percentile(steady, 99)), "max_us": float(steady.max()), "cpu": cpu,
-            "server_p50_us": inside["p50"], "server_p99_us": inside["p99"]}
-
-
-def floor_run(seconds: float, sensors: int = 8, fps: float = 30.0, people: int = 2, spin: bool = False):
-    """The same probe against a reflector (bench/latency_probe.cpp `reflect`) that answers each
-    frame's last datagram at once with no fusion: this machine's floor for the same measurement."""
-    frames = int(seconds * fps)
-    listen, reply = free_port(), free_port()
-    reflector = subprocess.Popen([str(ensure_probe()), "reflect", str(listen), str(reply), str(sensors),
-                                  "1" if spin else "0"], stdout=subprocess.PIPE, text=True)
-    try:
-        assert reflector.stdout.readline().strip() == "ready"
-        cpu0, wall0 = cpu_seconds(reflector.pid), time.monotonic()
-        done = subprocess.run([str(ensure_probe()), str(listen), str(reply), str(sensors), str(people), str(fps),
-                               str(frames)], check=True, capture_output=True, text=True)
-        cpu = (cpu_seconds(reflector.pid) - cpu0) / (time.monotonic() - wall0)
-    finally:
-        reflector.terminate()
-        reflector.wait(10)
+def probe(target_port: int, listen_port: int, pid: int, sensors: int, people: int, fps: float, frames: int) -> dict:
+    """Runs the native probe (bench/latency_probe.cpp): it sends each frame's datagrams to
+    `target_port` and busy-polls `listen_port` for the answer, so its own wake-up is not counted.
+    Latencies of the steady state (the first second, sensors joining, left out) and the CPU use
+    of process `pid` meanwhile."""
+    cpu0, wall0 = cpu_seconds(pid), time.monotonic()
+    done = subprocess.run([str(ensure_probe()), str(target_port), str(listen_port), str(sensors), str(people),
+                           str(fps), str(frames)], check=True, capture_output=True, text=True)
+    cpu = (cpu_seconds(pid) - cpu0) / (time.monotonic() - wall0)
     result = json.loads(done.stdout)
     steady = np.array(result["latencies_us"][int(fps):])
     return {"frames": frames, "lost": result["missing"], "p50_us": float(np.percentile(steady, 50)),
             "p99_us": float(np.percentile(steady, 99)), "max_us": float(steady.max()), "cpu": cpu,
             "server_p50_us": float("nan"), "server_p99_us": float("nan")}
+
+
+def latency_run(seconds: float, method: str, profile: str | None, sensors: int = 8, fps: float = 30.0,
+                people: int = 2, spin: bool = False):
+    """The server at the nominal load, measured by the probe, with its own in-server latency."""
+    port = free_port()
+    server = mm.Server(method=method, profile=profile, outputs=[f"udp://127.0.0.1:{port}"],
+                       extra=["--spin"] if spin else [])
+    try:
+        run = probe(server.address[1], port, server.process.pid, sensors, people, fps, int(seconds * fps))
+    finally:
+        server.close()
+    inside = server.stats["latency_us"]  # the server's own: last contributing datagram in -> fused out
+    return run | {"server_p50_us": inside["p50"], "server_p99_us": inside["p99"]}
+
+
+def floor_run(seconds: float, sensors: int = 8, fps: float = 30.0, people: int = 2, spin: bool = False):
+    """The same probe against a reflector (bench/latency_probe.cpp `reflect`) that answers each
+    frame's last datagram at once with no fusion: this machine's floor for the same measurement."""
+    listen, reply = free_port(), free_port()
+    reflector = subprocess.Popen([str(ensure_probe()), "reflect", str(listen), str(reply), str(sensors),
+                                  "1" if spin else "0"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert reflector.stdout.readline().strip() == "ready"
+        return probe(listen, reply, reflector.pid, sensors, people, fps, int(seconds * fps))
+    finally:
+        reflector.terminate()
+        reflector.wait(10)
 
 
 def ingest_run(rate: int, seconds: float, sensors: int = 8):

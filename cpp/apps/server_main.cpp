@@ -11,6 +11,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <set>
 #include <string>
 
 namespace {
@@ -91,7 +92,7 @@ void check_key_file_mode(const std::string& path) {
 int main(int argc, char** argv) {
   mvmocap::ServerSettings s;
   try {
-    bool outputs_flagged = false, raw_outputs_flagged = false;
+    std::set<std::string> lists_flagged;  // a list flag replaces the config file's list
     for (int i = 1; i < argc; ++i) {
       std::string arg = argv[i];
       if (arg == "-h" || arg == "--help") {
@@ -119,14 +120,10 @@ int main(int argc, char** argv) {
       try {
         if (key == "config") {
           s.apply_config(read_file("--config", value), "--config '" + value + "'");
-        } else if (key == "output") {  // flags replace the config file's outputs
-          if (!outputs_flagged) s.options.outputs.clear();
-          outputs_flagged = true;
-          s.options.outputs.push_back(value);
-        } else if (key == "raw-output") {
-          if (!raw_outputs_flagged) s.options.raw_outputs.clear();
-          raw_outputs_flagged = true;
-          s.options.raw_outputs.push_back(value);
+        } else if (key == "output" || key == "raw-output") {
+          auto& list = key == "output" ? s.options.outputs : s.options.raw_outputs;
+          if (lists_flagged.insert(key).second) list.clear();
+          list.push_back(value);
         } else {
           s.apply(key, value);
         }

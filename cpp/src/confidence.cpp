@@ -37,11 +37,11 @@ inline double kernel_t(double x) {
   else return std::exp(-x * x);
 }
 
-using Axes = detail::BodyFrame;
+using detail::BodyFrame;
 
-void make_axes(const SkeletonModel& model, const double* p, const std::uint8_t* s, Axes* axes) {
+void make_frames(const SkeletonModel& model, const double* p, const std::uint8_t* s, BodyFrame* frames) {
   const auto& defs = model.frames();
-  for (std::size_t i = 0; i < defs.size() && i < kMaxFrames; ++i) axes[i] = detail::make_body_frame(defs[i], p, s);
+  for (std::size_t i = 0; i < defs.size() && i < kMaxFrames; ++i) frames[i] = detail::make_body_frame(defs[i], p, s);
 }
 
 inline double dot3(const double* u, const double* v) { return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]; }
@@ -49,13 +49,14 @@ inline double dot3(const double* u, const double* v) { return u[0] * v[0] + u[1]
 // Every angle is atan2(y, x) of two cheap components; returns false where it is undefined. A is
 // a JointAngleDef or the plan's Angle (the same fields).
 template <class A>
-inline bool angle_xy(const A& a, const double* p, const std::uint8_t* s, const Axes* axes, double& x, double& y) {
+inline bool angle_xy(const A& a, const double* p, const std::uint8_t* s, const BodyFrame* frames, double& x,
+                     double& y) {
   const int kind = static_cast<int>(a.kind);
   const double* pa = p + 3 * a.a;
   const double* pb = p + 3 * a.b;
   if (kind == static_cast<int>(AngleKind::Elevation)) {
     if (s[a.a] == 0 || s[a.b] == 0) return false;
-    const Axes& f = axes[a.frame];
+    const BodyFrame& f = frames[a.frame];
     if (!f.valid) return false;
     const double d[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
     y = a.sign * dot3(d, f.axis[static_cast<int>(a.axis)]);
@@ -74,7 +75,7 @@ inline bool angle_xy(const A& a, const double* p, const std::uint8_t* s, const A
   x = dot3(u, v);
   y = sin_part;
   if (kind == static_cast<int>(AngleKind::Hinge)) return true;
-  const Axes& f = axes[a.frame];
+  const BodyFrame& f = frames[a.frame];
   if (!f.valid) return false;
   if (sin_part * sin_part <= 1e-24 * uu_vv) return true;  // straight (or folded): the sign does not matter
   const double along = dot3(cr, f.axis[static_cast<int>(a.axis)]);  // sin_part x cos(bend axis, frame axis)
@@ -119,11 +120,11 @@ void ConfidenceOptions::validate() const {
 
 void joint_angles(const SkeletonModel& model, const double* positions, const std::uint8_t* states, double* angles_deg) {
   if (model.frames().size() > kMaxFrames) throw std::invalid_argument("a skeleton model may define at most 16 body frames");
-  Axes axes[kMaxFrames];
-  make_axes(model, positions, states, axes);
+  BodyFrame frames[kMaxFrames];
+  make_frames(model, positions, states, frames);
   for (std::size_t i = 0; i < model.angles().size(); ++i) {
     double x = 0.0, y = 0.0;
-    angles_deg[i] = angle_xy(model.angles()[i], positions, states, axes, x, y) ? std::atan2(y, x) * kDeg : kNaN;
+    angles_deg[i] = angle_xy(model.angles()[i], positions, states, frames, x, y) ? std::atan2(y, x) * kDeg : kNaN;
   }
 }
 
@@ -199,11 +200,11 @@ void ConfidenceModel::chain(const double* p, const std::uint8_t* s, double* out)
 void ConfidenceModel::multiply_rom_terms(const double* __restrict p, const std::uint8_t* __restrict s,
                                          double* __restrict out) const {
   if (angles_.empty()) return;
-  Axes axes[kMaxFrames];
-  make_axes(model_, p, s, axes);
+  BodyFrame frames[kMaxFrames];
+  make_frames(model_, p, s, frames);
   for (const Angle& a : angles_) {
     double x = 0.0, y = 0.0;
-    if (!angle_xy(a, p, s, axes, x, y)) continue;
+    if (!angle_xy(a, p, s, frames, x, y)) continue;
     // Inside test without trigonometry: the direction (x, y) against the bounds' directions.
     const double after_lo = a.lo_x * y - a.lo_y * x, before_hi = x * a.hi_y - y * a.hi_x;
     const bool inside = a.short_arc ? (after_lo >= 0.0 && before_hi >= 0.0) : (after_lo >= 0.0 || before_hi >= 0.0);

@@ -50,9 +50,10 @@ class SkeletonLogger:
         self.recording = recording
         self._colour = {}
         self._people = set()  # fused track ids on screen
-        import rerun as rr
+        import rerun
 
-        rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Y_UP, static=True, recording=recording)  # as the rig's world
+        self.rr = rerun
+        rerun.log("world", rerun.ViewCoordinates.RIGHT_HAND_Y_UP, static=True, recording=recording)  # as the rig's world
 
     def colour(self, sensor: int):
         return self._colour.setdefault(sensor, SENSOR_COLOURS[len(self._colour) % len(SENSOR_COLOURS)])
@@ -61,14 +62,12 @@ class SkeletonLogger:
         return [positions[[p, j]] for j, p in enumerate(self.parents) if p >= 0 and states[j] > 0 and states[p] > 0]
 
     def set_time(self, seconds: float, frame: int) -> None:
-        import rerun as rr
-
+        rr = self.rr
         rr.set_time("time", duration=seconds, recording=self.recording)
         rr.set_time("frame", sequence=frame, recording=self.recording)
 
     def sensor_pose(self, sensor: int, pose) -> None:
-        import rerun as rr
-
+        rr = self.rr
         path = f"world/sensors/sensor_{sensor}"
         rr.log(path, rr.Transform3D(translation=pose.translation, mat3x3=pose.rotation), static=True,
                recording=self.recording)
@@ -77,8 +76,7 @@ class SkeletonLogger:
 
     def sensor_view(self, sensor: int, positions: np.ndarray, states: np.ndarray) -> None:
         """positions (B, N, 3) world frame, states (B, N): every body the sensor sees."""
-        import rerun as rr
-
+        rr = self.rr
         positions, states = positions.reshape(-1, self.model.num_joints, 3), states.reshape(-1, self.model.num_joints)
         seen = states > 0
         base = f"world/views/sensor_{sensor}"
@@ -90,8 +88,7 @@ class SkeletonLogger:
 
     def fused(self, frame) -> None:
         """One decoded fused frame: every person in it; those who left are cleared."""
-        import rerun as rr
-
+        rr = self.rr
         people = {int(b) for b in frame.body_ids}
         for gone in self._people - people:
             rr.log(f"world/fused/{gone}", rr.Clear(recursive=True), recording=self.recording)
@@ -150,14 +147,13 @@ def save_rrd(rec, rig, out, model=None, progress=None) -> int:
 
 def listen_socket(address: str) -> socket.socket:
     """A UDP socket bound to HOST:PORT ([v6]:PORT), for a server's --output / --raw-output."""
-    host, sep, port = address.rpartition(":")
-    if not sep or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise ValueError(f"--listen: '{address}' is not HOST:PORT")
-    host = host.strip("[]") or "0.0.0.0"
+    from .net import parse_endpoint
+
+    host, port = parse_endpoint(address, "--listen")
     sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
     try:
-        sock.bind((host, int(port)))
+        sock.bind((host, port))
     except OSError as exc:
         sock.close()
         raise OSError(f"--listen {address}: {exc.strerror or exc}") from None
@@ -176,37 +172,37 @@ def log_live(sock: socket.socket, rig=None, model=None, recording=None, frames: 
     poses = dict(rig.poses) if rig is not None else {}
     counts = {"fused": 0, "sensor": 0, "bad": 0, "unknown_sensor": 0}
     posed, t0, start = set(), None, time.monotonic()
+
+    def show(data: bytes) -> str:  # -> the count it adds to
+        nonlocal t0
+        try:
+            frame = decode_frame(data)
+        except ValueError:
+            return "bad"
+        if frame.sensor_id != _core.FUSED_SENSOR_ID and rig is not None and frame.sensor_id not in poses:
+            return "unknown_sensor"
+        now = time.monotonic()
+        t0 = now if t0 is None else t0
+        log.set_time(now - t0, counts["fused"])
+        if frame.sensor_id == _core.FUSED_SENSOR_ID:
+            log.fused(frame)
+            return "fused"
+        pose = poses.get(frame.sensor_id, _core.Transform())
+        if frame.sensor_id not in posed:
+            log.sensor_pose(frame.sensor_id, pose)
+            posed.add(frame.sensor_id)
+        world = pose.apply(np.nan_to_num(frame.positions.reshape(-1, 3))).reshape(frame.positions.shape)
+        log.sensor_view(frame.sensor_id, world, frame.states)
+        return "sensor"
+
     last_status = start
     sock.settimeout(0.25)
     try:
         while (frames is None or counts["fused"] < frames) and (seconds is None or time.monotonic() - start < seconds):
             try:
-                data = sock.recv(65536)
+                counts[show(sock.recv(65536))] += 1
             except socket.timeout:
-                data = None
-            if data is not None:
-                try:
-                    frame = decode_frame(data)
-                except ValueError:
-                    counts["bad"] += 1
-                    frame = None
-                if frame is not None:
-                    now = time.monotonic()
-                    t0 = now if t0 is None else t0
-                    log.set_time(now - t0, counts["fused"])
-                    if frame.sensor_id == _core.FUSED_SENSOR_ID:
-                        log.fused(frame)
-                        counts["fused"] += 1
-                    elif frame.sensor_id in poses or rig is None:
-                        pose = poses.get(frame.sensor_id, _core.Transform())
-                        if frame.sensor_id not in posed:
-                            log.sensor_pose(frame.sensor_id, pose)
-                            posed.add(frame.sensor_id)
-                        world = pose.apply(np.nan_to_num(frame.positions.reshape(-1, 3))).reshape(frame.positions.shape)
-                        log.sensor_view(frame.sensor_id, world, frame.states)
-                        counts["sensor"] += 1
-                    else:
-                        counts["unknown_sensor"] += 1
+                pass
             if status is not None and time.monotonic() - last_status >= 1.0:
                 last_status = time.monotonic()
                 print(f"\rview: {counts['fused']} fused frames, {counts['sensor']} sensor frames"

@@ -191,9 +191,9 @@ def test_live_view_checks_its_arguments(tmp_path):
         return subprocess.run([sys.executable, "-m", "mvmocap.cli", "view", *args], capture_output=True, text=True,
                               timeout=60, env={k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")})
 
-    for args, message in [(["--listen", "nowhere"], "not HOST:PORT"),
+    for args, message in [(["--listen", "nowhere"], "expected HOST:PORT"),
                           (["--listen", "127.0.0.1:1", "x.rec", "--save", "a.rrd"], "not both"),
-                          (["--listen", "127.0.0.1:0"], "no display"),
+                          (["--listen", f"127.0.0.1:{free_port_udp()}"], "no display"),
                           (["x.rec", "--save", "a.rrd"], "--rig"),
                           (["--listen", "256.1.1.1:9000", "--save", str(tmp_path / "a.rrd")], "--listen 256.1.1.1:9000")]:
         done = view(*args)
