@@ -15,5 +15,8 @@ export LSAN_OPTIONS="suppressions=$PWD/tests/sanitizers/lsan.supp"
 export ASAN_OPTIONS="detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1:quarantine_size_mb=8"
 export UBSAN_OPTIONS="print_stacktrace=1"
 ctest --test-dir build/asan --output-on-failure -j "$jobs"
-MVMOCAP_SERVER="$PWD/build/asan/mvmocap-server" .venv/bin/python -m pytest -q \
+# The brief soak is a timing test (every frame fused in its instant under a 100k/s flood on two
+# cores): it runs against the regular build in the main test run; here the other hostile-traffic
+# tests take the sanitized server through the same paths.
+MVMOCAP_SERVER="$PWD/build/asan/mvmocap-server" .venv/bin/python -m pytest -q -k "not soak" \
   tests/python/test_server_e2e.py tests/python/test_hardening.py tests/python/test_demo.py tests/python/test_cli.py
