@@ -3,8 +3,9 @@
 Each scene is mvmocap.demo's pipeline without the server: a bundled CMU clip (walking or hopping),
 K virtual Kinect v2 sensors on an arc in front of the person, a table hiding the legs from the
 middle one, the profile from the standing start, calibration from skeletons. Prints per scene the
-MPJPE of state / bone_length / physical / robust, their ratios to state, and physical's leg bone
-error.
+MPJPE of state / bone_length / physical / robust, their ratios to state, physical's leg bone error
+and, beside it, the ground truth's own leg bone error against the same profile: the profile is measured
+by one (biased) sensor, so no fusion can be expected to come closer to it than the truth does.
 
 Run: .venv/bin/python bench/scenes.py [--seeds 0,1]
 Targets: physical MPJPE <= 0.75 x state; robust <= 0.5 x state; physical leg bone error <= 10 mm;
@@ -33,12 +34,12 @@ def main() -> int:
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     model = mm.kinect_v2()
-    print(f"MPJPE in mm (mean over seeds {seeds}); ratios to state; physical's leg bone error")
-    print(f"{'scene':<18}" + "".join(f"{m:>13}" for m in METHODS) + f"{'phys/state':>12}{'robust/state':>14}"
-          f"{'phys leg mm':>13}")
+    print(f"MPJPE in mm (mean over seeds {seeds}); ratios to state; leg bone error against the profile in mm")
+    print(f"{'scene':<18}" + "".join(f"{m:>13}" for m in METHODS) + f"{'bone/state':>12}{'phys/state':>12}"
+          f"{'robust/state':>14}{'phys leg':>10}{'truth leg':>11}")
     for name, clip, k in SCENES:
         mpjpe = {m: [] for m in METHODS}
-        leg = []
+        leg, truth_leg = [], []
         for seed in seeds:
             truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), k, seed)
             profile, poses, _, truth_world = demo.profile_and_calibration(truth, outputs, model)
@@ -48,9 +49,11 @@ def main() -> int:
             for m in METHODS:
                 mpjpe[m].append(rows[m]["mpjpe_mm"])
             leg.append(rows["physical"]["leg_bone_error_mm"])
+            truth_leg.append(evaluate.bone_error_mm(truth_world, model, profile, evaluate.LEG_BONES))
         mean = {m: float(np.mean(v)) for m, v in mpjpe.items()}
         print(f"{name:<18}" + "".join(f"{mean[m]:>13.1f}" for m in METHODS) +
-              f"{mean['physical'] / mean['state']:>12.2f}{mean['robust'] / mean['state']:>14.2f}{np.mean(leg):>13.1f}")
+              "".join(f"{mean[m] / mean['state']:>12.2f}" for m in ("bone_length", "physical")) +
+              f"{mean['robust'] / mean['state']:>14.2f}{np.mean(leg):>10.1f}{np.mean(truth_leg):>11.1f}")
     return 0
 
 

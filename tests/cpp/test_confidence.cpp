@@ -83,12 +83,43 @@ TEST(Confidence, RangeOfMotionTermInsideAndPastTheBounds) {
   c.range_of_motion_term(test::standing(m, -30.0).data(), s.data(), out.data());
   EXPECT_NEAR(out[knee], 1.0 / (1.0 + 4.0), 1e-9);  // 20 deg past -10: 1/(1+(20/10)^2)
   EXPECT_NEAR(out[ankle], out[knee], 1e-12);          // propagated down the chain
-  EXPECT_DOUBLE_EQ(out[hip], 1.0);
+  EXPECT_NEAR(out[hip], out[knee], 1e-12);            // from the hip, where the angle's joints begin (both legs bend)
+  EXPECT_DOUBLE_EQ(out[m.index("SpineBase")], 1.0);
   ConfidenceOptions steep;
   steep.rom_scale_below_deg = 5.0;
   ConfidenceModel c2(m, test::exact_profile(m), steep);
   c2.range_of_motion_term(test::standing(m, -30.0).data(), s.data(), out.data());
   EXPECT_NEAR(out[knee], 1.0 / (1.0 + 16.0), 1e-9);  // the lower bound has its own constant
+}
+
+// What a Kinect reports of a person seen from behind: left and right swapped, which reverses the
+// body frames, so that limbs bend the other way round: feet point backwards, elbows bend back.
+TEST(Confidence, FeetPointingBackAndElbowsBentBackLoseTheirLimbs) {
+  const SkeletonModel m = kinect_v2();
+  ConfidenceModel c(m, test::exact_profile(m), {});
+  std::vector<std::uint8_t> s(25, 2);
+  std::vector<double> out(25);
+  std::vector<double> p = test::standing(m);
+  c.range_of_motion_term(p.data(), s.data(), out.data());
+  for (int j = 0; j < 25; ++j) EXPECT_DOUBLE_EQ(out[j], 1.0) << m.joint_names()[j];
+  const int knee = m.index("KneeRight"), ankle = m.index("AnkleRight"), foot = m.index("FootRight");
+  p[3 * foot + 2] = p[3 * ankle + 2] + 0.10;  // the right foot points backwards (+Z): the ankle bent -63 deg
+  c.range_of_motion_term(p.data(), s.data(), out.data());
+  const double past = (30.0 + 63.43) / 10.0;  // past the ankle's lower bound of 30 deg
+  EXPECT_NEAR(out[foot], 1.0 / (1.0 + past * past), 1e-3);
+  EXPECT_NEAR(out[ankle], out[foot], 1e-12);
+  EXPECT_NEAR(out[knee], out[foot], 1e-12);  // the angle's joints begin at the knee
+  EXPECT_DOUBLE_EQ(out[m.index("HipRight")], 1.0);
+  p = test::standing(m);
+  const int shoulder = m.index("ShoulderLeft"), wrist = m.index("WristLeft");
+  p[3 * wrist + 2] += 0.25;  // the left forearm bent backwards (+Z) at the elbow, by 45 deg
+  c.range_of_motion_term(p.data(), s.data(), out.data());
+  EXPECT_NEAR(out[shoulder], 1.0 / (1.0 + 3.5 * 3.5), 0.01);  // 35 deg past -10
+  EXPECT_NEAR(out[m.index("HandLeft")], out[shoulder], 1e-12);
+  EXPECT_DOUBLE_EQ(out[m.index("ShoulderRight")], 1.0);
+  p[3 * wrist + 2] -= 0.50;  // now forwards: an ordinary flexion
+  c.range_of_motion_term(p.data(), s.data(), out.data());
+  EXPECT_DOUBLE_EQ(out[shoulder], 1.0);
 }
 
 TEST(Confidence, BadOptionsAreRejected) {

@@ -103,7 +103,8 @@ TEST(Fusion, KneeBentTheImpossibleWayLosesWeightUnderPhysical) {
   EXPECT_NEAR(b.weights[25 + ankle], 0.5, 1e-12);
   EXPECT_LT(p.weights[25 + ankle], 0.2);
   EXPECT_LT(p.weights[25 + knee], 0.2);
-  EXPECT_NEAR(p.weights[25 + m.index("HipRight")], 0.5, 1e-12);
+  EXPECT_LT(p.weights[25 + m.index("HipRight")], 0.2);  // the knee's angle begins at the hip
+  EXPECT_NEAR(p.weights[25 + m.index("SpineBase")], 0.5, 1e-12);
 }
 
 TEST(Fusion, BestViewTakesEachJointFromTheFacedSensor) {

@@ -33,10 +33,12 @@ inline std::vector<double> standing(const SkeletonModel& m, double knee_flexion_
     set(right ? "HipRight" : "HipLeft", 0.09 * side, 0.90, 2.5);
     set(right ? "KneeRight" : "KneeLeft", 0.09 * side, 0.47, 2.5);
     // The shank turns about the body's lateral axis; positive flexion puts the ankle behind (+Z).
+    // The foot turns with it (the ankle keeps its angle), pointing forwards (-Z).
     const double a = knee_flexion_deg * 3.14159265358979323846 / 180.0;
-    set(right ? "AnkleRight" : "AnkleLeft", 0.09 * side, 0.47 - 0.40 * std::cos(a), 2.5 + 0.40 * std::sin(a));
-    set(right ? "FootRight" : "FootLeft", 0.09 * side, 0.47 - 0.40 * std::cos(a) - 0.05,
-        2.5 + 0.40 * std::sin(a) - 0.10);
+    const double ay = 0.47 - 0.40 * std::cos(a), az = 2.5 + 0.40 * std::sin(a);
+    set(right ? "AnkleRight" : "AnkleLeft", 0.09 * side, ay, az);
+    set(right ? "FootRight" : "FootLeft", 0.09 * side, ay - 0.05 * std::cos(a) - 0.10 * std::sin(a),
+        az + 0.05 * std::sin(a) - 0.10 * std::cos(a));
   }
   return p;
 }

@@ -2,6 +2,7 @@
 
 import numpy as np
 
+import mvmocap as mm
 from mvmocap import depthsim, sim, synthetic
 
 
@@ -88,3 +89,24 @@ def test_clocks_failures_and_determinism():
         assert np.all(np.diff(o.timestamps_us) > 20_000)  # 30 Hz with jitter, still in order
         assert 0.95 < o.sent.mean() < 1.0  # about 1 % dropped
         assert 0.0 < (o.states == 0).mean() < 0.1
+
+
+def test_the_range_of_motion_sees_a_mirrored_sensor_by_its_feet(model):
+    """A sensor behind the person reports a front-facing skeleton whose feet point backwards: the
+    physical confidence takes its legs (knee to foot) from the sensor in front; state cannot."""
+    truth = standing()
+    front, behind = sensor_at((0.0, 1.0, -2.5), sensor_id=0), sensor_at((0.0, 1.0, 2.5), sensor_id=1)
+    outs = sim.simulate(truth, [front, behind])
+    assert outs[1].mirrored.all() and not outs[0].mirrored.any()
+    world = np.stack([o.sensor.pose.apply(o.positions.reshape(-1, 3)).reshape(o.positions.shape) for o in outs], axis=1)
+    states = np.stack([o.states for o in outs], axis=1)
+    world[states == 0] = 0.0
+    profile = mm.BodyProfile.measure(np.nan_to_num(world[:, 0]), states[:, 0], model, min_frames=10, allow_partial=True)
+    legs = [model.index(f"{j}{side}") for j in ("Knee", "Ankle", "Foot") for side in ("Left", "Right")]
+    state = mm.Fuser(model, profile, method="state").fuse_batch(world, states)
+    physical = mm.Fuser(model, profile, method="physical").fuse_batch(world, states)
+    assert np.allclose(state.weights[:, 1, legs], 0.5)
+    assert np.all(physical.weights[:, 1, legs] < 0.05)
+    error = {name: np.linalg.norm(out.positions[:, legs] - truth[:, legs], axis=-1).mean()
+             for name, out in (("state", state), ("physical", physical))}
+    assert error["physical"] < 0.5 * error["state"]
