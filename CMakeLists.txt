@@ -77,6 +77,15 @@ target_compile_definitions(mvmocap PRIVATE ${PCL_DEFINITIONS})
 # vectorise (nothing here reads errno or floating-point exception flags); -fopenmp-simd: the
 # reductions marked "omp simd" may be reordered (no OpenMP runtime).
 target_compile_options(mvmocap PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -fno-math-errno -fno-trapping-math -fopenmp-simd>)
+# The batch confidence kernels once more for AVX2 (4 skeletons per vector), used where the CPU has
+# it; the rest of the library stays at the baseline instruction set.
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-mavx2 MVMOCAP_COMPILER_HAS_AVX2)
+if(MVMOCAP_COMPILER_HAS_AVX2 AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  target_sources(mvmocap PRIVATE cpp/src/confidence_avx2.cpp)
+  set_source_files_properties(cpp/src/confidence_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
+  set_source_files_properties(cpp/src/confidence.cpp PROPERTIES COMPILE_DEFINITIONS MVMOCAP_HAVE_AVX2)
+endif()
 # GCC 12 misreads Eigen's SSE loads inlined from PCL's templates (-Warray-bounds false positives).
 set_source_files_properties(cpp/src/calibration.cpp PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU>:-Wno-array-bounds>")
 set_target_properties(mvmocap PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})

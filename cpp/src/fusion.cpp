@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 #include <tuple>
+#include <type_traits>
 
 #include "body_frame.hpp"
 
@@ -30,6 +31,43 @@ std::string position_label(int f, int k, int n, bool batch) {
   std::string s = "[";
   if (batch) s += std::to_string(f) + ", ";
   return s + std::to_string(k) + ", " + std::to_string(n) + "]";
+}
+
+// Eq. 2, joint by joint over the sensors (the sums in registers, sensors in order); K: the sensor
+// count when known at compile time (0: k). Branch-free: a joint that is not used (NotTracked, or
+// no weight) adds 0 and its position (maybe NaN) is never read into a sum. given: the raw weights,
+// or (Weigh) the terms, weighted here by sw[state]; used: the weights used, unnormalised;
+// inv_total: 1 / each joint's total weight, 0 where it has none.
+template <int K, bool Weigh>
+void eq2(int k, int n, const double* given, const double* __restrict sw, const std::uint8_t* __restrict states,
+         const double* __restrict positions, double* used, double* __restrict inv_total, const FusedSkeletonView& out) {
+  const int sensors = K > 0 ? K : k;
+  double* __restrict op = out.positions;
+  std::uint8_t* __restrict os = out.states;
+  for (int j = 0; j < n; ++j) {
+    double total = 0.0, x = 0.0, y = 0.0, z = 0.0;
+    std::uint8_t best = 0;
+    for (int s = 0; s < sensors; ++s) {
+      const std::size_t i = static_cast<std::size_t>(s) * n + j;
+      const std::uint8_t sr = states[i];
+      const double wr = Weigh ? given[i] * sw[sr] : given[i];
+      const double px = positions[3 * i], py = positions[3 * i + 1], pz = positions[3 * i + 2];
+      const bool use = (sr != 0) & (wr > 0.0);
+      const double wj = use ? wr : 0.0;
+      used[i] = wj;
+      total += wj;
+      x += wj * (use ? px : 0.0);
+      y += wj * (use ? py : 0.0);
+      z += wj * (use ? pz : 0.0);
+      best = use && sr > best ? sr : best;
+    }
+    const double inv = total > 0.0 ? 1.0 / total : kNaN;  // NaN positions where nobody gives the joint
+    op[3 * j] = x * inv;
+    op[3 * j + 1] = y * inv;
+    op[3 * j + 2] = z * inv;
+    os[j] = total > 0.0 ? best : 0;
+    inv_total[j] = total > 0.0 ? inv : 0.0;
+  }
 }
 
 }  // namespace
@@ -79,7 +117,6 @@ Fuser::Fuser(SkeletonModel model, std::optional<BodyProfile> profile, FusionMeth
   for (const auto& c : options_.sensor_positions)
     if (!c.allFinite()) throw std::invalid_argument("sensor_positions contains NaN or inf");
   const int n = confidence_.model().num_joints();
-  accumulator_.resize(n);
   // Left/right counterparts by name ("HipLeft" <-> "HipRight", "SHOULDER_LEFT" <-> ...).
   const auto& names = confidence_.model().joint_names();
   mirror_.resize(n);
@@ -96,6 +133,7 @@ Fuser::Fuser(SkeletonModel model, std::optional<BodyProfile> profile, FusionMeth
     for (int k = 0; k < n; ++k)
       if (names[k] == other) mirror_[j] = k;
   }
+  inv_total_.resize(n);
   filter_x_.assign(static_cast<std::size_t>(3) * n, 0.0);
   filter_dx_.assign(static_cast<std::size_t>(3) * n, 0.0);
   filter_valid_.assign(n, 0);
@@ -207,7 +245,7 @@ void Fuser::best_view_weights(const SensorSkeletons& in, double* raw) const {
   }
 }
 
-void Fuser::compute_weights(const SensorSkeletons& in, double* raw) {
+void Fuser::compute_weights(const SensorSkeletons& in, double* raw, const double* terms) {
   const SkeletonModel& model = confidence_.model();
   const int k = in.sensors, n = model.num_joints();
   if (method_ == FusionMethod::BestView) {
@@ -228,12 +266,11 @@ void Fuser::compute_weights(const SensorSkeletons& in, double* raw) {
         for (int j = 0; j < n; ++j) w[j] = sw[st[j]];
         break;
       case FusionMethod::BoneLength:
-        confidence_.bone_length_term(p, st, w);
-        for (int j = 0; j < n; ++j) w[j] *= sw[st[j]];
-        break;
       case FusionMethod::Physical:
       case FusionMethod::Robust:
-        confidence_.physical_term(p, st, w);
+        if (terms) std::copy(terms + static_cast<std::size_t>(s) * n, terms + static_cast<std::size_t>(s + 1) * n, w);
+        else if (method_ == FusionMethod::BoneLength) confidence_.bone_length_term(p, st, w);
+        else confidence_.physical_term(p, st, w);
         for (int j = 0; j < n; ++j) w[j] *= sw[st[j]];
         break;
       case FusionMethod::Motion: {
@@ -266,45 +303,33 @@ void Fuser::compute_weights(const SensorSkeletons& in, double* raw) {
   }
 }
 
-void Fuser::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView& out) {
+void Fuser::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView& out, const double* terms) {
   const SensorSkeletons in = method_ == FusionMethod::Robust ? robust_unmirror(given) : given;
   const int k = in.sensors, n = confidence_.model().num_joints();
   const std::size_t kn = static_cast<std::size_t>(k) * n;
   if (raw_weights_.size() < kn) raw_weights_.resize(kn);
   double* raw = raw_weights_.data();
-  compute_weights(in, raw);
+  // Precomputed terms (bone length, physical) are weighted by state inside eq. 2's loop.
+  const bool weigh_terms = terms != nullptr && in.confidence == nullptr;
+  if (!weigh_terms) compute_weights(in, raw, terms);
   if (method_ == FusionMethod::Robust) robust_reject_outliers(in, raw);
-  // Eq. 2, joint by joint over the sensors (the sums in registers, sensors in order). Branch-free;
-  // a joint that is not used (NotTracked, or no weight) adds 0 and its position (maybe NaN) is
-  // never read into a sum. raw: the raw weights in, the weights used out.
-  double* __restrict inv_total = accumulator_.data();  // 1 / the joint's total weight, 0 where none
-  const std::uint8_t* __restrict states = in.states;
-  const double* __restrict positions = in.positions;
-  double* __restrict op = out.positions;
-  std::uint8_t* __restrict os = out.states;
-  for (int j = 0; j < n; ++j) {
-    double total = 0.0, x = 0.0, y = 0.0, z = 0.0;
-    std::uint8_t best = 0;
-    for (int s = 0; s < k; ++s) {
-      const std::size_t i = static_cast<std::size_t>(s) * n + j;
-      const double wr = raw[i], px = positions[3 * i], py = positions[3 * i + 1], pz = positions[3 * i + 2];
-      const std::uint8_t sr = states[i];
-      const bool use = (sr != 0) & (wr > 0.0);
-      const double wj = use ? wr : 0.0;
-      raw[i] = wj;
-      total += wj;
-      x += wj * (use ? px : 0.0);
-      y += wj * (use ? py : 0.0);
-      z += wj * (use ? pz : 0.0);
-      best = use && sr > best ? sr : best;
+  double* __restrict inv_total = inv_total_.data();
+  const double* sw = weigh_terms ? options_.confidence.state_weights.data() : nullptr;
+  const double* given_weights = weigh_terms ? terms : raw;
+  auto run = [&](auto sensors, auto weigh) {
+    eq2<decltype(sensors)::value, decltype(weigh)::value>(k, n, given_weights, sw, in.states, in.positions, raw,
+                                                          inv_total, out);
+  };
+  auto with_sensors = [&](auto weigh) {
+    switch (k) {
+      case 2: return run(std::integral_constant<int, 2>{}, weigh);
+      case 3: return run(std::integral_constant<int, 3>{}, weigh);
+      case 4: return run(std::integral_constant<int, 4>{}, weigh);
+      default: return run(std::integral_constant<int, 0>{}, weigh);
     }
-    const double inv = total > 0.0 ? 1.0 / total : kNaN;  // NaN positions where nobody gives the joint
-    inv_total[j] = total > 0.0 ? inv : 0.0;
-    op[3 * j] = x * inv;
-    op[3 * j + 1] = y * inv;
-    op[3 * j + 2] = z * inv;
-    os[j] = total > 0.0 ? best : 0;
-  }
+  };
+  if (weigh_terms) with_sensors(std::true_type{});
+  else with_sensors(std::false_type{});
   if (out.weights)
     for (int s = 0; s < k; ++s) {
       const double* __restrict w = raw + static_cast<std::size_t>(s) * n;
@@ -504,6 +529,19 @@ void Fuser::fuse_batch(const SensorSkeletons& frames, int num_frames, const Fuse
       block.states = frames.states + in_stride * first;
       if (frames.confidence) block.confidence = frames.confidence + in_stride * first;
       validate(block, count, first);
+      // Bone-length and physical terms depend on the frame alone: the block's at once, vectorised
+      // across frames, sensor by sensor.
+      const bool batch_terms = method_ == FusionMethod::BoneLength || method_ == FusionMethod::Physical;
+      if (batch_terms) {
+        block_terms_.resize(in_stride * count);
+        for (int s = 0; s < k; ++s) {
+          const std::size_t at = static_cast<std::size_t>(s) * n;
+          if (method_ == FusionMethod::BoneLength)
+            confidence_.bone_length_terms(count, in_stride, block.positions + 3 * at, block.states + at, block_terms_.data() + at);
+          else
+            confidence_.physical_terms(count, in_stride, block.positions + 3 * at, block.states + at, block_terms_.data() + at);
+        }
+      }
       for (int f = first; f < first + count; ++f) {
         SensorSkeletons one = frames;
         one.positions = frames.positions + 3 * in_stride * f;
@@ -514,7 +552,7 @@ void Fuser::fuse_batch(const SensorSkeletons& frames, int num_frames, const Fuse
         o.states = output.states + static_cast<std::size_t>(n) * f;
         o.weights = output.weights ? output.weights + in_stride * f : nullptr;
         o.confidence = output.confidence ? output.confidence + static_cast<std::size_t>(n) * f : nullptr;
-        fuse_unchecked(one, o);
+        fuse_unchecked(one, o, batch_terms ? block_terms_.data() + in_stride * (f - first) : nullptr);
       }
     }
   } catch (...) {

@@ -6,6 +6,11 @@ foreach(area skeleton geometry profile confidence fusion protocol recording serv
   target_link_libraries(test_${area} PRIVATE mvmocap GTest::gtest_main)
   gtest_discover_tests(test_${area} DISCOVERY_TIMEOUT 30)
 endforeach()
+# The batch kernels once more on the baseline instruction set (where AVX2 is there, it is the default).
+foreach(area confidence fusion)
+  gtest_discover_tests(test_${area} TEST_SUFFIX .baseline_simd PROPERTIES ENVIRONMENT MVMOCAP_SIMD=baseline
+                       DISCOVERY_TIMEOUT 30)
+endforeach()
 target_compile_definitions(test_skeleton PRIVATE MVMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(test_calibration PRIVATE MVMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

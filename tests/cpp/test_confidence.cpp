@@ -131,3 +131,38 @@ TEST(Confidence, BadOptionsAreRejected) {
   EXPECT_THROW(o.validate(), std::invalid_argument);
   EXPECT_THROW(ConfidenceModel(kinect_v2(), BodyProfile(azure_kinect()), {}), std::invalid_argument);
 }
+
+TEST(Confidence, ManySkeletonsAtOnceEqualOneByOne) {
+  // The batch kernels (vectorised across skeletons; run again with MVMOCAP_SIMD=baseline by
+  // ctest) against the one-skeleton calls, on messy views of 3 sensors, with every kernel.
+  const SkeletonModel m = kinect_v2();
+  const int frames = 23, sensors = 3, n = 25;  // 23: not a multiple of any vector width
+  const test::MessyViews v = test::messy_views(m, frames, sensors, 7);
+  for (Kernel kernel : {Kernel::Inverse, Kernel::Cauchy, Kernel::Gaussian}) {
+    ConfidenceOptions o;
+    o.bone_kernel = o.rom_kernel = kernel;
+    const ConfidenceModel c(m, test::exact_profile(m), o);
+    for (bool physical : {false, true}) {
+      std::vector<double> batch(v.states.size(), -1.0), one(n);
+      int penalised = 0;
+      for (int s = 0; s < sensors; ++s) {
+        const std::size_t at = static_cast<std::size_t>(s) * n, stride = static_cast<std::size_t>(sensors) * n;
+        if (physical) c.physical_terms(frames, stride, v.positions.data() + 3 * at, v.states.data() + at, batch.data() + at);
+        else c.bone_length_terms(frames, stride, v.positions.data() + 3 * at, v.states.data() + at, batch.data() + at);
+      }
+      for (int i = 0; i < frames * sensors; ++i) {
+        const double* p = v.positions.data() + 3 * static_cast<std::size_t>(i) * n;
+        const std::uint8_t* st = v.states.data() + static_cast<std::size_t>(i) * n;
+        if (physical) c.physical_term(p, st, one.data());
+        else c.bone_length_term(p, st, one.data());
+        for (int j = 0; j < n; ++j) {
+          ASSERT_TRUE(test::same(batch[static_cast<std::size_t>(i) * n + j], one[j]))
+              << "skeleton " << i << " joint " << m.joint_names()[j] << ": " << batch[static_cast<std::size_t>(i) * n + j]
+              << " vs " << one[j];
+          penalised += one[j] < 0.5;
+        }
+      }
+      EXPECT_GT(penalised, frames * sensors);  // the views are messy enough to be weighed down
+    }
+  }
+}

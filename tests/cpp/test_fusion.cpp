@@ -169,6 +169,26 @@ TEST(Fusion, BatchEqualsFrameByFrame) {
   }
 }
 
+TEST(Fusion, BatchEqualsFrameByFrameOnMessyViews) {
+  // Bone length and physical fuse a batch with terms computed across frames at once.
+  const SkeletonModel m = kinect_v2();
+  const int frames = 70, sensors = 3;  // 70: more than one validation block, not a multiple of a vector
+  const test::MessyViews v = test::messy_views(m, frames, sensors, 11);
+  for (FusionMethod method : {FusionMethod::BoneLength, FusionMethod::Physical}) {
+    Fuser batch(m, test::exact_profile(m), method), single(m, test::exact_profile(m), method);
+    std::vector<double> bp(frames * 75), bw(frames * 75), bc(frames * 25);
+    std::vector<std::uint8_t> bs(frames * 25);
+    batch.fuse_batch({v.positions.data(), v.states.data(), nullptr, sensors}, frames, {bp.data(), bs.data(), bw.data(), bc.data()});
+    for (int f = 0; f < frames; ++f) {
+      const FusedSkeleton one = single.fuse({v.positions.data() + f * 225, v.states.data() + f * 75, nullptr, sensors});
+      for (int i = 0; i < 75; ++i) ASSERT_TRUE(test::same(bp[f * 75 + i], one.positions[i])) << "frame " << f;
+      for (int i = 0; i < 75; ++i) ASSERT_EQ(bw[f * 75 + i], one.weights[i]) << "frame " << f;
+      for (int i = 0; i < 25; ++i) ASSERT_EQ(bs[f * 25 + i], one.states[i]) << "frame " << f;
+      for (int i = 0; i < 25; ++i) ASSERT_EQ(bc[f * 25 + i], one.confidence[i]) << "frame " << f;
+    }
+  }
+}
+
 TEST(Fusion, InvalidInputIsRejectedWithContext) {
   const SkeletonModel m = kinect_v2();
   Views v;

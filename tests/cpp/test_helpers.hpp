@@ -5,6 +5,9 @@
 
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <limits>
+#include <random>
 #include <vector>
 
 namespace mvmocap::test {
@@ -52,5 +55,37 @@ inline BodyProfile exact_profile(const SkeletonModel& m) {
                                std::pow(p[3 * child + 2] - p[3 * parent + 2], 2));
   return BodyProfile(m, lengths);
 }
+
+/// F frames x K sensors of messy views of standing() (F x K x N x 3, F x K x N): knees bent
+/// either way (past the range of motion too), 4 cm noise, bones stretched, joints Inferred or
+/// NotTracked (their positions NaN), and skeletons without their torso frames.
+struct MessyViews {
+  std::vector<double> positions;
+  std::vector<std::uint8_t> states;
+};
+inline MessyViews messy_views(const SkeletonModel& m, int frames, int sensors, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> knee(-60.0, 170.0), unit(0.0, 1.0);
+  std::normal_distribution<double> noise(0.0, 0.04);
+  MessyViews v;
+  const int n = m.num_joints();
+  for (int i = 0; i < frames * sensors; ++i) {
+    std::vector<double> p = standing(m, knee(rng));
+    for (double& x : p) x += noise(rng);
+    const bool headless = unit(rng) < 0.1;  // no spine: the torso frames are invalid
+    for (int j = 0; j < n; ++j) {
+      const double r = unit(rng);
+      std::uint8_t s = r < 0.1 ? 0 : r < 0.3 ? 1 : 2;
+      if (headless && (m.joint_names()[j] == "SpineShoulder" || m.joint_names()[j] == "SpineMid")) s = 0;
+      if (s == 0) p[3 * j] = p[3 * j + 1] = p[3 * j + 2] = std::numeric_limits<double>::quiet_NaN();
+      v.states.push_back(s);
+    }
+    v.positions.insert(v.positions.end(), p.begin(), p.end());
+  }
+  return v;
+}
+
+/// Equal, or both NaN.
+inline bool same(double a, double b) { return a == b || (std::isnan(a) && std::isnan(b)); }
 
 }  // namespace mvmocap::test

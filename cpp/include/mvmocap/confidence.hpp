@@ -2,6 +2,7 @@
 // Per-sensor, per-joint confidence terms (paper section 3.3, as docs/method.md reads it):
 // tracking state x bone length (propagated down the chain) x range of motion (likewise).
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <string_view>
@@ -41,6 +42,34 @@ void joint_angles(const SkeletonModel& model, const double* positions, const std
 /// g(error) for a kernel and scale.
 double kernel_value(Kernel kernel, double error, double scale);
 
+namespace detail {
+/// Not an API: the model, profile and options flattened for the hot loops (src/confidence_kernels.hpp).
+struct ConfidencePlan {
+  /// Angles whose range is not the full circle, grouped by the geometry they measure (a joint's
+  /// flexion and abduction share one segment: it is computed once).
+  struct AngleGroup {
+    int kind = 0, a = -1, b = -1, c = -1, frame = -1;
+    int first = 0, last = 0;  ///< its angles: angles[first, last)
+  };
+  struct Angle {  ///< the axis and sign it is read with, its range [lo, hi] in radians and the bounds' directions
+    int index = -1, joint = -1, axis = 0;
+    double sign = 1.0;
+    double lo = 0.0, hi = 0.0, lo_x = 1.0, lo_y = 0.0, hi_x = 1.0, hi_y = 0.0;
+    bool short_arc = true;
+  };
+  struct Link {  ///< a bone, parent -> joint, with its measured length (0: none)
+    int joint = -1, parent = -1;
+    double expected = 0.0;
+  };
+  int num_joints = 0;
+  std::vector<BodyFrameDef> frames;
+  std::vector<AngleGroup> groups;
+  std::vector<Angle> angles;
+  std::vector<Link> links;  ///< topological order
+  ConfidenceOptions options;
+};
+}  // namespace detail
+
 /// Computes the three terms for one skeleton (positions N x 3, states N). Terms are in [0, 1]; without a profile the bone-length term is 1 and the ranges of
 /// motion are the model's defaults.
 class ConfidenceModel {
@@ -56,6 +85,14 @@ class ConfidenceModel {
   void range_of_motion_term(const double* positions, const std::uint8_t* states, double* out) const;
   /// bone_length_term x range_of_motion_term, in one pass.
   void physical_term(const double* positions, const std::uint8_t* states, double* out) const;
+  /// The same terms for `count` skeletons at once, vectorised across them: skeleton i's joints
+  /// begin at joint i * stride of positions (x 3 doubles), states and out. (In F x K x N arrays,
+  /// one sensor's skeletons in consecutive frames are K x N joints apart.) Equal to the
+  /// one-skeleton calls.
+  void bone_length_terms(int count, std::size_t stride, const double* positions, const std::uint8_t* states,
+                         double* out) const;
+  void physical_terms(int count, std::size_t stride, const double* positions, const std::uint8_t* states,
+                      double* out) const;
 
   const SkeletonModel& model() const { return model_; }
   const std::optional<BodyProfile>& profile() const { return profile_; }
@@ -65,25 +102,9 @@ class ConfidenceModel {
   SkeletonModel model_;
   std::optional<BodyProfile> profile_;
   ConfidenceOptions options_;
-  // Flat plans for the hot loops. An angle whose range is not the full circle: its definition
-  // (JointAngleDef without the name) and its range [lo, hi] in radians with the bounds' directions.
-  struct Angle {
-    int joint = -1, kind = 0, a = -1, b = -1, c = -1, frame = -1, axis = 0;
-    double sign = 1.0;
-    double lo = 0.0, hi = 0.0, lo_x = 1.0, lo_y = 0.0, hi_x = 1.0, hi_y = 0.0;
-    bool short_arc = true;
-  };
-  struct Link {  // a bone, parent -> joint, with its measured length (0: none)
-    int joint = -1, parent = -1;
-    double expected = 0.0;
-  };
-  std::vector<Angle> angles_;
-  std::vector<Link> links_;  // topological order
-  template <Kernel K, bool Bones>
-  void chain(const double* positions, const std::uint8_t* states, double* out) const;
-  template <bool Bones>
-  void chain(const double* positions, const std::uint8_t* states, double* out) const;
-  void multiply_rom_terms(const double* positions, const std::uint8_t* states, double* out) const;
+  detail::ConfidencePlan plan_;
+  void batch_terms(bool rom, int count, std::size_t stride, const double* positions, const std::uint8_t* states,
+                   double* out) const;
 };
 
 }  // namespace mvmocap

@@ -102,8 +102,9 @@ class Fuser {
  private:
   // first_frame: the batch index of the input's first frame for messages, -1 for a single frame.
   void validate(const SensorSkeletons& input, int num_frames, int first_frame) const;
-  void fuse_unchecked(const SensorSkeletons& input, const FusedSkeletonView& output);
-  void compute_weights(const SensorSkeletons& input, double* raw_weights);
+  // terms: null, or the frame's bone-length or physical terms (K x N) computed beforehand.
+  void fuse_unchecked(const SensorSkeletons& input, const FusedSkeletonView& output, const double* terms = nullptr);
+  void compute_weights(const SensorSkeletons& input, double* raw_weights, const double* terms);
   void best_view_weights(const SensorSkeletons& input, double* raw_weights) const;
   SensorSkeletons robust_unmirror(const SensorSkeletons& input);
   void robust_reject_outliers(const SensorSkeletons& input, double* raw_weights) const;
@@ -112,7 +113,8 @@ class Fuser {
   FusionMethod method_;
   FuserOptions options_;
   ConfidenceModel confidence_;
-  std::vector<double> raw_weights_, accumulator_;  // accumulator_: 1 / each joint's total weight
+  std::vector<double> raw_weights_, inv_total_;  // inv_total_: 1 / each joint's total weight
+  std::vector<double> block_terms_;                // fuse_batch: a block's terms, F x K x N
   std::vector<double> previous_positions_;   // Motion: K x N x 3 of the last frame
   std::vector<int> mirror_;                  // joint -> its left/right counterpart (itself on the midline)
   std::vector<double> robust_positions_;     // Robust: the input with mirrored sensors swapped back
