@@ -17,9 +17,9 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 inline double kernel_of(Kernel kernel, double x) {
   switch (kernel) {
-    case Kernel::Inverse: return 1.0 / (1.0 + x);
-    case Kernel::Cauchy: return 1.0 / (1.0 + x * x);
-    case Kernel::Gaussian: return std::exp(-x * x);
+    case Kernel::Inverse: return kernel_t<Kernel::Inverse>(x);
+    case Kernel::Cauchy: return kernel_t<Kernel::Cauchy>(x);
+    case Kernel::Gaussian: return kernel_t<Kernel::Gaussian>(x);
   }
   return 1.0;
 }
@@ -130,10 +130,10 @@ void joint_angles(const SkeletonModel& model, const double* positions, const std
 
 ConfidenceModel::ConfidenceModel(SkeletonModel model, std::optional<BodyProfile> profile,
                                  const ConfidenceOptions& options)
-    : model_(std::move(model)), profile_(std::move(profile)), options_(options) {
-  options_.validate();
+    : model_(std::move(model)), profile_(std::move(profile)) {
+  options.validate();
   plan_ = plan_of(model_);
-  plan_.options = options_;
+  plan_.options = options;
   if (profile_ && (profile_->model().name() != model_.name() || profile_->model().num_joints() != model_.num_joints()))
     throw std::invalid_argument("profile: it is for skeleton model '" + profile_->model().name() +
                                 "', the fusion uses '" + model_.name() + "'");
@@ -171,7 +171,7 @@ void ConfidenceModel::batch_terms(bool rom, int count, std::size_t stride, const
 }
 
 void ConfidenceModel::state_term(const std::uint8_t* states, double* out) const {
-  for (int j = 0; j < model_.num_joints(); ++j) out[j] = options_.state_weights[states[j]];
+  for (int j = 0; j < model_.num_joints(); ++j) out[j] = plan_.options.state_weights[states[j]];
 }
 
 void ConfidenceModel::bone_length_term(const double* p, const std::uint8_t* s, double* out) const {

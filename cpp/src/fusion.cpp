@@ -7,7 +7,6 @@
 #include <stdexcept>
 #include <string>
 #include <tuple>
-#include <type_traits>
 
 #include "body_frame.hpp"
 
@@ -67,6 +66,17 @@ void eq2(int k, int n, const double* given, const double* __restrict sw, const s
     op[3 * j + 2] = z * inv;
     os[j] = total > 0.0 ? best : 0;
     inv_total[j] = total > 0.0 ? inv : 0.0;
+  }
+}
+
+// eq2 for k sensors, unrolled for 2-4.
+template <bool Weigh>
+auto eq2_for(int k) {
+  switch (k) {
+    case 2: return &eq2<2, Weigh>;
+    case 3: return &eq2<3, Weigh>;
+    case 4: return &eq2<4, Weigh>;
+    default: return &eq2<0, Weigh>;
   }
 }
 
@@ -316,20 +326,8 @@ void Fuser::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView
   double* __restrict inv_total = inv_total_.data();
   const double* sw = weigh_terms ? options_.confidence.state_weights.data() : nullptr;
   const double* given_weights = weigh_terms ? terms : raw;
-  auto run = [&](auto sensors, auto weigh) {
-    eq2<decltype(sensors)::value, decltype(weigh)::value>(k, n, given_weights, sw, in.states, in.positions, raw,
-                                                          inv_total, out);
-  };
-  auto with_sensors = [&](auto weigh) {
-    switch (k) {
-      case 2: return run(std::integral_constant<int, 2>{}, weigh);
-      case 3: return run(std::integral_constant<int, 3>{}, weigh);
-      case 4: return run(std::integral_constant<int, 4>{}, weigh);
-      default: return run(std::integral_constant<int, 0>{}, weigh);
-    }
-  };
-  if (weigh_terms) with_sensors(std::true_type{});
-  else with_sensors(std::false_type{});
+  const auto fuse = weigh_terms ? eq2_for<true>(k) : eq2_for<false>(k);
+  fuse(k, n, given_weights, sw, in.states, in.positions, raw, inv_total, out);
   if (out.weights)
     for (int s = 0; s < k; ++s) {
       const double* __restrict w = raw + static_cast<std::size_t>(s) * n;

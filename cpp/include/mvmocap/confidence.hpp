@@ -96,12 +96,11 @@ class ConfidenceModel {
 
   const SkeletonModel& model() const { return model_; }
   const std::optional<BodyProfile>& profile() const { return profile_; }
-  const ConfidenceOptions& options() const { return options_; }
+  const ConfidenceOptions& options() const { return plan_.options; }
 
  private:
   SkeletonModel model_;
   std::optional<BodyProfile> profile_;
-  ConfidenceOptions options_;
   detail::ConfidencePlan plan_;
   void batch_terms(bool rom, int count, std::size_t stride, const double* positions, const std::uint8_t* states,
                    double* out) const;
