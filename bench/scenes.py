@@ -2,12 +2,15 @@
 
 Each scene is mvmocap.demo's pipeline without the server: a bundled CMU clip (walking or hopping),
 K virtual Kinect v2 sensors on an arc in front of the person, a table hiding the legs from the
-middle one, the profile from the standing start, calibration from skeletons. Prints per scene the
-MPJPE of state / bone_length / physical / robust, their ratios to state, physical's leg bone error
-and, beside it, the ground truth's own leg bone error against the same profile: the profile is measured
-by one (biased) sensor, so no fusion can be expected to come closer to it than the truth does.
+middle one, the profile from the standing start, calibration from skeletons. A scene is run with
+several seeds (the sensors' noise, biases, dropped frames and clocks); the table shows per scene the
+mean MPJPE of state / bone_length / physical / robust over the seeds, the ratio of their means to
+state's and, in brackets, the worst seed's ratio; physical's leg bone error against the profile, in
+all frames and in the frames in which no sensor tracks the person mirrored; and, beside it, the
+ground truth's own leg bone error against the same profile: the profile is measured by one (biased)
+sensor, so no fusion that comes close to the truth can be expected to come closer to it than that.
 
-Run: .venv/bin/python bench/scenes.py [--seeds 0,1]
+Run: .venv/bin/python bench/scenes.py [--seeds 10]
 Targets: physical MPJPE <= 0.75 x state; robust <= 0.5 x state; physical leg bone error <= 10 mm;
 bone_length and physical never worse than state by more than 2 %.
 """
@@ -28,32 +31,41 @@ SCENES = [("walk, 3 sensors", "cmu_131_01", 3), ("hop, 3 sensors", "cmu_131_03",
 METHODS = ["state", "bone_length", "physical", "robust"]
 
 
+def run_scene(clip: str, sensors: int, seed: int, model) -> dict:
+    """MPJPE per method, physical's leg bone error (all frames, frames without a mirrored sensor) and
+    the truth's, for one scene and seed."""
+    truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), sensors, seed)
+    profile, poses, _, truth_world = demo.profile_and_calibration(truth, outputs, model)
+    world, states, positions = demo.calibrated_inputs(outputs, poses)
+    fused: dict = {}
+    rows = evaluate.compare_methods(world, states, model, profile, truth_world, methods=METHODS,
+                                    sensor_positions=positions, single_sensors=False, fused=fused)
+    unmirrored = ~np.any([o.mirrored & o.sent for o in outputs], axis=0)
+    return {"mpjpe": {m: rows[m]["mpjpe_mm"] for m in METHODS},
+            "leg": rows["physical"]["leg_bone_error_mm"],
+            "leg_unmirrored": evaluate.bone_error_mm(fused["physical"][unmirrored], model, profile, evaluate.LEG_BONES),
+            "truth_leg": evaluate.bone_error_mm(truth_world, model, profile, evaluate.LEG_BONES)}
+
+
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="Example: .venv/bin/python bench/scenes.py")
-    parser.add_argument("--seeds", default="0,1", help="comma-separated seeds; the table shows their mean")
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="Example: .venv/bin/python bench/scenes.py --seeds 4")
+    parser.add_argument("--seeds", type=int, default=10, help="run each scene with seeds 0 .. N-1 (default 10)")
     args = parser.parse_args()
-    seeds = [int(s) for s in args.seeds.split(",")]
+    if args.seeds < 1:
+        parser.error("--seeds: at least 1")
     model = mm.kinect_v2()
-    print(f"MPJPE in mm (mean over seeds {seeds}); ratios to state; leg bone error against the profile in mm")
-    print(f"{'scene':<18}" + "".join(f"{m:>13}" for m in METHODS) + f"{'bone/state':>12}{'phys/state':>12}"
-          f"{'robust/state':>14}{'phys leg':>10}{'truth leg':>11}")
+    print(f"MPJPE in mm, mean over seeds 0-{args.seeds - 1}; ratio of the means to state (worst seed's ratio);"
+          " leg bone error against the profile in mm")
+    print(f"{'scene':<17}" + "".join(f"{m:>12}" for m in METHODS) + f"{'bone/state':>15}{'phys/state':>15}"
+          f"{'robust/state':>15}{'phys leg':>10}{'unmirrored':>12}{'truth leg':>11}")
     for name, clip, k in SCENES:
-        mpjpe = {m: [] for m in METHODS}
-        leg, truth_leg = [], []
-        for seed in seeds:
-            truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), k, seed)
-            profile, poses, _, truth_world = demo.profile_and_calibration(truth, outputs, model)
-            world, states, positions = demo.calibrated_inputs(outputs, poses)
-            rows = evaluate.compare_methods(world, states, model, profile, truth_world, methods=METHODS,
-                                            sensor_positions=positions, single_sensors=False)
-            for m in METHODS:
-                mpjpe[m].append(rows[m]["mpjpe_mm"])
-            leg.append(rows["physical"]["leg_bone_error_mm"])
-            truth_leg.append(evaluate.bone_error_mm(truth_world, model, profile, evaluate.LEG_BONES))
-        mean = {m: float(np.mean(v)) for m, v in mpjpe.items()}
-        print(f"{name:<18}" + "".join(f"{mean[m]:>13.1f}" for m in METHODS) +
-              "".join(f"{mean[m] / mean['state']:>12.2f}" for m in ("bone_length", "physical")) +
-              f"{mean['robust'] / mean['state']:>14.2f}{np.mean(leg):>10.1f}{np.mean(truth_leg):>11.1f}")
+        runs = [run_scene(clip, k, seed, model) for seed in range(args.seeds)]
+        mpjpe = {m: np.array([r["mpjpe"][m] for r in runs]) for m in METHODS}
+        ratios = "".join(f"{mpjpe[m].mean() / mpjpe['state'].mean():>8.2f} ({np.max(mpjpe[m] / mpjpe['state']):.2f})"
+                         for m in ("bone_length", "physical", "robust"))
+        legs = [np.mean([r[key] for r in runs]) for key in ("leg", "leg_unmirrored", "truth_leg")]
+        print(f"{name:<17}" + "".join(f"{mpjpe[m].mean():>12.1f}" for m in METHODS) + ratios +
+              f"{legs[0]:>10.1f}{legs[1]:>12.1f}{legs[2]:>11.1f}")
     return 0
 
 

@@ -75,7 +75,7 @@ state_weights : weights of NotTracked, Inferred, Tracked (default 0, 0.3, 0.7).
 bone_kernel, bone_scale : g(|l_pre - l|), 'cauchy' with 0.03 m by default.
 rom_kernel, rom_scale_below_deg, rom_scale_above_deg : range-of-motion term past each bound.
 motion_scale : 'motion' only: metres per frame of the displacement kernel.
-sensor_positions : (K, 3) world-frame sensor positions; required by 'best_view' and 'robust'.
+sensor_positions : (K, 3) world-frame sensor positions; required by 'best_view'.
 outlier_distance : 'robust': with 3+ estimates of a joint, one no other comes within this (m) of is rejected.
 filter_min_cutoff_hz, filter_beta, frame_rate_hz : 'robust': its causal One Euro filter.
 )doc")

@@ -182,6 +182,18 @@ void ConfidenceModel::range_of_motion_term(const double* p, const std::uint8_t* 
   one_skeleton_terms(plan_, false, true, p, s, out);
 }
 
+void ConfidenceModel::angle_terms(const double* p, const std::uint8_t* s, double* out) const {
+  std::fill(out, out + model_.angles().size(), 1.0);
+  if (plan_.groups.empty()) return;
+  bool tracked[kMaxJoints];
+  tracked_mask(plan_.num_joints, s, tracked);
+  BodyFrame frames[kMaxFrames];
+  make_frames(plan_.frames, p, tracked, frames);
+  for_each_angle(plan_, p, tracked, frames, [&](const ConfidencePlan::Angle& a, bool defined, double x, double y) {
+    if (defined) out[a.index] = past_bound(plan_, a, x, y);
+  });
+}
+
 void ConfidenceModel::physical_term(const double* p, const std::uint8_t* s, double* out) const {
   one_skeleton_terms(plan_, true, true, p, s, out);
 }

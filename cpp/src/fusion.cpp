@@ -113,7 +113,7 @@ Fuser::Fuser(SkeletonModel model, std::optional<BodyProfile> profile, FusionMeth
                                 "' needs a body profile (pre-measured bone lengths)");
   if (!(std::isfinite(options_.motion_scale) && options_.motion_scale > 0.0))
     throw std::invalid_argument("motion_scale must be finite and > 0");
-  if ((method_ == FusionMethod::BestView || method_ == FusionMethod::Robust) && options_.sensor_positions.empty())
+  if (method_ == FusionMethod::BestView && options_.sensor_positions.empty())
     throw std::invalid_argument(std::string("sensor_positions: method '") + method_name(method_) +
                                 "' needs each sensor's position in the world frame");
   auto positive = [](double v, const char* name) {
@@ -162,8 +162,7 @@ void Fuser::validate(const SensorSkeletons& in, int num_frames, int first_frame)
   if (num_frames < 0) throw std::invalid_argument("number of frames must be >= 0");
   if (in.positions == nullptr || in.states == nullptr) throw std::invalid_argument("positions and states are required");
   const int k = in.sensors, n = confidence_.model().num_joints();
-  if ((method_ == FusionMethod::BestView || method_ == FusionMethod::Robust) &&
-      static_cast<int>(options_.sensor_positions.size()) != k)
+  if (method_ == FusionMethod::BestView && static_cast<int>(options_.sensor_positions.size()) != k)
     throw std::invalid_argument("positions: " + std::to_string(k) + " sensors, but sensor_positions gives " +
                                 std::to_string(options_.sensor_positions.size()));
   if (method_ == FusionMethod::Motion && previous_sensors_ >= 0 && previous_sensors_ != k)
@@ -385,8 +384,7 @@ SensorSkeletons Fuser::robust_unmirror(const SensorSkeletons& in) {
       for (int b = a + 1; b < k; ++b) c += ((full >> a & 1u) == (full >> b & 1u)) ? same[a * k + b] : diff[a * k + b];
     if (c < best_cost) best_cost = c, best = full;
   }
-  // The pattern or its complement: the one whose body keeps facing the way it faced last frame,
-  // or (at the start) the one that swaps fewer sensors.
+  // Swaps the skeletons of the sensors in `mask` in robust_positions_ / robust_states_.
   auto apply = [&](unsigned mask) {
     for (int a = 0; a < k; ++a) {
       if (!(mask >> a & 1u)) continue;
@@ -399,13 +397,26 @@ SensorSkeletons Fuser::robust_unmirror(const SensorSkeletons& in) {
     }
   };
   const unsigned complement = ~best & ((1u << k) - 1u);
-  auto facing = [&](unsigned mask) {
+  // Under a pattern: the mean skeleton's forward direction (from the first body frame), and how
+  // plausible the corrected skeletons are: the sum of their angles' own range-of-motion terms.
+  // Seen mirrored, a body's feet point backwards, its knees bend forwards and it leans back.
+  struct Reading {
+    Eigen::Vector3d forward = Eigen::Vector3d::Zero();
+    double plausibility = 0.0;
+  };
+  std::vector<double> mean(static_cast<std::size_t>(3) * n), angles(model.angles().size());
+  std::vector<std::uint8_t> mean_states(n);
+  auto read = [&](unsigned mask) {
     robust_positions_.assign(in.positions, in.positions + 3 * kn);
     robust_states_.assign(in.states, in.states + kn);
     apply(mask);
-    // The mean skeleton under this pattern, and its forward direction from the first body frame.
-    std::vector<double> mean(static_cast<std::size_t>(3) * n, 0.0);
-    std::vector<std::uint8_t> mean_states(n, 0);
+    Reading r;
+    for (int a = 0; a < k; ++a) {
+      const std::size_t base = static_cast<std::size_t>(a) * n;
+      confidence_.angle_terms(robust_positions_.data() + 3 * base, robust_states_.data() + base, angles.data());
+      for (double t : angles) r.plausibility += t;
+    }
+    std::fill(mean.begin(), mean.end(), 0.0);
     for (int j = 0; j < n; ++j) {
       int count = 0;
       for (int a = 0; a < k; ++a)
@@ -417,17 +428,25 @@ SensorSkeletons Fuser::robust_unmirror(const SensorSkeletons& in) {
         for (int c = 0; c < 3; ++c) mean[3 * j + c] /= count;
       mean_states[j] = count ? 2 : 0;
     }
-    if (model.frames().empty()) return Eigen::Vector3d(Eigen::Vector3d::Zero());
-    const detail::BodyFrame f = detail::make_body_frame(model.frames().front(), mean.data(), mean_states.data());
-    return f.valid ? f.forward() : Eigen::Vector3d(Eigen::Vector3d::Zero());
+    if (!model.frames().empty()) {
+      const detail::BodyFrame f = detail::make_body_frame(model.frames().front(), mean.data(), mean_states.data());
+      if (f.valid) r.forward = f.forward();
+    }
+    return r;
   };
-  const Eigen::Vector3d forward_best = facing(best), forward_other = facing(complement);
+  // The pattern or its complement: the one whose skeletons stay clearly more inside the range of
+  // motion (by at least one angle's worth); failing that, the one whose body keeps facing the way
+  // it faced last frame; at the start, the one that swaps fewer sensors.
+  constexpr double kDecisive = 1.0;
+  const Reading on_best = read(best), on_other = read(complement);
   unsigned chosen = best;
-  if (previous_forward_.squaredNorm() > 0.0)
-    chosen = forward_other.dot(previous_forward_) > forward_best.dot(previous_forward_) ? complement : best;
+  if (std::abs(on_best.plausibility - on_other.plausibility) >= kDecisive)
+    chosen = on_other.plausibility > on_best.plausibility ? complement : best;
+  else if (previous_forward_.squaredNorm() > 0.0)
+    chosen = on_other.forward.dot(previous_forward_) > on_best.forward.dot(previous_forward_) ? complement : best;
   else if (__builtin_popcount(complement) < __builtin_popcount(best))
     chosen = complement;
-  const Eigen::Vector3d forward = chosen == best ? forward_best : forward_other;
+  const Eigen::Vector3d& forward = chosen == best ? on_best.forward : on_other.forward;
   if (forward.squaredNorm() > 0.0) previous_forward_ = forward;
   robust_positions_.assign(in.positions, in.positions + 3 * kn);
   robust_states_.assign(in.states, in.states + kn);

@@ -97,7 +97,7 @@ def cmd_fuse(args) -> int:
     results, fused_out = {}, {}
     for method in methods:
         kwargs = {}
-        if method in ("best_view", "robust"):
+        if method == "best_view":
             if "sensor_positions" not in scene:
                 print(f"skipping {method}: {path.name} has no 'sensor_positions'", file=sys.stderr)
                 continue

@@ -138,7 +138,7 @@ def compare_methods(positions, states, model, profile=None, truth=None, methods=
 
     for method in methods:
         kwargs = {}
-        if method in ("best_view", "robust"):
+        if method == "best_view":
             if sensor_positions is None:
                 continue
             kwargs["sensor_positions"] = sensor_positions

@@ -92,6 +92,22 @@ TEST(Confidence, RangeOfMotionTermInsideAndPastTheBounds) {
   EXPECT_NEAR(out[knee], 1.0 / (1.0 + 16.0), 1e-9);  // the lower bound has its own constant
 }
 
+TEST(Confidence, AngleTermsAreEachAnglesOwnNotPropagated) {
+  const SkeletonModel m = kinect_v2();
+  ConfidenceModel c(m, test::exact_profile(m), {});
+  std::vector<std::uint8_t> s(25, 2);
+  std::vector<double> angles(m.angles().size());
+  c.angle_terms(test::standing(m, -30.0).data(), s.data(), angles.data());  // both knees bent forwards
+  for (std::size_t i = 0; i < angles.size(); ++i) {
+    const std::string& name = m.angles()[i].name;
+    if (name == "knee_right_flexion" || name == "knee_left_flexion") EXPECT_NEAR(angles[i], 1.0 / (1.0 + 4.0), 1e-9) << name;
+    else EXPECT_DOUBLE_EQ(angles[i], 1.0) << name;  // the ankles keep their angle: not the knees' business
+  }
+  s[m.index("AnkleRight")] = 0;  // undefined: 1
+  c.angle_terms(test::standing(m, -30.0).data(), s.data(), angles.data());
+  EXPECT_DOUBLE_EQ(angles[m.angle_index("knee_right_flexion")], 1.0);
+}
+
 // What a Kinect reports of a person seen from behind: left and right swapped, which reverses the
 // body frames, so that limbs bend the other way round: feet point backwards, elbows bend back.
 TEST(Confidence, FeetPointingBackAndElbowsBentBackLoseTheirLimbs) {

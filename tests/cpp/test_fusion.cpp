@@ -245,14 +245,7 @@ TEST(Fusion, ABadFrameInABatchNamesItAndLeavesTheFuserAsItWas) {
 TEST(Fusion, RobustSwapsAMirroredSensorBackAndRejectsOutliers) {
   const SkeletonModel m = kinect_v2();
   const std::vector<double> truth = test::standing(m);
-  std::vector<double> mirrored(truth.size());
-  for (int j = 0; j < 25; ++j) {  // what a Kinect seeing the back reports: left and right swapped
-    std::string name = m.joint_names()[j], other = name;
-    if (name.find("Left") != std::string::npos) other.replace(name.find("Left"), 4, "Right");
-    else if (name.find("Right") != std::string::npos) other.replace(name.find("Right"), 5, "Left");
-    const int k = m.index(other);
-    for (int c = 0; c < 3; ++c) mirrored[3 * j + c] = truth[3 * k + c];
-  }
+  const std::vector<double> mirrored = test::mirrored(m, truth);  // sensor 2 sees the back
   Views v;
   v.add(truth);
   v.add(truth);
@@ -271,5 +264,29 @@ TEST(Fusion, RobustSwapsAMirroredSensorBackAndRejectsOutliers) {
   EXPECT_LT(off(r, hand), 1e-9);  // swapped back, it agrees
   EXPECT_LT(off(r, head), 1e-9);  // the 40 cm head is outvoted
   EXPECT_EQ(r.weights[25 + head], 0.0);
-  EXPECT_THROW(Fuser(m, test::exact_profile(m), FusionMethod::Robust), std::invalid_argument);  // no sensor positions
+  Fuser without_positions(m, test::exact_profile(m), FusionMethod::Robust);  // it does not need them
+  const FusedSkeleton r2 = without_positions.fuse(v.input());
+  for (int j = 0; j < 25; ++j) EXPECT_EQ(r2.positions[3 * j], r.positions[3 * j]) << m.joint_names()[j];
+  EXPECT_THROW(Fuser(m, test::exact_profile(m), FusionMethod::BestView), std::invalid_argument);  // it does
+}
+
+TEST(Fusion, RobustTellsWhichOfTwoSensorsSeesTheBackByTheRangeOfMotion) {
+  // Two sensors disagree by a mirror; only the angles say which one is mirrored: seen from
+  // behind, bent knees bend forwards and the feet point backwards. Sensor 0 is the mirrored one,
+  // so the tie-breaks of the agreement (sensor 0 fixed, fewer swaps) alone would keep it.
+  const SkeletonModel m = kinect_v2();
+  const std::vector<double> truth = test::standing(m, 40.0);
+  Views v;
+  v.add(test::mirrored(m, truth));
+  v.add(truth);
+  FuserOptions o;
+  o.sensor_positions = {Eigen::Vector3d(0, 1, 5), Eigen::Vector3d(0, 1, 0)};
+  Fuser robust(m, test::exact_profile(m), FusionMethod::Robust, o);
+  for (int frame = 0; frame < 3; ++frame) {
+    const FusedSkeleton r = robust.fuse(v.input());
+    for (int j = 0; j < 25; ++j)
+      EXPECT_LT(std::hypot(r.positions[3 * j] - truth[3 * j], r.positions[3 * j + 1] - truth[3 * j + 1],
+                           r.positions[3 * j + 2] - truth[3 * j + 2]), 1e-9)
+          << m.joint_names()[j] << " in frame " << frame;
+  }
 }

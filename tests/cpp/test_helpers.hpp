@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <limits>
 #include <random>
+#include <string>
 #include <vector>
 
 namespace mvmocap::test {
@@ -44,6 +45,19 @@ inline std::vector<double> standing(const SkeletonModel& m, double knee_flexion_
         az + 0.05 * std::sin(a) - 0.10 * std::cos(a));
   }
   return p;
+}
+
+/// What a Kinect seeing the back of the person in `p` reports: left and right swapped.
+inline std::vector<double> mirrored(const SkeletonModel& m, const std::vector<double>& p) {
+  std::vector<double> out(p.size());
+  for (int j = 0; j < m.num_joints(); ++j) {
+    std::string name = m.joint_names()[j];
+    if (name.find("Left") != std::string::npos) name.replace(name.find("Left"), 4, "Right");
+    else if (name.find("Right") != std::string::npos) name.replace(name.find("Right"), 5, "Left");
+    const int k = m.index(name);
+    for (int c = 0; c < 3; ++c) out[3 * j + c] = p[3 * k + c];
+  }
+  return out;
 }
 
 /// The exact profile of standing(): every bone at its length in that pose.

@@ -61,12 +61,16 @@ def test_robust_fixes_what_confidence_cannot_see(model, profile):
     world = np.stack([o.sensor.pose.apply(np.nan_to_num(o.positions).reshape(-1, 3)).reshape(o.positions.shape)
                       for o in out], axis=1)
     states = np.stack([o.states for o in out], axis=1)
-    positions = np.array([o.sensor.pose.translation for o in out])
-    rows = evaluate.compare_methods(world, states, model, profile, truth=walk, sensor_positions=positions,
+    rows = evaluate.compare_methods(world, states, model, profile, truth=walk,
                                     methods=["state", "physical", "robust"], single_sensors=False)
     assert rows["robust"]["mpjpe_mm"] < 0.75 * rows["physical"]["mpjpe_mm"]
     assert rows["robust"]["mpjpe_mm"] < 0.75 * rows["state"]["mpjpe_mm"]
     assert rows["robust"]["jitter_mm_s2"] < rows["state"]["jitter_mm_s2"]
+    # It needs no sensor positions; given, they change nothing.
+    positions = np.array([o.sensor.pose.translation for o in out])
+    given = evaluate.compare_methods(world, states, model, profile, truth=walk, sensor_positions=positions,
+                                     methods=["robust"], single_sensors=False)
+    assert given["robust"] == rows["robust"]
 
 
 def test_recording_views_group_the_sensors_by_capture_time_and_move_them_into_the_world(tmp_path):

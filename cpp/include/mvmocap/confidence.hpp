@@ -83,6 +83,9 @@ class ConfidenceModel {
   void bone_length_term(const double* positions, const std::uint8_t* states, double* out) const;
   /// Product of the joint's own angles' terms and its parent's term; 1 inside every range.
   void range_of_motion_term(const double* positions, const std::uint8_t* states, double* out) const;
+  /// Each model angle's own range-of-motion term, in model().angles() order, not propagated: 1
+  /// inside its range, where it is undefined and where its range is the full circle.
+  void angle_terms(const double* positions, const std::uint8_t* states, double* out) const;
   /// bone_length_term x range_of_motion_term, in one pass.
   void physical_term(const double* positions, const std::uint8_t* states, double* out) const;
   /// The same terms for `count` skeletons at once, vectorised across them: skeleton i's joints
