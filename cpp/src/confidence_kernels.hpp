@@ -62,13 +62,22 @@ inline void for_each_angle(const ConfidencePlan& plan, const V* p, const MaskOf<
     M ok = tracked[g.a] & tracked[g.b];
     const V* pa = p + 3 * g.a;
     const V* pb = p + 3 * g.b;
-    if (g.kind == static_cast<int>(AngleKind::Elevation)) {
+    if (g.kind == static_cast<int>(AngleKind::Elevation) || g.kind == static_cast<int>(AngleKind::Inclination)) {
       const BodyFrameOf<V>& f = frames[g.frame];
       ok = ok & f.valid;
       if (!Lanes<V>::any(ok)) continue;
       const V d[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
       const V dd = dot3(d, d);
       ok = ok & (dd > 0.0);
+      if (g.kind == static_cast<int>(AngleKind::Inclination)) {  // defined for any segment: x >= 0 is the rest of it
+        for (int i = g.first; i < g.last; ++i) {
+          const ConfidencePlan::Angle& a = plan.angles[i];
+          const V y = a.sign * dot3(d, f.axis[a.axis]);
+          const V rest = dd - y * y;
+          emit(a, ok, Lanes<V>::sqrt(select<V>(rest > 0.0, rest, splat<V>(0.0))), y);
+        }
+        continue;
+      }
       const V x = -dot3(d, f.axis[0]);
       const V in_plane = kMinInPlane * kMinInPlane * dd - x * x;  // y^2 must reach it
       for (int i = g.first; i < g.last; ++i) {

@@ -59,6 +59,7 @@ const char* kind_name(AngleKind kind) {
     case AngleKind::Hinge: return "hinge";
     case AngleKind::SignedHinge: return "signed_hinge";
     case AngleKind::Elevation: return "elevation";
+    case AngleKind::Inclination: return "inclination";
   }
   return "?";
 }
@@ -159,9 +160,10 @@ SkeletonModel SkeletonModel::from_json(const std::string& text) try {
       if (kind == "hinge") d.kind = AngleKind::Hinge;
       else if (kind == "signed_hinge") d.kind = AngleKind::SignedHinge;
       else if (kind == "elevation") d.kind = AngleKind::Elevation;
-      else bad_model(where + ": unknown kind \"" + kind + "\" (hinge, signed_hinge, elevation)");
+      else if (kind == "inclination") d.kind = AngleKind::Inclination;
+      else bad_model(where + ": unknown kind \"" + kind + "\" (hinge, signed_hinge, elevation, inclination)");
       const json& js = member(a, "joints", where);
-      const std::size_t want = d.kind == AngleKind::Elevation ? 2 : 3;
+      const std::size_t want = d.kind == AngleKind::Elevation || d.kind == AngleKind::Inclination ? 2 : 3;
       if (!js.is_array() || js.size() != want)
         bad_model(where + ": \"joints\" must list " + std::to_string(want) + " joints for kind " + kind);
       std::vector<int> idx;

@@ -85,6 +85,13 @@ def joint_angles_rad(p: np.ndarray, s: np.ndarray, data: _ModelData) -> np.ndarr
                 dd = np.sum(d * d, axis=-1)
                 ok &= fvalid & (x * x + y * y >= _MIN_IN_PLANE**2 * dd) & (dd > 0)
                 theta = np.arctan2(y, x)
+            elif a["kind"] == "inclination":
+                axes, fvalid = frames[a["frame"]]
+                d = p[..., js[1], :] - p[..., js[0], :]
+                y = a["sign"] * np.sum(d * axes[a["axis"]], axis=-1)
+                dd = np.sum(d * d, axis=-1)
+                ok &= fvalid & (dd > 0)
+                theta = np.arctan2(y, np.sqrt(np.maximum(dd - y * y, 0.0)))
             else:
                 u = p[..., js[1], :] - p[..., js[0], :]
                 v = p[..., js[2], :] - p[..., js[1], :]

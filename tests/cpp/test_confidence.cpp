@@ -72,6 +72,27 @@ TEST(Confidence, JointAnglesOfAStandingAndABentKnee) {
   EXPECT_TRUE(std::isnan(angles[knee]));
 }
 
+TEST(Confidence, HipAbductionIsTheThighOutOfTheSagittalPlaneWhateverTheFlexion) {
+  const SkeletonModel m = kinect_v2();
+  std::vector<std::uint8_t> s(25, 2);
+  std::vector<double> angles(m.angles().size());
+  const double deg = 3.14159265358979323846 / 180.0;
+  for (double flex : {0.0, 60.0, 120.0})  // 120: the thigh above the horizontal, as in a crouch
+    for (double ab : {0.0, 20.0, -15.0})
+      for (const char* side : {"Right", "Left"}) {
+        std::vector<double> p = test::standing(m);
+        const double out = std::string(side) == "Right" ? 1.0 : -1.0;  // the body's right is +X, it faces -Z
+        const int hip = m.index(std::string("Hip") + side), knee = m.index(std::string("Knee") + side);
+        const double d[3] = {out * std::sin(ab * deg), -std::cos(ab * deg) * std::cos(flex * deg),
+                             -std::cos(ab * deg) * std::sin(flex * deg)};
+        for (int c = 0; c < 3; ++c) p[3 * knee + c] = p[3 * hip + c] + 0.43 * d[c];
+        joint_angles(m, p.data(), s.data(), angles.data());
+        const std::string lower = std::string(side) == "Right" ? "right" : "left";
+        EXPECT_NEAR(angles[m.angle_index("hip_" + lower + "_abduction")], ab, 1e-9) << side << " " << flex << " " << ab;
+        EXPECT_NEAR(angles[m.angle_index("hip_" + lower + "_flexion")], flex, 1e-9) << side << " " << flex << " " << ab;
+      }
+}
+
 TEST(Confidence, RangeOfMotionTermInsideAndPastTheBounds) {
   const SkeletonModel m = kinect_v2();
   ConfidenceModel c(m, test::exact_profile(m), {});  // knee range [-10, 135], scales 10 deg, Cauchy

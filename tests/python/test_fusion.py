@@ -211,3 +211,17 @@ def test_bad_fuse_arguments(model, standing):
     states_nan_ok = states.copy()
     states_nan_ok[0, 5] = 0
     assert f.fuse(nan, states_nan_ok).states[5] == 2
+
+
+def test_the_numpy_reference_measures_every_angle_as_the_core_does(model, standing):
+    # Large random perturbations: every kind of angle far from standing, past its range and
+    # undefined (thighs above the horizontal, arms out sideways), some joints NotTracked.
+    rng = np.random.default_rng(7)
+    poses = standing + rng.normal(0.0, 0.25, (400, 25, 3))
+    states = np.where(rng.random((400, 25)) < 0.05, 0, 2).astype(np.uint8)
+    ours = mm.joint_angles(poses, states, model)
+    ref = np.degrees(reference.joint_angles_rad(poses, states, reference._ModelData(model)))
+    np.testing.assert_allclose(ours, ref, atol=1e-9, equal_nan=True)
+    assert np.isfinite(ours).mean() > 0.5
+    for side in ("left", "right"):  # an inclination: within +-90 whatever the thigh does
+        assert np.nanmax(np.abs(ours[:, model.angle_index(f"hip_{side}_abduction")])) <= 90.0

@@ -25,6 +25,7 @@ enum class AngleKind {
   Hinge,        ///< unsigned angle between segments a->b and b->c (0 = straight), in [0, 180] deg
   SignedHinge,  ///< the same, signed by the bend's direction about a body-frame axis
   Elevation,    ///< segment a->b in a body-frame plane: atan2(sign * d.axis, -d.up) (0 = hanging down)
+  Inclination,  ///< segment a->b out of the plane normal to a body-frame axis: asin(sign * d.axis / |d|)
 };
 enum class FrameAxis { Up, Right, Forward };
 
@@ -34,7 +35,7 @@ struct JointAngleDef {
   std::string name;
   int joint = -1;
   AngleKind kind = AngleKind::Hinge;
-  int a = -1, b = -1, c = -1;  ///< joints: hinge a->b->c; elevation uses a->b
+  int a = -1, b = -1, c = -1;  ///< joints: hinge a->b->c; elevation and inclination use a->b
   int frame = -1;              ///< index into SkeletonModel::frames(), -1 for Hinge
   FrameAxis axis = FrameAxis::Right;
   double sign = 1.0;
