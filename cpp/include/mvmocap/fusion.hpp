@@ -34,7 +34,7 @@ struct FuserOptions {
   ConfidenceOptions confidence;
   /// Motion: scale of the per-frame displacement kernel (Cauchy), metres per frame.
   double motion_scale = 0.05;
-  /// BestView, Robust: each sensor's position in the world frame (K entries); required by them.
+  /// BestView: each sensor's position in the world frame (K entries); required by it.
   std::vector<Eigen::Vector3d> sensor_positions;
   /// Robust: with 3 or more estimates of a joint, one that no other comes within this of is
   /// rejected, metres.
