@@ -10,7 +10,10 @@ all frames and in the frames in which no sensor tracks the person mirrored; and,
 ground truth's own leg bone error against the same profile: the profile is measured by one (biased)
 sensor, so no fusion that comes close to the truth can be expected to come closer to it than that.
 
-Run: .venv/bin/python bench/scenes.py [--seeds 10]
+With --profile all, the profile is measured from every sensor's standing start, pooled (mvmocap demo
+--profile-from all), instead of from sensor 0's as the paper does.
+
+Run: .venv/bin/python bench/scenes.py [--seeds 10] [--profile one|all]
 Targets: physical MPJPE <= 0.75 x state; robust <= 0.5 x state; physical leg bone error <= 10 mm;
 bone_length and physical never worse than state by more than 2 %.
 """
@@ -31,11 +34,11 @@ SCENES = [("walk, 3 sensors", "cmu_131_01", 3), ("hop, 3 sensors", "cmu_131_03",
 METHODS = ["state", "bone_length", "physical", "robust"]
 
 
-def run_scene(clip: str, sensors: int, seed: int, model) -> dict:
+def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "one") -> dict:
     """MPJPE per method, physical's leg bone error (all frames, frames without a mirrored sensor) and
     the truth's, for one scene and seed."""
     truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), sensors, seed)
-    profile, poses, _, truth_world = demo.profile_and_calibration(truth, outputs, model)
+    profile, poses, _, truth_world = demo.profile_and_calibration(truth, outputs, model, profile_from)
     world, states, positions = demo.calibrated_inputs(outputs, poses)
     fused: dict = {}
     rows = evaluate.compare_methods(world, states, model, profile, truth_world, methods=METHODS,
@@ -50,16 +53,18 @@ def run_scene(clip: str, sensors: int, seed: int, model) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="Example: .venv/bin/python bench/scenes.py --seeds 4")
     parser.add_argument("--seeds", type=int, default=10, help="run each scene with seeds 0 .. N-1 (default 10)")
+    parser.add_argument("--profile", choices=["one", "all"], default="one",
+                        help="measure the profile from sensor 0 (default) or from every sensor, pooled")
     args = parser.parse_args()
     if args.seeds < 1:
         parser.error("--seeds: at least 1")
     model = mm.kinect_v2()
     print(f"MPJPE in mm, mean over seeds 0-{args.seeds - 1}; ratio of the means to state (worst seed's ratio);"
-          " leg bone error against the profile in mm")
+          f" leg bone error against the profile (from {'sensor 0' if args.profile == 'one' else 'every sensor'}) in mm")
     print(f"{'scene':<17}" + "".join(f"{m:>12}" for m in METHODS) + f"{'bone/state':>15}{'phys/state':>15}"
           f"{'robust/state':>15}{'phys leg':>10}{'unmirrored':>12}{'truth leg':>11}")
     for name, clip, k in SCENES:
-        runs = [run_scene(clip, k, seed, model) for seed in range(args.seeds)]
+        runs = [run_scene(clip, k, seed, model, args.profile) for seed in range(args.seeds)]
         mpjpe = {m: np.array([r["mpjpe"][m] for r in runs]) for m in METHODS}
         ratios = "".join(f"{mpjpe[m].mean() / mpjpe['state'].mean():>8.2f} ({np.max(mpjpe[m] / mpjpe['state']):.2f})"
                          for m in ("bone_length", "physical", "robust"))

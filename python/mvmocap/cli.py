@@ -151,11 +151,19 @@ def cmd_profile(args) -> int:
         if "standing_positions" not in scene:
             raise CliError(f"{args.scene}: no 'standing_positions'; choose a sensor's frames with --sensor K")
         positions, states = scene["standing_positions"], scene["standing_states"]
+    elif args.sensor == "all":
+        f, k, n, _ = scene["positions"].shape
+        positions = np.swapaxes(scene["positions"], 0, 1).reshape(k * f, n, 3)
+        states = np.swapaxes(scene["states"], 0, 1).reshape(k * f, n)
     else:
         k = scene["positions"].shape[1]
-        if not 0 <= args.sensor < k:
-            raise CliError(f"--sensor: {args.sensor} is not a sensor of this scene (0..{k - 1})")
-        positions, states = scene["positions"][:, args.sensor], scene["states"][:, args.sensor]
+        try:
+            sensor = int(args.sensor)
+        except ValueError:
+            raise CliError(f"--sensor: a sensor number or 'all', not {args.sensor!r}") from None
+        if not 0 <= sensor < k:
+            raise CliError(f"--sensor: {sensor} is not a sensor of this scene (0..{k - 1})")
+        positions, states = scene["positions"][:, sensor], scene["states"][:, sensor]
     profile = mm.BodyProfile.measure(positions.astype(np.float64), states, model, min_frames=args.min_frames)
     profile.save(args.out)
     print(f"measured {sum(f > 0 for f in profile.bone_frames)} bones from {positions.shape[0]} frames -> {args.out}")
@@ -523,7 +531,7 @@ def cmd_demo(args) -> int:
     from . import demo
 
     result = demo.run(args.clip, args.sensors, args.seed, args.out, quiet=args.json, speed=args.speed,
-                      frames=args.frames)
+                      frames=args.frames, profile_from=args.profile_from)
     if args.json:
         demo.print_table(result, sys.stderr)
         print(json.dumps({k: result[k] for k in ("methods", "frames", "runtime_s", "outputs")}, indent=2))
@@ -562,7 +570,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Example: mvmocap profile scene.npz --out me.profile.json",
         formatter_class=Formatter)
     prof.add_argument("scene", help="scene .npz")
-    prof.add_argument("--sensor", type=int, help="use this sensor's frames (default: the standing phase)")
+    prof.add_argument("--sensor", help="use this sensor's frames, or 'all': every sensor's, pooled (bone lengths "
+                                       "need no calibration); default: the standing phase")
     prof.add_argument("--min-frames", type=int, default=10, help="Tracked frames required per bone")
     prof.add_argument("--out", required=True, help="profile JSON to write")
     prof.set_defaults(func=cmd_profile)
@@ -690,6 +699,9 @@ def build_parser() -> argparse.ArgumentParser:
     dem.add_argument("--out", default="mvmocap-demo", help="output folder")
     dem.add_argument("--speed", type=float, default=1.0, help="streaming speed, x real time")
     dem.add_argument("--frames", type=int, help="use only the clip's first N frames (30 Hz)")
+    dem.add_argument("--profile-from", choices=["one", "all"], default="one",
+                     help="measure the profile from the standing start as sensor 0 sees it (the paper's way) "
+                          "or as every sensor does, their frames pooled")
     dem.add_argument("--json", action="store_true", help="print one JSON object (the table goes to stderr)")
     dem.set_defaults(func=cmd_demo)
 

@@ -39,12 +39,18 @@ def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None):
     return truth, rig, table, outputs
 
 
-def profile_and_calibration(truth, outputs, model):
-    """The body profile from the standing start (the first second) as sensor 0 sees it, and every
-    sensor calibrated from skeletons into sensor 0's frame (the world). Returns the profile, the
-    poses {sensor id: T_world_sensor}, each pose's error against the truth, and the truth in that world."""
+def profile_and_calibration(truth, outputs, model, profile_from: str = "one"):
+    """The body profile from the standing start (the first second) as sensor 0 sees it (profile_from
+    "one", the paper's way) or as every sensor does (its frames pooled: "all"; bone lengths need no
+    calibration), and every sensor calibrated from skeletons into sensor 0's frame (the world).
+    Returns the profile, the poses {sensor id: T_world_sensor}, each pose's error against the truth,
+    and the truth in that world."""
+    if profile_from not in ("one", "all"):
+        raise ValueError(f"profile_from: 'one' or 'all', not {profile_from!r}")
     first = outputs[0]
-    profile = _core.BodyProfile.measure(np.nan_to_num(first.positions[:30]), first.states[:30], model,
+    seen = outputs if profile_from == "all" else outputs[:1]
+    profile = _core.BodyProfile.measure(np.concatenate([np.nan_to_num(o.positions[:30]) for o in seen]),
+                                        np.concatenate([o.states[:30] for o in seen]), model,
                                         min_frames=10, allow_partial=True)
     poses = {first.sensor.sensor_id: _core.Transform()}
     calibration = {}
@@ -76,7 +82,7 @@ def calibrated_inputs(outputs, poses):
 
 
 def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | None = None, quiet: bool = False,
-        speed: float = 1.0, method: str = "physical", frames: int | None = None) -> dict:
+        speed: float = 1.0, method: str = "physical", frames: int | None = None, profile_from: str = "one") -> dict:
     started = time.monotonic()
     clip = Path(clip) if clip else mocap.bundled_clip("cmu_131_01")
     out = Path(out) if out else Path("mvmocap-demo")
@@ -91,7 +97,7 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
     truth, rig, _, outputs = build_scene(clip, sensors, seed, frames)
     frames = len(truth)
 
-    profile, poses, calibration, truth_world = profile_and_calibration(truth, outputs, model)
+    profile, poses, calibration, truth_world = profile_and_calibration(truth, outputs, model, profile_from)
     profile.save(str(out / "profile.json"))
     rig_file = out / "rig.json"
     _core.Rig(poses, reference=0).save(str(rig_file))

@@ -55,6 +55,17 @@ def test_profile_command(tmp_path):
     assert r.returncode == 0, r.stderr
     profile = mm.BodyProfile.load(str(out))
     assert abs(profile.bone_lengths[mm.kinect_v2().index("AnkleRight")] - 0.40) < 0.01
+    # Every sensor's frames pooled: each bone from (nearly) three times the frames.
+    r = run("profile", str(bundled_scene()), "--sensor", "all", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    pooled = mm.BodyProfile.load(str(out))
+    assert abs(pooled.bone_lengths[mm.kinect_v2().index("AnkleRight")] - 0.40) < 0.01
+    assert sum(pooled.bone_frames) > 2 * sum(profile.bone_frames)
+    for sensor, message in (("left", "--sensor: a sensor number or 'all', not 'left'"),
+                            ("7", "--sensor: 7 is not a sensor of this scene (0..2)")):
+        r = run("profile", str(bundled_scene()), "--sensor", sensor, "--out", str(tmp_path / "x.json"))
+        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
+        assert not (tmp_path / "x.json").exists()
 
 
 @pytest.mark.parametrize("args, message", [

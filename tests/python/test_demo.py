@@ -7,7 +7,7 @@ import sys
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import demo
+from mvmocap import demo, evaluate, mocap
 
 
 def test_the_demo_end_to_end(tmp_path):
@@ -48,7 +48,7 @@ def test_the_demo_end_to_end(tmp_path):
 
 
 def test_the_scene_is_determined_by_the_seed():
-    clip = mm.mocap.bundled_clip()
+    clip = mocap.bundled_clip()
     a = demo.build_scene(clip, 3, seed=4, frames=60)[3]
     b = demo.build_scene(clip, 3, seed=4, frames=60)[3]
     c = demo.build_scene(clip, 3, seed=5, frames=60)[3]
@@ -56,3 +56,15 @@ def test_the_scene_is_determined_by_the_seed():
         np.testing.assert_array_equal(x.positions, y.positions)
         np.testing.assert_array_equal(x.timestamps_us, y.timestamps_us)
     assert not np.allclose(np.nan_to_num(a[0].positions), np.nan_to_num(c[0].positions))
+
+
+def test_a_profile_from_every_sensor_is_closer_to_the_truth():
+    """Each sensor's per-joint bias puts its bone lengths off; pooled over the sensors they average."""
+    model = mm.kinect_v2()
+    errors = {"one": [], "all": []}
+    for seed in range(4):
+        truth, _, _, outputs = demo.build_scene(mm.mocap.bundled_clip("cmu_131_01"), 3, seed, frames=60)
+        for how in errors:
+            profile, _, _, truth_world = demo.profile_and_calibration(truth, outputs, model, profile_from=how)
+            errors[how].append(evaluate.bone_error_mm(truth_world, model, profile))
+    assert np.mean(errors["all"]) < 0.9 * np.mean(errors["one"])  # 0.78 here
