@@ -39,10 +39,10 @@ def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "on
     the truth's, for one scene and seed."""
     truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), sensors, seed)
     profile, poses, _, truth_world = demo.profile_and_calibration(truth, outputs, model, profile_from)
-    world, states, positions = demo.calibrated_inputs(outputs, poses)
+    world, states, _ = demo.calibrated_inputs(outputs, poses)
     fused: dict = {}
     rows = evaluate.compare_methods(world, states, model, profile, truth_world, methods=METHODS,
-                                    sensor_positions=positions, single_sensors=False, fused=fused)
+                                    single_sensors=False, fused=fused)
     unmirrored = ~np.any([o.mirrored & o.sent for o in outputs], axis=0)
     return {"mpjpe": {m: rows[m]["mpjpe_mm"] for m in METHODS},
             "leg": rows["physical"]["leg_bone_error_mm"],
