@@ -81,6 +81,16 @@ bool use_avx2() {
 #endif
 }
 
+// Calls emit(angle, defined, x, y) for every planned angle of one skeleton (for_each_angle's).
+template <class Emit>
+void each_angle(const ConfidencePlan& plan, const double* p, const std::uint8_t* s, Emit&& emit) {
+  bool tracked[kMaxJoints];
+  tracked_mask(plan.num_joints, s, tracked);
+  BodyFrame frames[kMaxFrames];
+  make_frames(plan.frames, p, tracked, frames);
+  for_each_angle(plan, p, tracked, frames, emit);
+}
+
 }  // namespace
 
 Kernel kernel_from_name(std::string_view name) {
@@ -118,12 +128,8 @@ void ConfidenceOptions::validate() const {
 void joint_angles(const SkeletonModel& model, const double* positions, const std::uint8_t* states, double* angles_deg) {
   ConfidencePlan plan = plan_of(model);
   plan_angles(model, [](std::size_t, ConfidencePlan::Angle&) { return true; }, plan);
-  bool tracked[kMaxJoints];
-  tracked_mask(model.num_joints(), states, tracked);
-  BodyFrame frames[kMaxFrames];
-  make_frames(plan.frames, positions, tracked, frames);
   std::fill(angles_deg, angles_deg + model.angles().size(), kNaN);
-  for_each_angle(plan, positions, tracked, frames, [&](const ConfidencePlan::Angle& a, bool defined, double x, double y) {
+  each_angle(plan, positions, states, [&](const ConfidencePlan::Angle& a, bool defined, double x, double y) {
     if (defined) angles_deg[a.index] = std::atan2(y, x) * kDeg;
   });
 }
@@ -185,11 +191,7 @@ void ConfidenceModel::range_of_motion_term(const double* p, const std::uint8_t* 
 void ConfidenceModel::angle_terms(const double* p, const std::uint8_t* s, double* out) const {
   std::fill(out, out + model_.angles().size(), 1.0);
   if (plan_.groups.empty()) return;
-  bool tracked[kMaxJoints];
-  tracked_mask(plan_.num_joints, s, tracked);
-  BodyFrame frames[kMaxFrames];
-  make_frames(plan_.frames, p, tracked, frames);
-  for_each_angle(plan_, p, tracked, frames, [&](const ConfidencePlan::Angle& a, bool defined, double x, double y) {
+  each_angle(plan_, p, s, [&](const ConfidencePlan::Angle& a, bool defined, double x, double y) {
     if (defined) out[a.index] = past_bound(plan_, a, x, y);
   });
 }

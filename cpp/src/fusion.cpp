@@ -438,7 +438,7 @@ SensorSkeletons Fuser::robust_unmirror(const SensorSkeletons& in) {
   // motion (by at least one angle's worth); failing that, the one whose body keeps facing the way
   // it faced last frame; at the start, the one that swaps fewer sensors.
   constexpr double kDecisive = 1.0;
-  const Reading on_best = read(best), on_other = read(complement);
+  const Reading on_best = read(best), on_other = read(complement);  // in this order (see below)
   unsigned chosen = best;
   if (std::abs(on_best.plausibility - on_other.plausibility) >= kDecisive)
     chosen = on_other.plausibility > on_best.plausibility ? complement : best;
@@ -448,9 +448,11 @@ SensorSkeletons Fuser::robust_unmirror(const SensorSkeletons& in) {
     chosen = complement;
   const Eigen::Vector3d& forward = chosen == best ? on_best.forward : on_other.forward;
   if (forward.squaredNorm() > 0.0) previous_forward_ = forward;
-  robust_positions_.assign(in.positions, in.positions + 3 * kn);
-  robust_states_.assign(in.states, in.states + kn);
-  apply(chosen);
+  if (chosen != complement) {  // the last read, complement's, left its swaps in place
+    robust_positions_.assign(in.positions, in.positions + 3 * kn);
+    robust_states_.assign(in.states, in.states + kn);
+    apply(chosen);
+  }
   return {robust_positions_.data(), robust_states_.data(), in.confidence, k};
 }
 
