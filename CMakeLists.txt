@@ -1,8 +1,12 @@
 cmake_minimum_required(VERSION 3.18)
-# C is enabled on purpose: Debian's PCLConfig pulls VTK, whose VTK::mpi target needs MPI::MPI_C.
-project(mvmocap VERSION 0.1.0 LANGUAGES C CXX)
+# The version is set here and nowhere else: version.hpp is generated from it, and pyproject.toml
+# reads it from this line.
+project(mvmocap VERSION 0.1.0 LANGUAGES CXX)
 
-option(BUILD_SHARED_LIBS "Build libmvmocap as a shared library" ON)
+option(BUILD_SHARED_LIBS "Build the mvmocap libraries as shared libraries" ON)
+option(MVMOCAP_WITH_PCL "ICP, the floor and point-cloud files (mvmocap::calib) with PCL" ON)
+option(MVMOCAP_WITH_OPENNI2 "Depth capture from OpenNI2 devices and .oni files (mvmocap::calib)" ON)
+option(MVMOCAP_BUILD_APPS "Build mvmocap-server and mvmocap-capture" ON)
 option(MVMOCAP_BUILD_PYTHON "Build the Python module (scikit-build-core turns this on)" OFF)
 option(MVMOCAP_BUILD_TESTS "Build the C++ unit tests" OFF)
 option(MVMOCAP_BUILD_BENCH "Build the native benchmarks" OFF)
@@ -26,82 +30,68 @@ include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(nlohmann_json 3.9 REQUIRED)
-find_package(OpenSSL 3.0 REQUIRED COMPONENTS Crypto)  # HMAC-SHA256 of signed datagrams
-# PCL (ICP calibration) and OpenNI2 (depth capture) are found here so that the whole
-# dependency set is checked at configure time; only calibration and capture sources use them.
-find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search filters features registration sample_consensus segmentation io)
-find_package(OpenMP REQUIRED COMPONENTS CXX)  # PCL's multithreaded normal estimation
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(OpenNI2 REQUIRED IMPORTED_TARGET libopenni2)
-
-# Built-in skeleton models are data (JSON files), compiled into the library.
-set(MVMOCAP_MODEL_FILES
-  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/models/kinect_v2.json
-  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/models/azure_kinect.json)
-set(MVMOCAP_EMBEDDED_MODELS ${CMAKE_CURRENT_BINARY_DIR}/generated/builtin_models.cpp)
-string(REPLACE ";" "|" MVMOCAP_MODEL_FILES_ARG "${MVMOCAP_MODEL_FILES}")
-add_custom_command(
-  OUTPUT ${MVMOCAP_EMBEDDED_MODELS}
-  COMMAND ${CMAKE_COMMAND} -DOUT=${MVMOCAP_EMBEDDED_MODELS} "-DFILES=${MVMOCAP_MODEL_FILES_ARG}"
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/EmbedModels.cmake
-  VERBATIM
-  DEPENDS ${MVMOCAP_MODEL_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/EmbedModels.cmake
-  COMMENT "Embedding built-in skeleton models")
-
-add_library(mvmocap
-  cpp/src/skeleton.cpp
-  cpp/src/geometry.cpp
-  cpp/src/profile.cpp
-  cpp/src/confidence.cpp
-  cpp/src/fusion.cpp
-  cpp/src/protocol.cpp
-  cpp/src/auth.cpp
-  cpp/src/recording.cpp
-  cpp/src/rig.cpp
-  cpp/src/server.cpp
-  cpp/src/server_config.cpp
-  cpp/src/calibration.cpp
-  cpp/src/pointcloud.cpp
-  cpp/src/capture.cpp
-  ${MVMOCAP_EMBEDDED_MODELS})
-add_library(mvmocap::mvmocap ALIAS mvmocap)
-target_include_directories(mvmocap PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(mvmocap PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json OpenSSL::Crypto ${PCL_LIBRARIES} OpenMP::OpenMP_CXX
-  PkgConfig::OpenNI2)
-target_include_directories(mvmocap SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_compile_definitions(mvmocap PRIVATE ${PCL_DEFINITIONS})
-# -fno-math-errno -fno-trapping-math: sqrt compiles to one instruction and branch-free loops
-# vectorise (nothing here reads errno or floating-point exception flags); -fopenmp-simd: the
-# reductions marked "omp simd" may be reordered (no OpenMP runtime).
-target_compile_options(mvmocap PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -fno-math-errno -fno-trapping-math -fopenmp-simd>)
-# The batch confidence kernels once more for AVX2 (4 skeletons per vector), used where the CPU has
-# it; the rest of the library stays at the baseline instruction set.
-include(CheckCXXCompilerFlag)
-check_cxx_compiler_flag(-mavx2 MVMOCAP_COMPILER_HAS_AVX2)
-if(MVMOCAP_COMPILER_HAS_AVX2 AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
-  target_sources(mvmocap PRIVATE cpp/src/confidence_avx2.cpp)
-  set_source_files_properties(cpp/src/confidence_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
-  set_source_files_properties(cpp/src/confidence.cpp PROPERTIES COMPILE_DEFINITIONS MVMOCAP_HAVE_AVX2)
+find_package(nlohmann_json 3.9 REQUIRED)                # header-only: never a dependency of an install
+find_package(OpenSSL 3.0 REQUIRED COMPONENTS Crypto)    # mvmocap::io: HMAC-SHA256 of signed datagrams
+if(MVMOCAP_WITH_PCL)
+  # Debian's PCLConfig pulls VTK, whose VTK::mpi target needs MPI::MPI_C: C must be enabled.
+  enable_language(C)
+  find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search filters features registration sample_consensus segmentation io)
+  find_package(OpenMP REQUIRED COMPONENTS CXX)  # PCL's multithreaded normal estimation
 endif()
-# GCC 12 misreads Eigen's SSE loads inlined from PCL's templates (-Warray-bounds false positives).
-set_source_files_properties(cpp/src/calibration.cpp PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU>:-Wno-array-bounds>")
-set_target_properties(mvmocap PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+if(MVMOCAP_WITH_OPENNI2)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(OpenNI2 REQUIRED IMPORTED_TARGET libopenni2)
+endif()
 
-# The native tools: the fusion server and depth capture. In the wheel they go to the
-# environment's bin/ (on PATH).
-add_executable(mvmocap-server cpp/apps/server_main.cpp)
-target_link_libraries(mvmocap-server PRIVATE mvmocap nlohmann_json::nlohmann_json)
-target_compile_options(mvmocap-server PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
-add_executable(mvmocap-capture cpp/apps/capture_main.cpp)
-target_link_libraries(mvmocap-capture PRIVATE mvmocap)
-target_compile_options(mvmocap-capture PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
-if(MVMOCAP_BUILD_PYTHON)
-  install(TARGETS mvmocap-server mvmocap-capture RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR} COMPONENT python)
-else()
-  install(TARGETS mvmocap-server mvmocap-capture RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT dev)
+# Generated public headers (the version, what this build has) live beside the others once installed.
+set(MVMOCAP_GENERATED_INCLUDE ${PROJECT_BINARY_DIR}/include)
+foreach(feature PCL OPENNI2)
+  if(MVMOCAP_WITH_${feature})
+    set(MVMOCAP_WITH_${feature}_BOOL true)
+  else()
+    set(MVMOCAP_WITH_${feature}_BOOL false)
+  endif()
+endforeach()
+configure_file(cmake/version.hpp.in ${MVMOCAP_GENERATED_INCLUDE}/mvmocap/version.hpp @ONLY)
+
+set(MVMOCAP_WARNINGS $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
+set(MVMOCAP_COMPONENTS core io server calib)
+
+# One link target per stage of the data flow: mvmocap_<name> in cpp/src/<name>/, exported as
+# mvmocap::<name> in its own export set (so that find_package(mvmocap COMPONENTS core) loads only
+# core's targets and, for a static install, looks only for core's dependencies).
+function(mvmocap_add_component name)
+  add_library(mvmocap_${name} ${ARGN})
+  add_library(mvmocap::${name} ALIAS mvmocap_${name})
+  target_include_directories(mvmocap_${name}
+    PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/cpp/include> $<BUILD_INTERFACE:${MVMOCAP_GENERATED_INCLUDE}>
+           $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+    PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
+  target_compile_options(mvmocap_${name} PRIVATE ${MVMOCAP_WARNINGS})
+  set_target_properties(mvmocap_${name} PROPERTIES EXPORT_NAME ${name} VERSION ${PROJECT_VERSION}
+                                                   SOVERSION ${PROJECT_VERSION_MAJOR})
+  install(TARGETS mvmocap_${name} EXPORT mvmocap_${name}Targets
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT dev)
+  install(EXPORT mvmocap_${name}Targets NAMESPACE mvmocap:: FILE mvmocap_${name}Targets.cmake
+    DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/mvmocap COMPONENT dev)
+endfunction()
+
+foreach(component IN LISTS MVMOCAP_COMPONENTS)
+  add_subdirectory(cpp/src/${component})
+endforeach()
+
+# Everything at once, as before the split: mvmocap::mvmocap.
+add_library(mvmocap INTERFACE)
+add_library(mvmocap::mvmocap ALIAS mvmocap)
+target_link_libraries(mvmocap INTERFACE mvmocap_core mvmocap_io mvmocap_server mvmocap_calib)
+install(TARGETS mvmocap EXPORT mvmocapTargets)
+install(EXPORT mvmocapTargets NAMESPACE mvmocap:: FILE mvmocapTargets.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/mvmocap COMPONENT dev)
+
+if(MVMOCAP_BUILD_APPS)
+  add_subdirectory(cpp/apps)
 endif()
 
 if(MVMOCAP_BUILD_PYTHON)
@@ -126,19 +116,15 @@ endif()
 
 if(MVMOCAP_BUILD_BENCH)
   add_executable(mvmocap-bench-fusion bench/fusion_bench.cpp)
-  target_link_libraries(mvmocap-bench-fusion PRIVATE mvmocap)
+  target_link_libraries(mvmocap-bench-fusion PRIVATE mvmocap_core)
   add_executable(mvmocap-latency-probe bench/latency_probe.cpp)
-  target_link_libraries(mvmocap-latency-probe PRIVATE mvmocap)
+  target_link_libraries(mvmocap-latency-probe PRIVATE mvmocap_io)
 endif()
 
-# C++ users: headers, library and an exported CMake package (find_package(mvmocap)).
-install(TARGETS mvmocap EXPORT mvmocapTargets
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
-  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT dev)
-install(DIRECTORY cpp/include/mvmocap DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT dev)
-install(EXPORT mvmocapTargets NAMESPACE mvmocap:: FILE mvmocapTargets.cmake
-  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/mvmocap COMPONENT dev)
+# C++ users: headers and an exported CMake package, find_package(mvmocap [COMPONENTS ...]).
+install(DIRECTORY cpp/include/mvmocap ${MVMOCAP_GENERATED_INCLUDE}/mvmocap DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+        COMPONENT dev)
+get_target_property(MVMOCAP_LIBRARY_TYPE mvmocap_core TYPE)
 configure_package_config_file(cmake/mvmocapConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/mvmocapConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/mvmocap)

@@ -6,7 +6,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 jobs=$(nproc 2>/dev/null || echo 2)
-cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMVMOCAP_SANITIZE=ON -DMVMOCAP_BUILD_TESTS=ON
+# Static libraries: the consumer tests then also cover a static install (build/cpp is shared).
+cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMVMOCAP_SANITIZE=ON -DMVMOCAP_BUILD_TESTS=ON \
+  -DBUILD_SHARED_LIBS=OFF
 cmake --build build/asan -j "$jobs"
 # Leaks inside Debian's OpenNI2 drivers are third-party; the file names them, nothing of ours.
 export LSAN_OPTIONS="suppressions=$PWD/tests/sanitizers/lsan.supp"

@@ -1,5 +1,5 @@
 // Fuses two sensors' views of one standing skeleton with the 'state' method and prints it.
-#include <mvmocap/mvmocap.hpp>
+#include <mvmocap/fusion.hpp>
 
 #include <cstdio>
 #include <vector>
