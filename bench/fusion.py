@@ -1,10 +1,12 @@
-"""Fusion throughput: fuse_batch on 100,000 frames x 3 sensors x 25 joints, method 'physical'.
+"""Fusion throughput: fuse_batch on 100,000 frames x 3 sensors x 25 joints, methods 'state' and 'physical'.
 
 Side by side in one run, on identical input: the C++ core alone (native benchmark binary), the
-same core through Python (mvmocap.Fuser.fuse_batch), and a straightforward vectorised NumPy
-implementation of the same method (mvmocap.reference). Prints medians of the repeats and ratios.
+same core through Python (mvmocap.Fuser.fuse_batch) with every output, with the default outputs,
+and with the positions alone written into reused arrays (out=), and a straightforward vectorised
+NumPy implementation of the same method (mvmocap.reference). Prints medians of the repeats and
+ratios to NumPy.
 
-Run: .venv/bin/python bench/fusion.py [--frames 100000] [--repeats 5]
+Run: .venv/bin/python bench/fusion.py [--frames 100000] [--repeats 5] [--methods state,physical]
 (builds the native binary into build/cpp first if it is not there)
 """
 
@@ -52,19 +54,7 @@ def make_input(frames: int, sensors: int, seed: int):
     return positions, states
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="Example: .venv/bin/python bench/fusion.py --frames 100000 --sensors 3")
-    parser.add_argument("--frames", type=int, default=100_000)
-    parser.add_argument("--sensors", type=int, default=3)
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--method", default="physical", choices=["average", "state", "bone_length", "physical"])
-    args = parser.parse_args()
-
-    model = mm.kinect_v2()
-    positions, states = make_input(args.frames, args.sensors, seed=1)
-    profile = mm.BodyProfile.measure(synthetic.walking(60), np.full((60, 25), 2), model)
-    fuser = mm.Fuser(model, profile, args.method)
-
+def time_native(positions, states, profile, method: str, repeats: int) -> list[float]:
     with tempfile.TemporaryDirectory() as tmp:
         data, prof = Path(tmp) / "input.bin", Path(tmp) / "profile.json"
         with open(data, "wb") as f:
@@ -72,31 +62,63 @@ def main() -> int:
             np.ascontiguousarray(positions).tofile(f)
             np.ascontiguousarray(states).tofile(f)
         profile.save(str(prof))
-        native = ensure_native()
-        result = subprocess.run([str(native), str(data), str(prof), args.method, str(args.repeats)],
+        result = subprocess.run([str(ensure_native()), str(data), str(prof), method, str(repeats)],
                                 check=True, capture_output=True, text=True)
-        native_seconds = json.loads(result.stdout)["seconds"]
+    return json.loads(result.stdout)["seconds"]
 
-    py_seconds, np_seconds = [], []
+
+def timed(call, repeats: int) -> tuple[list[float], object]:
+    seconds, result = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = call()
+        seconds.append(time.perf_counter() - t0)
+    return seconds, result
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     epilog="Example: .venv/bin/python bench/fusion.py --frames 100000 --methods state,physical")
+    parser.add_argument("--frames", type=int, default=100_000)
+    parser.add_argument("--sensors", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--methods", default="state,physical",
+                        help="comma-separated, of average, state, bone_length, physical")
+    args = parser.parse_args()
+    methods = [m.strip() for m in args.methods.split(",")]
+    for m in methods:
+        if m not in ("average", "state", "bone_length", "physical"):
+            parser.error(f"--methods: {m!r} has no NumPy reference (average, state, bone_length, physical)")
+
+    model = mm.kinect_v2()
+    positions, states = make_input(args.frames, args.sensors, seed=1)
+    profile = mm.BodyProfile.measure(synthetic.walking(60), np.full((60, 25), 2), model)
     data_cache = reference._ModelData(model)
-    for _ in range(args.repeats):
-        t0 = time.perf_counter()
-        ours = fuser.fuse_batch(positions, states)
-        py_seconds.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        ref = reference.fuse_batch(model, profile, args.method, positions, states, data=data_cache)
-        np_seconds.append(time.perf_counter() - t0)
-    agree = float(np.nanmax(np.abs(ours.positions - ref[0])))
-
-    rows = [("C++ core (native)", native_seconds), ("C++ through Python", py_seconds), ("NumPy vectorised", np_seconds)]
-    numpy_rate = args.frames / statistics.median(np_seconds)
-    print(f"fuse_batch, method '{args.method}': {args.frames} frames x {args.sensors} sensors x 25 joints, "
-          f"{args.repeats} repeats, median; max |ours - NumPy| = {agree:.1e} m")
-    print(f"{'implementation':<22}{'median s':>10}{'skeletons/s':>14}{'vs NumPy':>10}")
-    for name, secs in rows:
-        med = statistics.median(secs)
-        print(f"{name:<22}{med:>10.3f}{args.frames / med:>14,.0f}{args.frames / med / numpy_rate:>9.1f}x")
-    print(f"(one thread each; {os.cpu_count()} cores on this machine)")
+    print(f"fuse_batch: {args.frames} frames x {args.sensors} sensors x 25 joints, median of {args.repeats} repeats, "
+          f"one thread each ({os.cpu_count()} cores on this machine)")
+    print(f"{'method':<12}{'implementation':<34}{'median s':>10}{'skeletons/s':>14}{'vs NumPy':>10}")
+    for method in methods:
+        fuser = mm.Fuser(model, profile, method)
+        every = ["positions", "states", "weights", "confidence"]
+        reused = fuser.fuse_batch(positions, states, outputs=["positions"])
+        np_seconds, ref = timed(lambda: reference.fuse_batch(model, profile, method, positions, states,
+                                                             data=data_cache), args.repeats)
+        rows = [
+            ("C++ core (native)", time_native(positions, states, profile, method, args.repeats)),
+            ("Python, every output", timed(lambda: fuser.fuse_batch(positions, states, outputs=every), args.repeats)[0]),
+            ("Python, positions and states", timed(lambda: fuser.fuse_batch(positions, states), args.repeats)[0]),
+            ("Python, positions into out=", timed(lambda: fuser.fuse_batch(positions, states, outputs=["positions"],
+                                                                             out=reused), args.repeats)[0]),
+            ("NumPy vectorised", np_seconds),
+        ]
+        agree = float(np.nanmax(np.abs(reused.positions - ref[0])))
+        numpy_rate = args.frames / statistics.median(np_seconds)
+        for name, secs in rows:
+            med = statistics.median(secs)
+            print(f"{method:<12}{name:<34}{med:>10.3f}{args.frames / med:>14,.0f}{args.frames / med / numpy_rate:>9.1f}x")
+        print(f"{method:<12}max |ours - NumPy| = {agree:.1e} m")
+    print("targets: state through Python (positions into out=) >= 10x NumPy; physical through Python >= 800,000/s;"
+          " physical native >= 1,000,000/s")
     return 0
 
 

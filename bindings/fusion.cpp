@@ -6,8 +6,8 @@
 namespace mvmocap::bindings {
 namespace {
 
-struct FusionResult {
-  py::array positions, states, weights, confidence;
+struct FusionResult {  // an output that was not asked for is None
+  py::object positions = py::none(), states = py::none(), weights = py::none(), confidence = py::none();
 };
 
 ConfidenceOptions confidence_options(const py::object& state_weights, const std::string& bone_kernel,
@@ -52,16 +52,39 @@ CheckedInput check_input(const py::object& positions, const py::object& states, 
   return in;
 }
 
+// An output array of `shape`: `reuse`'s array when one is given (checked: C-contiguous, writeable,
+// of this dtype and shape), else a new one.
+template <class T>
+py::array output_array(const py::object* reuse, const char* name, std::vector<py::ssize_t> shape) {
+  if (!reuse) return py::array_t<T>(shape);
+  const std::string what = std::string("out.") + name;
+  if (!py::isinstance<py::array>(*reuse))
+    throw py::value_error(what + ": the result given as out has no " + name + " (ask for it in outputs)");
+  const auto a = reuse->cast<py::array>();
+  if (!a.dtype().is(py::dtype::of<T>()))
+    throw py::value_error(what + ": expected dtype " + std::string(py::str(py::dtype::of<T>())) + ", got " +
+                          std::string(py::str(a.dtype())));
+  bool same = a.ndim() == static_cast<py::ssize_t>(shape.size());
+  for (std::size_t i = 0; same && i < shape.size(); ++i) same = a.shape(i) == shape[i];
+  if (!same) throw py::value_error(what + ": its shape " + shape_text(a) + " does not fit this call");
+  if (!(a.flags() & py::array::c_style) || !a.writeable())
+    throw py::value_error(what + ": must be C-contiguous and writeable");
+  return a;
+}
+
 }  // namespace
 
 void define_fusion(py::module_& m) {
   py::class_<FusionResult>(m, "FusionResult", "Fused skeleton(s): positions, states and the weights used.")
       .def_readonly("positions", &FusionResult::positions, "(N, 3) or (F, N, 3) world-frame metres; NaN where NotTracked")
-      .def_readonly("states", &FusionResult::states, "(N,) or (F, N) uint8 tracking states")
+      .def_readonly("states", &FusionResult::states,
+                    "(N,) or (F, N) uint8 tracking states; None when fuse_batch was not asked for them")
       .def_readonly("weights", &FusionResult::weights,
-                    "(K, N) or (F, K, N): normalised per-sensor weights (each fused joint's sum is 1)")
+                    "(K, N) or (F, K, N): normalised per-sensor weights (each fused joint's sum is 1); "
+                    "None when fuse_batch was not asked for them")
       .def_readonly("confidence", &FusionResult::confidence,
-                    "(N,) or (F, N): each fused joint's confidence, sum_k w_kn c_kn (0 where NotTracked)");
+                    "(N,) or (F, N): each fused joint's confidence, sum_k w_kn c_kn (0 where NotTracked); "
+                    "None when fuse_batch was not asked for it");
 
   py::class_<Fuser>(m, "Fuser", R"doc(
 Fuses K sensors' skeletons (already in the world frame) joint by joint (paper eq. 2).
@@ -131,26 +154,62 @@ weights (K, N) and confidence (N,). 'motion' remembers this frame for the next c
 )doc")
       .def(
           "fuse_batch",
-          [](Fuser& f, const py::object& positions, const py::object& states, const py::object& confidence) {
+          [](Fuser& f, const py::object& positions, const py::object& states, const py::object& confidence,
+             const std::vector<std::string>& outputs, const py::object& out) {
             const int n = f.model().num_joints();
             CheckedInput in = check_input(positions, states, confidence, n, true);
-            const py::ssize_t frames = in.positions.shape(0);
-            const int k = static_cast<int>(in.positions.shape(1));
-            py::array_t<double> pos({frames, static_cast<py::ssize_t>(n), py::ssize_t{3}});
-            py::array_t<std::uint8_t> st({frames, static_cast<py::ssize_t>(n)});
-            py::array_t<double> w({frames, static_cast<py::ssize_t>(k), static_cast<py::ssize_t>(n)});
-            py::array_t<double> c({frames, static_cast<py::ssize_t>(n)});
-            SensorSkeletons s{in.positions.data(), in.states.data(), in.confidence ? in.confidence->data() : nullptr, k};
-            FusedSkeletonView out{pos.mutable_data(), st.mutable_data(), w.mutable_data(), c.mutable_data()};
+            const py::ssize_t frames = in.positions.shape(0), k = in.positions.shape(1);
+            bool want_states = false, want_weights = false, want_confidence = false;
+            for (const std::string& name : outputs) {
+              if (name == "states") want_states = true;
+              else if (name == "weights") want_weights = true;
+              else if (name == "confidence") want_confidence = true;
+              else if (name != "positions")
+                throw py::value_error("outputs: unknown output '" + name +
+                                      "' (positions, states, weights, confidence)");
+            }
+            const FusionResult* reuse = nullptr;
+            if (!out.is_none()) {
+              if (!py::isinstance<FusionResult>(out))
+                throw py::value_error("out: expected a FusionResult (an earlier call's result), got " +
+                                      std::string(py::str(py::type::of(out).attr("__name__"))));
+              reuse = &out.cast<const FusionResult&>();
+            }
+            const py::ssize_t nn = n;
+            FusionResult result;
+            result.positions = output_array<double>(reuse ? &reuse->positions : nullptr, "positions", {frames, nn, 3});
+            if (want_states)
+              result.states = output_array<std::uint8_t>(reuse ? &reuse->states : nullptr, "states", {frames, nn});
+            if (want_weights)
+              result.weights = output_array<double>(reuse ? &reuse->weights : nullptr, "weights", {frames, k, nn});
+            if (want_confidence)
+              result.confidence = output_array<double>(reuse ? &reuse->confidence : nullptr, "confidence", {frames, nn});
+            // The fusion needs somewhere to put the states even when they are not asked for.
+            std::vector<std::uint8_t> scratch_states(want_states ? 0 : static_cast<std::size_t>(frames) * n);
+            SensorSkeletons s{in.positions.data(), in.states.data(), in.confidence ? in.confidence->data() : nullptr,
+                              static_cast<int>(k)};
+            auto data = [](const py::object& a) { return a.cast<py::array>().mutable_data(); };
+            FusedSkeletonView view{
+                static_cast<double*>(data(result.positions)),
+                want_states ? static_cast<std::uint8_t*>(data(result.states)) : scratch_states.data(),
+                want_weights ? static_cast<double*>(data(result.weights)) : nullptr,
+                want_confidence ? static_cast<double*>(data(result.confidence)) : nullptr};
             {
               py::gil_scoped_release release;
-              f.fuse_batch(s, static_cast<int>(frames), out);
+              f.fuse_batch(s, static_cast<int>(frames), view);
             }
-            return FusionResult{pos, st, w, c};
+            return result;
           },
-          py::arg("positions"), py::arg("states"), py::arg("confidence") = py::none(), R"doc(
+          py::arg("positions"), py::arg("states"), py::arg("confidence") = py::none(), py::kw_only(),
+          py::arg("outputs") = std::vector<std::string>{"positions", "states"}, py::arg("out") = py::none(), R"doc(
 Fuses F consecutive frames: positions (F, K, N, 3), states (F, K, N), optional confidence
-(F, K, N). Returns positions (F, N, 3), states (F, N), weights (F, K, N), confidence (F, N). Runs without the GIL.
+(F, K, N). Runs without the GIL.
+
+outputs : which results to compute: 'positions' (always), 'states' (F, N), 'weights' (F, K, N),
+    'confidence' (F, N); default positions and states. The others are None in the result.
+out : a FusionResult of an earlier call whose arrays are written again instead of new ones
+    (each output asked for must be there with the right shape and dtype). Returns a FusionResult
+    holding those same arrays.
 )doc")
       .def("reset", &Fuser::reset, "Forgets the previous frame ('motion' is stateful).")
       .def("__repr__", [](const Fuser& f) {

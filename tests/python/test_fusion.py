@@ -11,6 +11,7 @@ from mvmocap import reference, synthetic
 from conftest import random_rotation, tracked
 
 ALL = ["average", "state", "bone_length", "physical", "best_view", "motion", "robust"]
+ALL_OUTPUTS = ["positions", "states", "weights", "confidence"]
 
 
 def fuser(model, profile, method, sensors=3, **kw):
@@ -67,7 +68,8 @@ def test_a_joint_nobody_sees_is_not_tracked(model, standing):
 @pytest.mark.parametrize("method", ["average", "state", "bone_length", "physical"])
 def test_matches_the_numpy_reference(model, profile, method):
     pos, states = scene(1, frames=40)
-    ours = mm.Fuser(model, profile if method in ("bone_length", "physical") else None, method).fuse_batch(pos, states)
+    ours = mm.Fuser(model, profile if method in ("bone_length", "physical") else None, method).fuse_batch(
+        pos, states, outputs=["states", "weights"])
     ref_pos, ref_states, ref_w = reference.fuse_batch(model, profile, method, pos, states)
     np.testing.assert_allclose(ours.positions, ref_pos, atol=1e-12)
     np.testing.assert_array_equal(ours.states, ref_states)
@@ -77,7 +79,7 @@ def test_matches_the_numpy_reference(model, profile, method):
 @pytest.mark.parametrize("method", ALL)
 def test_batch_equals_frame_by_frame(model, profile, method):
     pos, states = scene(2, frames=6)
-    batch = fuser(model, profile, method).fuse_batch(pos, states)
+    batch = fuser(model, profile, method).fuse_batch(pos, states, outputs=ALL_OUTPUTS)
     single = fuser(model, profile, method)
     for f in range(6):
         one = single.fuse(pos[f], states[f])
@@ -98,8 +100,9 @@ def test_fusion_commutes_with_a_change_of_world_frame(model, profile, seed, meth
     rot, trans = random_rigid(rng)
     moved = pos @ rot.T + trans
     ring = sensor_ring(3)
-    a = fuser(model, profile, method, sensor_positions=ring).fuse_batch(pos, states)
-    b = fuser(model, profile, method, sensor_positions=ring @ rot.T + trans).fuse_batch(moved, states)
+    a = fuser(model, profile, method, sensor_positions=ring).fuse_batch(pos, states, outputs=ALL_OUTPUTS)
+    b = fuser(model, profile, method, sensor_positions=ring @ rot.T + trans).fuse_batch(moved, states,
+                                                                                    outputs=ALL_OUTPUTS)
     np.testing.assert_allclose(b.weights, a.weights, atol=1e-9)
     np.testing.assert_allclose(b.positions, a.positions @ rot.T + trans, atol=1e-9)
     np.testing.assert_array_equal(a.states, b.states)
@@ -110,8 +113,9 @@ def test_fusion_commutes_with_a_change_of_world_frame(model, profile, seed, meth
 def test_fusion_does_not_depend_on_sensor_order(model, profile, seed, method, order):
     pos, states = scene(seed, frames=4)
     ring = sensor_ring(3)
-    a = fuser(model, profile, method, sensor_positions=ring).fuse_batch(pos, states)
-    b = fuser(model, profile, method, sensor_positions=ring[order]).fuse_batch(pos[:, order], states[:, order])
+    a = fuser(model, profile, method, sensor_positions=ring).fuse_batch(pos, states, outputs=ALL_OUTPUTS)
+    b = fuser(model, profile, method, sensor_positions=ring[order]).fuse_batch(pos[:, order], states[:, order],
+                                                                              outputs=ALL_OUTPUTS)
     np.testing.assert_allclose(b.positions, a.positions, atol=1e-12, equal_nan=True)
     np.testing.assert_allclose(b.weights, a.weights[:, order], atol=1e-12)
 
@@ -225,3 +229,37 @@ def test_the_numpy_reference_measures_every_angle_as_the_core_does(model, standi
     assert np.isfinite(ours).mean() > 0.5
     for side in ("left", "right"):  # an inclination: within +-90 whatever the thigh does
         assert np.nanmax(np.abs(ours[:, model.angle_index(f"hip_{side}_abduction")])) <= 90.0
+
+
+def test_fuse_batch_computes_only_the_outputs_asked_for(model, profile):
+    pos, states = scene(3, frames=8)
+    f = mm.Fuser(model, profile, "physical")
+    default = f.fuse_batch(pos, states)
+    assert default.states is not None and default.weights is None and default.confidence is None
+    only = f.fuse_batch(pos, states, outputs=["positions"])
+    assert only.states is None and only.weights is None
+    every = f.fuse_batch(pos, states, outputs=ALL_OUTPUTS)
+    np.testing.assert_array_equal(only.positions, every.positions)
+    np.testing.assert_array_equal(default.states, every.states)
+    assert every.weights.shape == (8, 3, 25) and every.confidence.shape == (8, 25)
+    with pytest.raises(ValueError, match="outputs: unknown output 'weight'"):
+        f.fuse_batch(pos, states, outputs=["weight"])
+
+
+def test_fuse_batch_writes_into_the_arrays_of_out(model, profile):
+    pos, states = scene(4, frames=8)
+    f = mm.Fuser(model, profile, "physical")
+    first = f.fuse_batch(pos, states, outputs=ALL_OUTPUTS)
+    expected = {name: getattr(first, name).copy() for name in ALL_OUTPUTS}
+    for name in ALL_OUTPUTS:
+        getattr(first, name)[...] = 7
+    again = f.fuse_batch(pos, states, outputs=ALL_OUTPUTS, out=first)
+    for name in ALL_OUTPUTS:
+        assert getattr(again, name) is getattr(first, name)  # the same arrays, written again
+        np.testing.assert_array_equal(getattr(again, name), expected[name])
+    with pytest.raises(ValueError, match="out.positions: its shape .* does not fit"):
+        f.fuse_batch(pos[:4], states[:4], out=first)
+    with pytest.raises(ValueError, match="out.weights: the result given as out has no weights"):
+        f.fuse_batch(pos, states, outputs=["weights"], out=f.fuse_batch(pos, states))
+    with pytest.raises(ValueError, match="out: expected a FusionResult"):
+        f.fuse_batch(pos, states, out={"positions": first.positions})

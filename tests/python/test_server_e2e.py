@@ -101,7 +101,7 @@ def in_process(sent, poses, model, profile, method):
             p = np.where(st[:, None] > 0, frame.positions[0], 0.0)
             positions[i, s] = np.where(st[:, None] > 0, poses[s].apply(p), 0.0)
             states[i, s] = st
-    return mm.Fuser(model, profile, method).fuse_batch(positions, states)
+    return mm.Fuser(model, profile, method).fuse_batch(positions, states, outputs=["states", "confidence"])
 
 
 @pytest.fixture

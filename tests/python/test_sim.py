@@ -103,8 +103,8 @@ def test_the_range_of_motion_sees_a_mirrored_sensor_by_its_feet(model):
     world[states == 0] = 0.0
     profile = mm.BodyProfile.measure(np.nan_to_num(world[:, 0]), states[:, 0], model, min_frames=10, allow_partial=True)
     legs = [model.index(f"{j}{side}") for j in ("Knee", "Ankle", "Foot") for side in ("Left", "Right")]
-    state = mm.Fuser(model, profile, method="state").fuse_batch(world, states)
-    physical = mm.Fuser(model, profile, method="physical").fuse_batch(world, states)
+    state = mm.Fuser(model, profile, method="state").fuse_batch(world, states, outputs=["weights"])
+    physical = mm.Fuser(model, profile, method="physical").fuse_batch(world, states, outputs=["weights"])
     assert np.allclose(state.weights[:, 1, legs], 0.5)
     assert np.all(physical.weights[:, 1, legs] < 0.05)
     error = {name: np.linalg.norm(out.positions[:, legs] - truth[:, legs], axis=-1).mean()
