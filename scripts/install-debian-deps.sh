@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages mvmocap builds against. Idempotent: does nothing when all are
-# present. Needs root (or sudo).
+# Installs the Debian 12 packages mvmocap builds against; with --test also those only the tests
+# use (Chromium for the web viewer test, Blender for the BVH import test, clang and its sanitizer
+# runtime for the fuzzers). Idempotent: does nothing when all are present. Needs root (or sudo).
 set -euo pipefail
 
 packages=(
@@ -8,9 +9,12 @@ packages=(
   python3 python3-venv python3-dev python3-pip
   libeigen3-dev libpcl-dev libopenni2-dev openni2-utils
   nlohmann-json3-dev libgtest-dev libssl-dev
-  clang libclang-rt-14-dev
-  chromium blender  # tests: Rerun's web viewer in headless Chromium, BVH import in Blender
 )
+case "${1:-}" in
+  --test) packages+=(chromium blender clang libclang-rt-14-dev) ;;
+  "") ;;
+  *) echo "usage: $0 [--test]" >&2; exit 2 ;;
+esac
 
 missing=()
 for p in "${packages[@]}"; do

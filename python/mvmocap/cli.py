@@ -15,6 +15,7 @@ import numpy as np
 
 import mvmocap as mm
 from mvmocap import evaluate, progress
+from mvmocap.extras import MissingExtra
 
 
 
@@ -324,9 +325,10 @@ def cmd_view(args) -> int:
         print(f"wrote {args.save}: {count} fused frames (open it with: rerun {args.save})")
         if not args.web:
             return 0
-    import rerun as rr
-
+    from .extras import require
     from .fileio import atomic_path
+
+    rr = require("rerun", "mvmocap view")
 
     rig = mm.Rig.load(args.rig) if args.rig else None
     stream = rr.RecordingStream("mvmocap")
@@ -760,7 +762,7 @@ def main(argv=None) -> int:
     if argv[:1] == ["serve"]:  # everything after it, --help included, is the server's
         try:
             return cmd_serve(argparse.Namespace(server_args=argv[1:]))
-        except (CliError, ValueError, OSError, RuntimeError, ImportError) as exc:
+        except (CliError, ValueError, OSError, RuntimeError, MissingExtra) as exc:
             print(f"mvmocap serve: error: {exc}", file=sys.stderr)
             return 2
     parser = build_parser()
@@ -770,7 +772,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"mvmocap {args.command}: interrupted", file=sys.stderr)
         return 130
-    except (CliError, ValueError, OSError, RuntimeError) as exc:
+    except (CliError, ValueError, OSError, RuntimeError, MissingExtra) as exc:
         if args.debug:
             raise
         print(f"mvmocap {args.command}: error: {exc}", file=sys.stderr)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core, evaluate, mocap, progress, sim
+from .extras import require
 from .fileio import atomic_path, write_text_atomic
 from .net import SensorClient, Server
 
@@ -163,9 +164,7 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
 def _plots(out: Path, fused: dict, model, profile, truth) -> list[Path]:
     """The Fig. 10 plot (leg bone lengths over 50 frames) and MPJPE per joint, from each row's fused
     positions (`fused`: name -> (F, N, 3))."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    require("matplotlib", "the demo's plots").use("Agg")
     import matplotlib.pyplot as plt
 
     paths = []

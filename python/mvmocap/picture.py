@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core, evaluate
+from .extras import require
 from .fileio import atomic_path
 from .net import read_recording
 
@@ -33,9 +34,7 @@ def frames_png(recording, rig, frames, out, model=None) -> dict[int, list[int]]:
     """Draws the fused frames with these indices (of the recording's fused frames; negative from
     the end) side by side into a PNG at `out`. Solid bones: both joints Tracked; faint: one is
     Inferred; open circles: Inferred joints. Returns {fused frame index: the sensors drawn in it}."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    require("matplotlib", "mvmocap picture").use("Agg")
     import matplotlib.pyplot as plt
 
     rec = read_recording(recording) if not hasattr(recording, "frames") else recording

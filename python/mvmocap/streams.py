@@ -29,6 +29,7 @@ from typing import Iterable
 import numpy as np
 
 from . import _core
+from .extras import require
 
 __all__ = ["LslOutlet", "OscSender", "relay"]
 
@@ -42,7 +43,7 @@ def _confidence(frame, b: int) -> np.ndarray:
 
 class LslOutlet:
     def __init__(self, name: str = "mvmocap", model=None, rate_hz: float = 30.0, source_id: str | None = None):
-        import pylsl
+        pylsl = require("pylsl", "an LSL outlet")
 
         self._pylsl = pylsl
         self.model = model or _core.kinect_v2()
@@ -91,7 +92,7 @@ class LslOutlet:
 
 class OscSender:
     def __init__(self, host: str, port: int, prefix: str = "/mvmocap", model=None):
-        from pythonosc.udp_client import UDPClient
+        UDPClient = require("pythonosc.udp_client", "OSC output").UDPClient
 
         if not prefix.startswith("/") or prefix.endswith("/"):
             raise ValueError(f"prefix: '{prefix}' must start with '/' and not end with one")

@@ -24,6 +24,7 @@ import time
 import numpy as np
 
 from . import _core, evaluate
+from .extras import require
 from .net import read_recording
 
 __all__ = ["SkeletonLogger", "log_recording", "save_rrd", "log_live", "FULL_CONFIDENCE"]
@@ -50,7 +51,7 @@ class SkeletonLogger:
         self.recording = recording
         self._colour = {}
         self._people = set()  # fused track ids on screen
-        import rerun
+        rerun = require("rerun", "the viewer")
 
         self.rr = rerun
         rerun.log("world", rerun.ViewCoordinates.RIGHT_HAND_Y_UP, static=True, recording=recording)  # as the rig's world
@@ -132,7 +133,7 @@ def log_recording(rec, rig, model=None, recording=None, progress=None) -> int:
 
 def save_rrd(rec, rig, out, model=None, progress=None) -> int:
     """Writes the recording as a Rerun .rrd file (written beside, then moved into place)."""
-    import rerun as rr
+    rr = require("rerun", "the viewer")
 
     from .fileio import atomic_path
 
