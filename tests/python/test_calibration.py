@@ -68,6 +68,7 @@ def test_icp_refuses_clouds_that_do_not_overlap():
         mm.icp(bunny[:10], bunny, voxel_size=0.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_icp_on_a_noisy_synthetic_room_pair_from_10_degrees_and_10_cm(seed):
     # Full-resolution Kinect v2 views (every pixel a reading, up to the 8 m the sensor reports),

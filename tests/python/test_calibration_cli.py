@@ -38,6 +38,7 @@ def room_pair(tmp_path_factory):
     return d, ta, tb
 
 
+@pytest.mark.slow
 def test_capture_from_the_dummy_device(tmp_path):
     out = run("capture", "--device", "Dummy", "--intrinsics", "365.5,365.5,160,120", "--frames", "5",
               "--out", str(tmp_path / "view.pcd"), "--record", str(tmp_path / "view.oni"), "--json")
@@ -76,6 +77,7 @@ def test_capture_from_a_depth_image(tmp_path):
     assert json.loads(out.stdout)["points"] == 271575
 
 
+@pytest.mark.slow
 def test_calibrate_from_clouds_and_pairs_with_a_floor(room_pair, tmp_path):
     d, ta, tb = room_pair
     rig_path = tmp_path / "rig.json"
@@ -95,6 +97,7 @@ def test_calibrate_from_clouds_and_pairs_with_a_floor(room_pair, tmp_path):
     np.testing.assert_allclose(rig.poses[1].translation[1], 1.7, atol=0.01)
 
 
+@pytest.mark.slow
 def test_calibrate_refuses_without_a_good_start(room_pair, tmp_path):
     d, _, _ = room_pair
     err = run("calibrate", "--reference-cloud", str(d / "ref.pcd"), "--sensor-cloud", str(d / "sen.pcd"),

@@ -5,9 +5,12 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import mvmocap as mm
 from mvmocap import demo, evaluate, mocap
+
+pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # the real binaries over real sockets
 
 
 def test_the_demo_end_to_end(tmp_path):

@@ -143,6 +143,7 @@ def test_bvh_reads_back_with_bvhio(recording, tmp_path):
 BLENDER = shutil.which("blender")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(BLENDER is None, reason="Debian's blender is not installed (scripts/install-debian-deps.sh)")
 def test_bvh_imports_into_blender_with_the_same_joint_positions(recording, tmp_path):
     """Blender in background mode imports the BVH with its own importer; every joint's position on
@@ -161,6 +162,7 @@ def test_bvh_imports_into_blender_with_the_same_joint_positions(recording, tmp_p
     np.testing.assert_allclose(y_up, ours, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_picture_draws_each_sensors_view_and_the_fused_skeleton(tmp_path):
     from PIL import Image
 

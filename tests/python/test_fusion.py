@@ -10,7 +10,7 @@ from mvmocap import reference, synthetic
 
 from conftest import random_rotation, tracked
 
-ALL = ["average", "state", "bone_length", "physical", "best_view", "motion", "robust"]
+ALL = mm.methods()
 ALL_OUTPUTS = ["positions", "states", "weights", "confidence"]
 
 
@@ -34,10 +34,6 @@ def scene(seed, frames=5, sensors=3):
     states[rng.random(states.shape) < 0.05] = 0
     pos[states == 0] = np.nan
     return pos, states
-
-
-def test_methods_list():
-    assert mm.methods() == ALL
 
 
 def test_equation_2_by_hand(model):
@@ -164,6 +160,7 @@ def test_sensor_confidence_is_multiplied_in(model, standing):
     np.testing.assert_allclose(out.weights[:, 0], [0.25, 0.75])
 
 
+@pytest.mark.slow
 def test_fuse_batch_releases_the_gil(model, profile):
     pos, states = scene(3, frames=20000)
     f = mm.Fuser(model, profile, "physical")

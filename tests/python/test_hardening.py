@@ -18,6 +18,8 @@ from mvmocap import synthetic
 
 from conftest import tracked
 
+pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # the real binaries over real sockets
+
 FPS = 60.0
 
 

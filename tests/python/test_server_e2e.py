@@ -18,6 +18,8 @@ from mvmocap import synthetic
 
 from conftest import tracked
 
+pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # the real binaries over real sockets
+
 FPS = 60.0
 # A generous wait for late sensors: a test client stalled by a busy machine must not split a frame.
 PATIENT = ["--max-wait", "250"]

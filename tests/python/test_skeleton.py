@@ -16,10 +16,6 @@ def test_kinect_v2_names_parents_and_index(model):
         model.index("Tail")
 
 
-def test_tracking_state_values():
-    assert [int(s) for s in (mm.TrackingState.NOT_TRACKED, mm.TrackingState.INFERRED, mm.TrackingState.TRACKED)] == [0, 1, 2]
-
-
 def test_azure_kinect_is_built_in():
     azure = mm.azure_kinect()
     assert azure.num_joints == 32

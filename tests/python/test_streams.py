@@ -104,6 +104,8 @@ def test_osc_messages_per_joint():
     assert len(inbox.messages) == 1 + 2 * 25
 
 
+@pytest.mark.slow
+@pytest.mark.e2e
 def test_mvmocap_serve_relays_to_lsl_and_osc():
     inbox = OscInbox()
     name = f"mvmocap-serve-{time.time_ns()}"

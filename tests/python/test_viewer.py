@@ -121,6 +121,9 @@ def sensor_pixels(png: bytes, colour, box) -> int:
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (scripts/install-debian-deps.sh)")
+@pytest.mark.slow
+@pytest.mark.browser
+@pytest.mark.e2e
 def test_the_web_viewer_draws_the_skeletons_in_headless_chromium(tmp_path):
     """Rerun's web viewer (WebGL2 on Chromium's SwiftShader software rasteriser) opened in
     Debian's headless Chromium: the 3D view must show the sensors' skeletons in their colours."""
@@ -152,6 +155,8 @@ def test_the_web_viewer_draws_the_skeletons_in_headless_chromium(tmp_path):
         proc.wait(10)
 
 
+@pytest.mark.slow
+@pytest.mark.e2e
 def test_live_view_of_a_running_server(tmp_path):
     """The real server fed by three real clients; the viewer subscribed to its fused and raw
     streams (--output / --raw-output) writes what it saw to an .rrd."""
