@@ -1,7 +1,7 @@
-// The server's whole ingestion path (validation, allowlist, tags, replay window, clock offsets,
+// The server engine's whole ingestion path (validation, allowlist, tags, replay window, clock offsets,
 // grouping, association, fusion) on a stream of fuzzed datagrams. The input is split
 // into datagrams: 2 bytes length, 2 bytes arrival delay (us x 16), then the datagram, sealed.
-#include <mvmocap/server.hpp>
+#include <mvmocap/engine.hpp>
 
 #include <algorithm>
 
@@ -11,17 +11,16 @@ using namespace mvmocap;
 
 namespace {
 
-Server& server(bool keyed) {
-  static Server* servers[2] = {nullptr, nullptr};
-  Server*& s = servers[keyed];
+Engine& engine(bool keyed) {
+  static Engine* engines[2] = {nullptr, nullptr};
+  Engine*& s = engines[keyed];
   if (!s) {
     ServerOptions o;
-    o.listen = "127.0.0.1:0";
     o.method = keyed ? FusionMethod::Motion : FusionMethod::Average;
     o.max_sensors = 8;
     if (keyed)
       for (int id = 0; id < 4; ++id) o.keys.emplace(id, fuzz::key());
-    s = new Server(o);  // lives for the whole run: its state must stay bounded across inputs
+    s = new Engine(o);  // lives for the whole run: its state must stay bounded across inputs
   }
   return *s;
 }
@@ -31,7 +30,8 @@ Server& server(bool keyed) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static std::int64_t now = 1000000;
   const bool keyed = size > 0 && (data[0] & 1);
-  Server& s = server(keyed);
+  Engine& s = engine(keyed);
+  static const SourceAddress from = SourceAddress::parse("127.0.0.1:5000");
   std::size_t pos = size > 0 ? 1 : 0;
   while (pos + 4 <= size) {
     const std::size_t len = (data[pos] | (data[pos + 1] << 8)) % (protocol::kMaxDatagram + 1);
@@ -41,8 +41,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     std::vector<std::uint8_t> d(data + pos, data + pos + take);
     pos += take;
     fuzz::seal(d);
-    s.handle_datagram(d.data(), d.size(), now, "127.0.0.1:5000");
-    s.handle_timers(now);
+    s.receive(d.data(), d.size(), now, from);
+    s.tick(now);
   }
   static unsigned inputs = 0;
   if (++inputs % 64 == 0) s.stats();

@@ -1,8 +1,6 @@
 // One call into each component: a rig and a datagram round trip (io), a server fed that datagram
 // through its engine (server, fusion from core), a skeleton-based calibration and a point cloud
 // made from a depth image and downsampled (calib). Prints "every component: ok" when all agree.
-#include <mvmocap/calibration.hpp>
-#include <mvmocap/capture.hpp>
 #include <mvmocap/mvmocap.hpp>
 
 #include <cmath>
@@ -39,17 +37,16 @@ int main() {
   const mvmocap::Frame decoded = mvmocap::decode_frame(datagram.data(), datagram.size());
   ok &= check(decoded.joints == n && std::abs(decoded.positions[3 * 4] - 0.2) < 1e-6, "io: datagram round trip");
 
-  // server: the datagram through the engine, fused with the rig's one sensor.
+  // server: the datagram through the engine (no socket), fused with the rig's one sensor.
   mvmocap::ServerSettings settings;
-  settings.apply("listen", "127.0.0.1:0");
+  settings.apply("method", "average");
   mvmocap::ServerOptions options = settings.resolve();
   options.rig = rig;
-  mvmocap::Server server(options);
-  int fused = 0;
-  server.on_fused([&](const mvmocap::Frame& f) { fused += f.bodies(); });
-  server.handle_datagram(datagram.data(), datagram.size(), mvmocap::Server::now_us());
-  server.flush(mvmocap::Server::now_us());
-  ok &= check(fused == 1, "server: one datagram in, one fused body out");
+  mvmocap::Engine engine(options);
+  const bool taken = engine.receive(datagram.data(), datagram.size(), 1000).accepted;
+  const mvmocap::EngineOutput& out = engine.flush(2000);
+  ok &= check(taken && out.fused.size() == 1 && out.fused[0].frame.bodies() == 1,
+              "server: one datagram in, one fused body out");
 
   // calib: sensor b sees a moving person 1 m to the side of sensor a; the fit finds that.
   const int frames = 20;

@@ -1,6 +1,7 @@
-// The server's engine (synchronisation, association, fusion, counters), driven without the network:
-// datagrams are handed to it with the arrival times a test chooses.
+// The server's engine (admission, clock offsets, grouping, association, fusion, counters), driven
+// without any socket or clock: datagrams are handed to it with the arrival times a test chooses.
 #include <gtest/gtest.h>
+#include <mvmocap/engine.hpp>
 #include <mvmocap/server.hpp>
 
 #include <algorithm>
@@ -33,20 +34,24 @@ std::vector<std::uint8_t> datagram(int sensor, std::uint32_t seq, std::int64_t t
 }
 
 struct Harness {
-  Server server;
+  Engine server;
   std::vector<Frame> fused;
-  explicit Harness(ServerOptions o = make_options()) : server(std::move(o)) {
-    server.on_fused([this](const Frame& f) { fused.push_back(f); });
-  }
-  static ServerOptions make_options() {
-    ServerOptions o;
-    o.listen = "127.0.0.1:0";
-    return o;
+  std::size_t accepted = 0;
+  explicit Harness(ServerOptions o = make_options()) : server(std::move(o)) {}
+  static ServerOptions make_options() { return ServerOptions(); }
+  void take(const EngineOutput& out) {
+    accepted += out.accepted;
+    for (const auto& f : out.fused) {
+      EXPECT_EQ(decode_frame(f.datagram.data(), f.datagram.size()).bodies(), f.frame.bodies());
+      fused.push_back(f.frame);
+    }
   }
   void deliver(const std::vector<std::uint8_t>& d, std::int64_t now, const std::string& from = "") {
-    server.handle_datagram(d.data(), d.size(), now, from);
-    server.handle_timers(now);
+    take(server.receive(d.data(), d.size(), now, from.empty() ? SourceAddress() : SourceAddress::parse(from)));
+    take(server.tick(now));
   }
+  void tick(std::int64_t now) { take(server.tick(now)); }
+  void flush(std::int64_t now) { take(server.flush(now)); }
   const SensorStats& sensor(int id) {
     static ServerStats last;
     last = server.stats();
@@ -61,7 +66,7 @@ std::int64_t clock_of(int sensor, std::int64_t server_time) { return server_time
 
 }  // namespace
 
-TEST(Server, GroupsFramesOfSensorsWithClockOffsetsOfSeconds) {
+TEST(Engine, GroupsFramesOfSensorsWithClockOffsetsOfSeconds) {
   Harness h;
   const std::int64_t t0 = 10000000;
   for (int frame = 0; frame < 40; ++frame)
@@ -84,14 +89,14 @@ TEST(Server, GroupsFramesOfSensorsWithClockOffsetsOfSeconds) {
   }
 }
 
-TEST(Server, FusesWithoutASilentSensorAndTakesItBack) {
+TEST(Engine, FusesWithoutASilentSensorAndTakesItBack) {
   Harness h;
   std::int64_t now = 0;
   std::uint32_t seq[3] = {0, 0, 0};
   auto frame = [&](std::initializer_list<int> sensors) {
     now += kPeriod;
     for (int s : sensors) h.deliver(datagram(s, seq[s]++, clock_of(s, now), 0.03 * s), now + 1000);
-    h.server.handle_timers(now + 1000);
+    h.tick(now + 1000);
   };
   for (int i = 0; i < 10; ++i) frame({0, 1, 2});
   const std::size_t before = h.fused.size();
@@ -106,7 +111,7 @@ TEST(Server, FusesWithoutASilentSensorAndTakesItBack) {
   EXPECT_NEAR(h.fused.back().positions[0], 0.03, 1e-6);
 }
 
-TEST(Server, CountsDuplicatesReorderingAndLateFrames) {
+TEST(Engine, CountsDuplicatesReorderingAndLateFrames) {
   Harness h;
   std::int64_t now = 1000000;
   for (int i = 0; i < 5; ++i, now += kPeriod)
@@ -132,7 +137,7 @@ TEST(Server, CountsDuplicatesReorderingAndLateFrames) {
   EXPECT_EQ(fused, 7u);
 }
 
-TEST(Server, MalformedDatagramsAreCountedAndChangeNothing) {
+TEST(Engine, MalformedDatagramsAreCountedAndChangeNothing) {
   Harness h;
   std::int64_t now = 0;
   const std::vector<std::uint8_t> junk = {'M', 'V', 'M', 'C', 1, 0, 1, 0, 9, 9, 9};
@@ -149,7 +154,7 @@ TEST(Server, MalformedDatagramsAreCountedAndChangeNothing) {
   EXPECT_GE(h.fused.size(), 19u);
 }
 
-TEST(Server, TwoPeopleSeenByThreeSensorsKeepTheirIds) {
+TEST(Engine, TwoPeopleSeenByThreeSensorsKeepTheirIds) {
   Harness h;
   std::int64_t now = 0;
   for (int i = 0; i < 30; ++i, now += kPeriod)
@@ -171,7 +176,7 @@ TEST(Server, TwoPeopleSeenByThreeSensorsKeepTheirIds) {
   }
 }
 
-TEST(Server, RigMovesSensorsIntoTheWorldAndRejectsUnknownSensors) {
+TEST(Engine, RigMovesSensorsIntoTheWorldAndRejectsUnknownSensors) {
   ServerOptions o = Harness::make_options();
   Rig rig;
   rig.sensors[0] = Transform();
@@ -189,22 +194,29 @@ TEST(Server, RigMovesSensorsIntoTheWorldAndRejectsUnknownSensors) {
   EXPECT_EQ(h.fused.back().bodies(), 1);
 }
 
-TEST(Server, OptionsAreChecked) {
+TEST(Engine, OptionsAreChecked) {
   ServerOptions o = Harness::make_options();
   o.method = FusionMethod::Physical;
-  EXPECT_THROW(Server s(o), std::invalid_argument);
-  o = Harness::make_options();
-  o.listen = "127.0.0.1";
-  EXPECT_THROW(Server s(o), std::invalid_argument);
-  o = Harness::make_options();
-  o.outputs = {"tcp://127.0.0.1:5"};
-  EXPECT_THROW(Server s(o), std::invalid_argument);
+  EXPECT_THROW(Engine e(o), std::invalid_argument);
   o = Harness::make_options();
   o.max_wait_ms = -1;
+  EXPECT_THROW(Engine e(o), std::invalid_argument);
+}
+
+// The transport's own options, checked before any socket is opened.
+TEST(Server, AddressesAreChecked) {
+  ServerOptions o;
+  o.listen = "127.0.0.1";
+  EXPECT_THROW(Server s(o), std::invalid_argument);
+  o = ServerOptions();
+  o.outputs = {"tcp://127.0.0.1:5"};
+  EXPECT_THROW(Server s(o), std::invalid_argument);
+  o = ServerOptions();
+  o.raw_outputs = {"127.0.0.1:0"};
   EXPECT_THROW(Server s(o), std::invalid_argument);
 }
 
-TEST(Server, MadeUpSensorIdsCannotGrowItWithoutBound) {
+TEST(Engine, MadeUpSensorIdsCannotGrowItWithoutBound) {
   ServerOptions o = Harness::make_options();
   o.max_sensors = 4;
   Harness h(o);
@@ -224,7 +236,7 @@ int fused_from_both(const std::vector<Frame>& fused) {
 }
 }  // namespace
 
-TEST(Server, WithKeysOnlySignedFreshDatagramsOfKeyedSensorsAreFused) {
+TEST(Engine, WithKeysOnlySignedFreshDatagramsOfKeyedSensorsAreFused) {
   ServerOptions o = Harness::make_options();
   o.method = FusionMethod::Average;
   const AuthKey k0 = AuthKey::generate(), k1 = AuthKey::generate(), stranger = AuthKey::generate();
@@ -245,7 +257,7 @@ TEST(Server, WithKeysOnlySignedFreshDatagramsOfKeyedSensorsAreFused) {
     h.deliver(datagram(7, i, t, 5.0, 1, &k0), later);              // a sensor without a key
     if (i > 0) h.deliver(captured[i - 1], later);                   // replayed, one frame old
   }
-  h.server.flush(10000000);
+  h.flush(10000000);
   const ServerStats st = h.server.stats();
   EXPECT_EQ(st.unknown_sensor, static_cast<std::uint64_t>(frames));
   EXPECT_EQ(h.sensor(0).received, static_cast<std::uint64_t>(frames));
@@ -259,7 +271,7 @@ TEST(Server, WithKeysOnlySignedFreshDatagramsOfKeyedSensorsAreFused) {
   EXPECT_GE(fused_from_both(h.fused), frames - 1);
 }
 
-TEST(Server, ReplayWindowSurvivesADropoutButLetsARestartedSensorIn) {
+TEST(Engine, ReplayWindowSurvivesADropoutButLetsARestartedSensorIn) {
   ServerOptions o = Harness::make_options();
   const AuthKey k = AuthKey::generate();
   o.keys = {{0, k}};
@@ -271,7 +283,7 @@ TEST(Server, ReplayWindowSurvivesADropoutButLetsARestartedSensorIn) {
   }
   // Silent for 5 s (past the timeout), then an attacker replays the whole old stream.
   std::int64_t now = 100 * kPeriod + 5000000;
-  h.server.handle_timers(now);
+  h.tick(now);
   for (const auto& d : old) h.deliver(d, now += 1000);
   EXPECT_EQ(h.sensor(0).replayed, 100u);
   EXPECT_EQ(h.sensor(0).received, 100u);
@@ -281,7 +293,7 @@ TEST(Server, ReplayWindowSurvivesADropoutButLetsARestartedSensorIn) {
   EXPECT_EQ(h.sensor(0).replayed, 100u);
 }
 
-TEST(Server, SensorsBoundToASourceAddressAreOnlyTakenFromIt) {
+TEST(Engine, SensorsBoundToASourceAddressAreOnlyTakenFromIt) {
   ServerOptions o = Harness::make_options();
   Rig rig;
   rig.sensors[0] = Transform();
@@ -303,12 +315,12 @@ TEST(Server, SensorsBoundToASourceAddressAreOnlyTakenFromIt) {
   EXPECT_EQ(h.sensor(1).wrong_source, 4u);
   rig.sources[1] = "sensor-pc-1";  // a host name: the rig names machines by address
   o.rig = rig;
-  EXPECT_THROW(Server s(o), std::invalid_argument);
+  EXPECT_THROW(Engine e(o), std::invalid_argument);
 }
 
 // A third sensor at 10x the rate, or one whose timestamps jump by an hour either way, must not
 // change what the two good sensors' frames become: each pair is fused together, none is late.
-TEST(Server, AFastOrJumpingSensorDoesNotDisturbTheOthers) {
+TEST(Engine, AFastOrJumpingSensorDoesNotDisturbTheOthers) {
   for (int mode = 0; mode < 3; ++mode) {
     ServerOptions o = Harness::make_options();
     o.method = FusionMethod::Average;
@@ -330,7 +342,7 @@ TEST(Server, AFastOrJumpingSensorDoesNotDisturbTheOthers) {
     }
     std::stable_sort(arrivals.begin(), arrivals.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
     for (const auto& [when, d] : arrivals) h.deliver(d, when);
-    h.server.flush(1000000 + frames * kPeriod + 100000);
+    h.flush(1000000 + frames * kPeriod + 100000);
     EXPECT_EQ(h.sensor(0).late, 0u) << "mode " << mode;
     EXPECT_EQ(h.sensor(1).late, 0u) << "mode " << mode;
     EXPECT_EQ(fused_from_both(h.fused), frames) << "mode " << mode;

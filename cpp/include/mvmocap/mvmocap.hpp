@@ -1,7 +1,10 @@
 #pragma once
-// Everything public in one include.
+// Everything public in one include (every component: link mvmocap::mvmocap).
 #include "mvmocap/auth.hpp"
+#include "mvmocap/calibration.hpp"
+#include "mvmocap/capture.hpp"
 #include "mvmocap/confidence.hpp"
+#include "mvmocap/engine.hpp"
 #include "mvmocap/error.hpp"
 #include "mvmocap/fusion.hpp"
 #include "mvmocap/geometry.hpp"
@@ -11,5 +14,6 @@
 #include "mvmocap/rig.hpp"
 #include "mvmocap/server.hpp"
 #include "mvmocap/server_config.hpp"
+#include "mvmocap/server_options.hpp"
 #include "mvmocap/skeleton.hpp"
 #include "mvmocap/version.hpp"

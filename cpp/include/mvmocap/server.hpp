@@ -1,82 +1,18 @@
 #pragma once
-// The integration server (paper section 4.1): receives sensor frames over UDP, synchronises the
-// sensors' clocks, brings the bodies into the world frame with the rig, associates them across
-// sensors, fuses them and sends the fused frames on (docs/server.md).
+// The integration server (paper section 4.1) as a UDP service: a thin transport around the engine
+// (engine.hpp) that receives the sensors' datagrams, sends the fused frames to the outputs and
+// records both (docs/server.md).
 #include <atomic>
 #include <cstdint>
 #include <functional>
-#include <map>
 #include <memory>
-#include <optional>
 #include <string>
-#include <vector>
 
-#include "mvmocap/auth.hpp"
-#include "mvmocap/fusion.hpp"
-#include "mvmocap/profile.hpp"
+#include "mvmocap/engine.hpp"
 #include "mvmocap/protocol.hpp"
-#include "mvmocap/rig.hpp"
-#include "mvmocap/skeleton.hpp"
+#include "mvmocap/server_options.hpp"
 
 namespace mvmocap {
-
-struct ServerOptions {
-  std::string listen = "0.0.0.0:9750";  ///< HOST:PORT (port 0: any free port)
-  /// None: every sensor's frame is the world frame. With a rig, only its sensors are fused
-  /// (others are dropped and counted as unknown), from their `sources` where the rig gives one.
-  std::optional<Rig> rig;
-  /// Per-sensor keys (load_key_file). Non-empty: only sensors with a key are accepted, every
-  /// datagram must carry a valid tag, and replays are dropped (docs/protocol.md). Empty: anyone.
-  std::map<int, AuthKey> keys;
-  std::optional<BodyProfile> profile;
-  std::string model = "kinect_v2";      ///< built-in model name or a model JSON file
-  FusionMethod method = FusionMethod::State;
-  FuserOptions fuser;                   ///< sensor_positions are taken from the rig
-  std::vector<std::string> outputs;     ///< "udp://HOST:PORT" or "HOST:PORT"
-  /// Destinations that also get every accepted sensor datagram as it came (signed ones with their
-  /// tag), besides the fused frames when they are outputs too: a viewer's raw views.
-  std::vector<std::string> raw_outputs;
-  std::string record;                   ///< recording file (raw and fused frames), empty: none
-  double stats_interval_s = 0.0;        ///< 0: no periodic statistics
-  bool stats_json = false;              ///< statistics as JSON lines instead of text
-  double sync_window_ms = 12.0;         ///< frames captured within this of each other are one group
-  double max_wait_ms = 30.0;            ///< a group waits at most this long for a late sensor
-  double sensor_timeout_s = 1.0;        ///< a silent sensor leaves fusion after this
-  double association_distance_m = 0.5;  ///< bodies closer than this are one person
-  double offset_window_s = 10.0;        ///< clock offsets: minimum delay over this window
-  /// Sensors the server keeps state for; datagrams of further sensor ids are dropped and counted
-  /// (a flood of made-up ids cannot grow the server without bound).
-  int max_sensors = 64;
-  /// Poll the socket without sleeping: lowest latency (no wake-up delay), one core kept busy.
-  bool spin = false;
-  /// Throws std::invalid_argument naming the bad option.
-  void validate() const;
-};
-
-struct SensorStats {
-  int sensor_id = 0;
-  std::uint64_t received = 0, malformed = 0, duplicate = 0, out_of_order = 0, late = 0, rejected = 0;
-  std::uint64_t unauthenticated = 0;  ///< unsigned although the server has keys
-  std::uint64_t forged = 0;           ///< a tag that this sensor's key did not make
-  std::uint64_t replayed = 0;         ///< validly signed but seen before or older than the stream
-  std::uint64_t wrong_source = 0;     ///< from another address than the rig's source for it
-  std::uint64_t dropouts = 0;  ///< times it went silent past the timeout
-  bool live = false;
-  std::int64_t clock_offset_us = 0;  ///< server clock - sensor clock (incl. the minimum delay)
-};
-
-struct ServerStats {
-  std::vector<SensorStats> sensors;
-  std::uint64_t malformed_unattributed = 0;  ///< bad datagrams whose sensor id could not be read
-  std::uint64_t over_sensor_limit = 0;       ///< datagrams of sensors past max_sensors
-  std::uint64_t unknown_sensor = 0;          ///< datagrams of sensor ids outside the rig / key file
-  std::uint64_t recorded_bytes = 0;          ///< whole records in the recording file
-  std::string recording_error;               ///< why recording stopped (fusion goes on), or empty
-  std::uint64_t fused_frames = 0, fused_bodies = 0;
-  double latency_p50_us = 0.0, latency_p99_us = 0.0, latency_max_us = 0.0;  ///< last contributing datagram in -> fused out
-  std::string to_json() const;
-  std::string to_text() const;
-};
 
 class Server {
  public:
@@ -90,19 +26,14 @@ class Server {
   /// The bound address, e.g. "127.0.0.1:9750".
   std::string address() const;
   /// Serves until `stop` becomes true (checked at least every 100 ms and after a signal), then
-  /// emits what is pending and closes the recording.
+  /// emits what is pending and closes the recording. Statistics (stats_interval_s) and the
+  /// engine's log lines go to the log sink.
   void run(const std::atomic<bool>& stop);
-
-  /// The engine without sockets (tests): a datagram as received at now_us (server clock) from
-  /// `source` ("IP:PORT"; empty: an address no rig source matches).
-  void handle_datagram(const std::uint8_t* data, std::size_t size, std::int64_t now_us,
-                       const std::string& source = "");
-  /// Emits groups whose wait is over and drops silent sensors.
-  void handle_timers(std::int64_t now_us);
-  /// Emits everything pending.
-  void flush(std::int64_t now_us);
-  /// Called with every fused frame (before it is sent).
+  /// Called with every fused frame, after it is sent (from the thread that runs the server).
   void on_fused(std::function<void(const Frame&)> callback);
+  /// Where log lines go (default: stderr, prefixed "mvmocap-server: "); called from run()'s thread.
+  void on_log(std::function<void(const std::string&)> sink);
+  /// The engine's counters with the recording's and the latency's; safe from any thread.
   ServerStats stats() const;
   /// Monotonic clock in microseconds, the server's clock.
   static std::int64_t now_us();

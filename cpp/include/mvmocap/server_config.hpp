@@ -3,7 +3,7 @@
 // option names without the dashes, values as text; files named by them are read by resolve().
 #include <string>
 
-#include "mvmocap/server.hpp"
+#include "mvmocap/server_options.hpp"
 
 namespace mvmocap {
 

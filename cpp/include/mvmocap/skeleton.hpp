@@ -48,9 +48,11 @@ class SkeletonModel {
   static SkeletonModel from_json(const std::string& text);
   /// Reads a model file. Throws IoError when it cannot be read or parsed.
   static SkeletonModel load(const std::string& path);
-  /// A built-in model by name ("kinect_v2", "azure_kinect"); std::invalid_argument otherwise.
+  /// A built-in model by name (builtin_names(): the files of cpp/models/); std::invalid_argument otherwise.
   static SkeletonModel builtin(std::string_view name);
   static std::vector<std::string> builtin_names();
+  /// A built-in model by name, else a model file by its path (IoError naming it).
+  static SkeletonModel named(const std::string& name_or_path);
 
   std::string to_json() const;
 

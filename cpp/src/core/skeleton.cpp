@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
@@ -10,7 +11,9 @@
 
 namespace mvmocap {
 namespace detail {
-const char* builtin_model_json(std::string_view name);  // generated from cpp/models/*.json
+// Generated from cpp/models/*.json (cmake/EmbedModels.cmake).
+std::vector<std::string> builtin_model_names();
+const char* builtin_model_json(std::string_view name);
 }
 
 namespace {
@@ -216,17 +219,25 @@ SkeletonModel SkeletonModel::load(const std::string& path) {
 }
 
 SkeletonModel SkeletonModel::builtin(std::string_view name) {
-  // Parsed once per process; C++11 guarantees thread-safe initialisation of these statics.
-  static const SkeletonModel kinect = from_json(detail::builtin_model_json("kinect_v2"));
-  static const SkeletonModel azure = from_json(detail::builtin_model_json("azure_kinect"));
-  if (name == "kinect_v2") return kinect;
-  if (name == "azure_kinect") return azure;
+  // Parsed once per process; C++11 guarantees thread-safe initialisation of this static.
+  static const std::map<std::string, SkeletonModel, std::less<>> models = [] {
+    std::map<std::string, SkeletonModel, std::less<>> m;
+    for (const auto& n : detail::builtin_model_names()) m.emplace(n, from_json(detail::builtin_model_json(n)));
+    return m;
+  }();
+  if (const auto it = models.find(name); it != models.end()) return it->second;
   std::string known;
   for (const auto& n : builtin_names()) known += (known.empty() ? "" : ", ") + n;
   throw std::invalid_argument("unknown built-in skeleton model '" + std::string(name) + "' (known: " + known + ")");
 }
 
-std::vector<std::string> SkeletonModel::builtin_names() { return {"kinect_v2", "azure_kinect"}; }
+std::vector<std::string> SkeletonModel::builtin_names() { return detail::builtin_model_names(); }
+
+SkeletonModel SkeletonModel::named(const std::string& name_or_path) {
+  const auto names = builtin_names();
+  if (std::find(names.begin(), names.end(), name_or_path) != names.end()) return builtin(name_or_path);
+  return load(name_or_path);
+}
 
 std::string SkeletonModel::to_json() const {
   json doc;

@@ -1,0 +1,192 @@
+// The engine: admission -> clock offsets -> grouping -> world frame and association -> fusion and
+// output, composed with the arrival times it is given (no socket, no clock of its own).
+#include "mvmocap/engine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <stdexcept>
+
+#include "server/admission.hpp"
+#include "server/association.hpp"
+#include "server/fusion_output.hpp"
+#include "server/grouping.hpp"
+#include "server/sensors.hpp"
+
+namespace mvmocap {
+
+using namespace detail;
+
+struct Engine::Impl {
+  ServerOptions opt;
+  SkeletonModel model;
+  std::int64_t wall_minus_server;
+  std::int64_t timeout = 0, offset_window = 0;
+  SensorTable sensors;
+  EngineCounters counters;
+  Admission admission;
+  Grouper grouper;
+  Tracks tracks;
+  FusedFrameBuilder builder;
+  std::vector<int> known;  // sensor ids in fusion order (sorted)
+  std::uint32_t fused_sequence = 0;
+  std::uint64_t fused_frames = 0, fused_bodies = 0;
+  EngineOutput out;
+  std::vector<std::string> warnings;  // from the options, before any datagram
+  Frame scratch;
+  std::vector<Slot> ready;
+
+  Impl(ServerOptions o, std::int64_t wall)
+      : opt(std::move(o)),
+        model(SkeletonModel::named(opt.model)),
+        wall_minus_server(wall),
+        admission((opt.validate(), opt), model.num_joints(), model.name()),
+        grouper(opt, sensors),
+        tracks(opt.association_distance_m),
+        builder(model.num_joints()) {
+    timeout = static_cast<std::int64_t>(opt.sensor_timeout_s * 1e6);
+    offset_window = static_cast<std::int64_t>(opt.offset_window_s * 1e6);
+    if (opt.profile && opt.profile->model().name() != model.name())
+      throw std::invalid_argument("profile: it is for skeleton model '" + opt.profile->model().name() +
+                                  "', the server uses '" + model.name() + "'");
+    make_person_fuser(opt, model, {0});  // checks the method's requirements now rather than at the first frame
+    if (opt.rig && admission.strict())
+      for (const auto& [id, pose] : opt.rig->sensors)
+        if (!opt.keys.count(id))
+          warnings.push_back("sensor " + std::to_string(id) + " is in the rig but has no key: it will be ignored");
+  }
+
+  void begin() {
+    out.accepted = false;
+    out.fused.clear();
+    out.log.clear();
+  }
+
+  void receive(const std::uint8_t* data, std::size_t size, std::int64_t now, const SourceAddress& from) {
+    std::string reason;
+    if (!decode_frame(data, size, scratch, reason)) {
+      admission.malformed(data, size, sensors, counters);
+      return;
+    }
+    const auto [found, fresh] = admission.admit(scratch, data, size, from, sensors, counters, out.log);
+    if (!found) return;
+    SensorState& s = *found;
+    const int id = scratch.sensor_id;
+    if (!s.stats.live) {  // first frame, or back after a timeout: a new stream
+      if (!fresh) out.log.push_back("sensor " + std::to_string(id) + " is back");
+      s.stats.live = true;
+      admission.new_stream(s);
+      // Its clock offset is kept (one new sample is a noisy estimate) unless its clock was reset.
+      if (std::llabs(now - scratch.timestamp_us - s.offset.offset()) > kClockResetUs) s.offset.clear();
+      if (std::find(known.begin(), known.end(), id) == known.end()) {
+        known.insert(std::upper_bound(known.begin(), known.end(), id), id);
+        for (Track& t : tracks.all()) t.fuser = make_person_fuser(opt, model, known);  // the sensor count changed; ids stay
+      }
+    }
+    if (!admission.in_sequence(s, scratch, out.log)) return;
+    ++s.stats.received;
+    s.last_arrival = now;
+    grouper.arrived(now);
+    s.offset.add(now, now - scratch.timestamp_us, offset_window);
+    s.stats.clock_offset_us = s.offset.offset();
+    out.accepted = true;
+    const std::int64_t capture = scratch.timestamp_us + s.stats.clock_offset_us;
+    if (grouper.late(capture)) {
+      if (s.stats.late++ < 3)
+        out.log.push_back("sensor " + std::to_string(id) + ": frame " + std::to_string(scratch.sequence) +
+                          " is late (captured " + std::to_string((grouper.last_emitted() - capture) / 1000.0) +
+                          " ms before the last fused frame); dropped" +
+                          (s.stats.late == 3 ? " (further late frames are only counted)" : ""));
+      return;
+    }
+    ready.clear();
+    if (!grouper.place(id, scratch, capture, now, ready)) ++s.stats.late;
+    emit_ready(now);
+  }
+
+  void tick(std::int64_t now) {
+    for (auto& [id, s] : sensors)
+      if (s.stats.live && now - s.last_arrival > timeout) {
+        s.stats.live = false;
+        ++s.stats.dropouts;
+        out.log.push_back("sensor " + std::to_string(id) + " went silent; fusing without it");
+      }
+    ready.clear();
+    grouper.due(now, ready);
+    emit_ready(now);
+    tracks.forget_older(now, timeout);
+  }
+
+  void emit_ready(std::int64_t now) {
+    for (Slot& slot : ready) emit(slot, now);
+    ready.clear();
+  }
+
+  // A group: its bodies into the world, joined into people, each fused with its track's fuser.
+  void emit(Slot& slot, std::int64_t now) {
+    const int n = model.num_joints(), k = static_cast<int>(known.size());
+    const std::vector<Body> bodies = world_bodies(slot, opt.rig, known, n);
+    EngineOutput::Fused& fused = out.fused.emplace_back();
+    builder.start(fused.frame, fused_sequence++, slot.ref + wall_minus_server);
+    std::vector<bool> taken(tracks.all().size(), false);
+    for (const auto& [root, members] : associate(bodies, opt.association_distance_m)) {
+      Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+      for (int i : members) centre += bodies[i].centre;
+      centre /= static_cast<double>(members.size());
+      Track& track = tracks.match(members, bodies, centre, taken, [&] { return make_person_fuser(opt, model, known); });
+      const bool room = builder.add(track, members, bodies, k, fused.frame);
+      track.centre = centre;
+      track.last_seen = now;
+      if (!room) break;
+    }
+    encode_frame(fused.frame, fused.datagram);
+    fused.last_arrival_us = slot.last_arrival;
+    ++fused_frames;
+    fused_bodies += fused.frame.bodies();
+  }
+};
+
+Engine::Engine(ServerOptions options, std::int64_t wall_minus_server_us)
+    : impl_(std::make_unique<Impl>(std::move(options), wall_minus_server_us)) {}
+
+Engine::~Engine() = default;
+
+const EngineOutput& Engine::receive(const std::uint8_t* data, std::size_t size, std::int64_t now_us,
+                                    const SourceAddress& source) {
+  impl_->begin();
+  impl_->receive(data, size, now_us, source);
+  return impl_->out;
+}
+
+const EngineOutput& Engine::tick(std::int64_t now_us) {
+  impl_->begin();
+  impl_->tick(now_us);
+  return impl_->out;
+}
+
+const EngineOutput& Engine::flush(std::int64_t now_us) {
+  impl_->begin();
+  impl_->ready.clear();
+  impl_->grouper.flush(impl_->ready);
+  impl_->emit_ready(now_us);
+  return impl_->out;
+}
+
+std::int64_t Engine::next_deadline() const { return impl_->grouper.next_deadline(); }
+
+const ServerOptions& Engine::options() const { return impl_->opt; }
+
+const std::vector<std::string>& Engine::warnings() const { return impl_->warnings; }
+
+ServerStats Engine::stats() const {
+  ServerStats st;
+  for (const auto& [id, s] : impl_->sensors) st.sensors.push_back(s.stats);
+  st.malformed_unattributed = impl_->counters.malformed_unattributed;
+  st.over_sensor_limit = impl_->counters.over_sensor_limit;
+  st.unknown_sensor = impl_->counters.unknown_sensor;
+  st.fused_frames = impl_->fused_frames;
+  st.fused_bodies = impl_->fused_bodies;
+  return st;
+}
+
+}  // namespace mvmocap

@@ -1,0 +1,75 @@
+// The server's options checked, and its statistics as text and JSON.
+#include "mvmocap/server_options.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+namespace mvmocap {
+
+void ServerOptions::validate() const {
+  auto positive = [](double v, const char* name) {
+    if (!(std::isfinite(v) && v > 0.0)) throw std::invalid_argument(std::string(name) + " must be finite and > 0");
+  };
+  positive(sync_window_ms, "sync_window_ms");
+  positive(max_wait_ms, "max_wait_ms");
+  positive(sensor_timeout_s, "sensor_timeout");
+  positive(association_distance_m, "association_distance");
+  positive(offset_window_s, "offset_window");
+  if (max_sensors < 1 || max_sensors > 65535) throw std::invalid_argument("max_sensors must be 1..65535");
+  if (!(std::isfinite(stats_interval_s) && stats_interval_s >= 0.0))
+    throw std::invalid_argument("stats_interval must be finite and >= 0");
+  if (method_needs_profile(method) && !profile)
+    throw std::invalid_argument(std::string("method '") + method_name(method) +
+                                "' needs a body profile (--profile FILE); without one use state, average, best_view or motion");
+}
+
+std::string ServerStats::to_json() const {
+  nlohmann::json doc;
+  doc["fused_frames"] = fused_frames;
+  doc["fused_bodies"] = fused_bodies;
+  doc["malformed_unattributed"] = malformed_unattributed;
+  doc["over_sensor_limit"] = over_sensor_limit;
+  doc["unknown_sensor"] = unknown_sensor;
+  doc["recording"] = {{"bytes", recorded_bytes}, {"error", recording_error}};
+  doc["latency_us"] = {{"p50", latency_p50_us}, {"p99", latency_p99_us}, {"max", latency_max_us}};
+  nlohmann::json list = nlohmann::json::array();
+  for (const auto& s : sensors)
+    list.push_back({{"id", s.sensor_id}, {"live", s.live}, {"received", s.received}, {"malformed", s.malformed},
+                    {"duplicate", s.duplicate}, {"out_of_order", s.out_of_order}, {"late", s.late},
+                    {"rejected", s.rejected}, {"unauthenticated", s.unauthenticated}, {"forged", s.forged},
+                    {"replayed", s.replayed}, {"wrong_source", s.wrong_source}, {"dropouts", s.dropouts},
+                    {"clock_offset_us", s.clock_offset_us}});
+  doc["sensors"] = list;
+  return doc.dump();
+}
+
+std::string ServerStats::to_text() const {
+  char line[512];
+  std::snprintf(line, sizeof line,
+                "fused %llu frames (%llu bodies), latency p50 %.0f us p99 %.0f us, unattributed bad %llu, "
+                "unknown sensor %llu, over the sensor limit %llu\n",
+                static_cast<unsigned long long>(fused_frames), static_cast<unsigned long long>(fused_bodies),
+                latency_p50_us, latency_p99_us, static_cast<unsigned long long>(malformed_unattributed),
+                static_cast<unsigned long long>(unknown_sensor), static_cast<unsigned long long>(over_sensor_limit));
+  std::string out = line;
+  if (!recording_error.empty()) out += "  recording stopped: " + recording_error + "\n";
+  for (const auto& s : sensors) {
+    std::snprintf(line, sizeof line,
+                  "  sensor %5d %-4s received %llu malformed %llu duplicate %llu out-of-order %llu late %llu "
+                  "rejected %llu unauthenticated %llu forged %llu replayed %llu wrong-source %llu dropouts %llu "
+                  "offset %+.3f s\n",
+                  s.sensor_id, s.live ? "live" : "gone", static_cast<unsigned long long>(s.received),
+                  static_cast<unsigned long long>(s.malformed), static_cast<unsigned long long>(s.duplicate),
+                  static_cast<unsigned long long>(s.out_of_order), static_cast<unsigned long long>(s.late),
+                  static_cast<unsigned long long>(s.rejected), static_cast<unsigned long long>(s.unauthenticated),
+                  static_cast<unsigned long long>(s.forged), static_cast<unsigned long long>(s.replayed),
+                  static_cast<unsigned long long>(s.wrong_source), static_cast<unsigned long long>(s.dropouts),
+                  s.clock_offset_us * 1e-6);
+    out += line;
+  }
+  return out;
+}
+
+}  // namespace mvmocap
