@@ -104,7 +104,8 @@ if(MVMOCAP_BUILD_PYTHON)
     bindings/profile.cpp
     bindings/fusion.cpp
     bindings/protocol.cpp
-    bindings/calibration.cpp)
+    bindings/calibration.cpp
+    bindings/server.cpp)
   target_link_libraries(_core PRIVATE mvmocap)
   install(TARGETS _core LIBRARY DESTINATION mvmocap COMPONENT python)
 endif()

@@ -82,14 +82,13 @@ def latency_run(seconds: float, method: str, profile: str | None, sensors: int =
                 people: int = 2, spin: bool = False):
     """The server at the nominal load, measured by the probe, with its own in-server latency."""
     port = free_port()
-    server = mm.Server(method=method, profile=profile, outputs=[f"udp://127.0.0.1:{port}"],
-                       extra=["--spin"] if spin else [])
+    server = mm.Server(method=method, profile=profile, output=[f"udp://127.0.0.1:{port}"], spin=spin, binary=True)
     try:
         run = probe(server.address[1], port, server.process.pid, sensors, people, fps, int(seconds * fps))
     finally:
         server.close()
-    inside = server.stats["latency_us"]  # the server's own: last contributing datagram in -> fused out
-    return run | {"server_p50_us": inside["p50"], "server_p99_us": inside["p99"]}
+    inside = server.stats  # the server's own latency: last contributing datagram in -> fused out
+    return run | {"server_p50_us": inside.latency_p50_us, "server_p99_us": inside.latency_p99_us}
 
 
 def floor_run(seconds: float, sensors: int = 8, fps: float = 30.0, people: int = 2, spin: bool = False):
@@ -114,7 +113,7 @@ def ingest_run(rate: int, seconds: float, sensors: int = 8):
     states = np.full((1, 25), 2, dtype=np.uint8)
     interval_us = 1e6 * sensors / rate
     # A sync window well under the frame interval, so that the frames group as they should.
-    server = mm.Server(method="state", extra=["--sync-window", f"{interval_us / 3000.0:.4f}"])
+    server = mm.Server(method="state", sync_window=f"{interval_us / 3000.0:.4f}", binary=True)
     send = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     send.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4 << 20)
     try:
@@ -137,8 +136,8 @@ def ingest_run(rate: int, seconds: float, sensors: int = 8):
     finally:
         server.close()
         send.close()
-    received = sum(s["received"] + s["duplicate"] + s["malformed"] for s in server.stats["sensors"])
-    return len(data), received, achieved, server.stats["fused_frames"]
+    received = sum(s.received + s.duplicate + s.malformed for s in server.stats.sensors)
+    return len(data), received, achieved, server.stats.fused_frames
 
 
 def main() -> int:

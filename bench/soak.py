@@ -130,8 +130,8 @@ def run(seconds: float, hostile_rate: float, workdir: Path, max_wait_ms: float =
     keys = {s: mm.generate_key() for s in range(SENSORS)}
     mm.write_key_file(str(workdir / "keys.txt"), keys)
     mm.Rig({s: mm.Transform() for s in range(SENSORS)}, reference=0).save(str(workdir / "rig.json"))
-    server = mm.Server(rig=str(workdir / "rig.json"), keys=str(workdir / "keys.txt"), record=str(workdir / "soak.rec"),
-                       stats_interval=1.0, extra=["--max-wait", str(max_wait_ms)])
+    server = mm.Server(rig=workdir / "rig.json", keys=workdir / "keys.txt", record=workdir / "soak.rec",
+                       stats_interval=1.0, max_wait=max_wait_ms, binary=True)
     port = server.address[1]
     manager = mp.Manager()
     replay_pool, counts_valid, counts_hostile = manager.list(), manager.dict(), manager.dict()
@@ -148,9 +148,9 @@ def run(seconds: float, hostile_rate: float, workdir: Path, max_wait_ms: float =
     pid = server.process.pid
     while valid.is_alive() or hostile.is_alive():
         time.sleep(1.0)
-        stats = server.stats or {}
-        received = sum(s["received"] for s in stats.get("sensors", []))
-        samples.append((round(time.monotonic() - start, 1), rss_kib(pid), received, stats.get("fused_frames", 0)))
+        stats = server.stats
+        received = sum(s.received for s in stats.sensors) if stats else 0
+        samples.append((round(time.monotonic() - start, 1), rss_kib(pid), received, stats.fused_frames if stats else 0))
         if server.process.poll() is not None:
             break
     valid.join(10)
@@ -159,7 +159,7 @@ def run(seconds: float, hostile_rate: float, workdir: Path, max_wait_ms: float =
     alive = server.process.poll() is None
     drops = kernel_drops(port) - drops0
     code = server.stop()
-    final = server.stats
+    final = json.loads(server.stats.to_json())
     server.close()
     back = mm.read_recording(workdir / "soak.rec")
     sensors = {s["id"]: s for s in final["sensors"]}

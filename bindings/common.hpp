@@ -23,6 +23,7 @@ void define_profile(py::module_& m);
 void define_fusion(py::module_& m);
 void define_protocol(py::module_& m);
 void define_calibration(py::module_& m);
+void define_server(py::module_& m);
 
 // Transform as Python sees it: the C++ Transform plus, when it comes from a fit, which pairs
 // were inliers (and how many).

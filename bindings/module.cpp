@@ -91,4 +91,5 @@ PYBIND11_MODULE(_core, m) {
   b::define_fusion(m);
   b::define_protocol(m);
   b::define_calibration(m);
+  b::define_server(m);
 }

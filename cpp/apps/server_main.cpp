@@ -1,6 +1,7 @@
 // mvmocap-server: the native UDP fusion server. See --help and docs/server.md.
-#include <mvmocap/mvmocap.hpp>
 #include <mvmocap/server.hpp>
+#include <mvmocap/server_config.hpp>
+#include <mvmocap/version.hpp>
 
 #include <atomic>
 #include <sys/stat.h>
@@ -19,41 +20,16 @@ namespace {
 std::atomic<bool> g_stop{false};
 extern "C" void on_signal(int) { g_stop.store(true); }
 
-constexpr const char* kHelp = R"help(usage: mvmocap-server [options]
+constexpr const char* kUsage = R"help(usage: mvmocap-server [options]
 
 Receives skeleton frames from sensor PCs over UDP (docs/protocol.md), brings them into the
 world frame with the rig, groups the frames captured together, associates the bodies across
 sensors, fuses them and sends the fused frames (sensor id 65535) to every --output.
 
 options:
-  --listen HOST:PORT        where sensors send to (default 0.0.0.0:9750; port 0: any free port)
-  --rig FILE                sensor poses (mvmocap calibrate); without it every sensor's frame
-                            is the world frame. With a rig only its sensors are fused (from
-                            their "source" addresses where it gives them); others are counted
-  --keys FILE               per-sensor HMAC-SHA256 keys, one line "<sensor id> <key hex>"
-                            (mvmocap keys makes one): only signed, fresh datagrams of sensors
-                            with a key are fused. Without it anyone may send
-  --profile FILE            the person's body profile (mvmocap profile); bone_length and
-                            physical need it
-  --method NAME             average, state, bone_length, physical, best_view, motion,
-                            robust (default state)
-  --model NAME|FILE         skeleton model: kinect_v2 (default), azure_kinect or a JSON file
-  --output udp://HOST:PORT  send fused frames there; repeatable
-  --raw-output udp://HOST:PORT
-                            send every accepted sensor datagram there as it came (for a live
-                            viewer: mvmocap view --listen); repeatable
-  --record FILE             append raw and fused frames to this recording
-  --stats-interval SECONDS  print per-sensor statistics this often (default 0: only at exit)
-  --stats-format text|json  statistics as text (default) or as JSON lines ("stats {...}")
-  --sync-window MS          frames captured within this of each other are one frame (default 12)
-  --max-wait MS             how long a frame waits for a late sensor (default 30)
-  --sensor-timeout SECONDS  a silent sensor leaves fusion after this (default 1)
-  --association-distance M  bodies closer than this are the same person (default 0.5)
-  --max-sensors N           keep state for at most N sensors (default 64); datagrams of
-                            further sensor ids are dropped and counted
-  --spin                    poll without sleeping: the lowest latency (no wake-up delay of a
-                            sleeping thread), at the cost of one busy core
-  --config FILE             a JSON object with any of these options (keys as above without
+)help";
+
+constexpr const char* kEpilog = R"help(  --config FILE             a JSON object with any of these options (keys as above without
                             the dashes, e.g. {"method": "physical", "output": ["udp://..."]});
                             flags given after it override it
   --version                 print the version
@@ -67,6 +43,12 @@ It prints "mvmocap-server: listening on HOST:PORT (...)" once ready, saying who 
 SIGINT or SIGTERM stops it: pending frames are fused, the recording is flushed and closed,
 the statistics printed.
 )help";
+
+bool takes_no_value(const std::string& key) {
+  for (const auto& o : mvmocap::server_options())
+    if (o.name == key) return o.metavar.empty();
+  return false;
+}
 
 struct Usage : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -96,7 +78,9 @@ int main(int argc, char** argv) {
     for (int i = 1; i < argc; ++i) {
       std::string arg = argv[i];
       if (arg == "-h" || arg == "--help") {
-        std::fputs(kHelp, stdout);
+        std::fputs(kUsage, stdout);
+        std::fputs(mvmocap::server_options_help().c_str(), stdout);
+        std::fputs(kEpilog, stdout);
         return 0;
       }
       if (arg == "--version") {
@@ -104,11 +88,11 @@ int main(int argc, char** argv) {
         return 0;
       }
       if (arg.rfind("--", 0) != 0) throw Usage("unexpected argument '" + arg + "' (see --help)");
-      if (arg == "--spin") {  // the one flag without a value
-        s.options.spin = true;
+      std::string key = arg.substr(2), value;
+      if (takes_no_value(key)) {  // a switch: --spin
+        s.apply(key, "true");
         continue;
       }
-      std::string key = arg.substr(2), value;
       const auto eq = key.find('=');
       if (eq != std::string::npos) {
         value = key.substr(eq + 1);
@@ -120,10 +104,10 @@ int main(int argc, char** argv) {
       try {
         if (key == "config") {
           s.apply_config(read_file("--config", value), "--config '" + value + "'");
-        } else if (key == "output" || key == "raw-output") {
+        } else if (key == "output" || key == "raw-output") {  // a flag's list replaces the config file's
           auto& list = key == "output" ? s.options.outputs : s.options.raw_outputs;
           if (lists_flagged.insert(key).second) list.clear();
-          list.push_back(value);
+          s.apply(key, value);
         } else {
           s.apply(key, value);
         }

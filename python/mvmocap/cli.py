@@ -231,12 +231,12 @@ def cmd_serve(args) -> int:
     import signal
 
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))  # stop the child too
-    server = Server(listen="0.0.0.0:9750", extra=rest, echo=True, start=False)
+    server = Server(listen="0.0.0.0:9750", binary=True, extra=rest, echo=True, start=False)
     server.start()
     what = ", ".join(([f"LSL outlet '{lsl}'"] if lsl is not None else []) + ([f"OSC to {osc}"] if osc else []))
     print(f"mvmocap serve: relaying the fused frames to {what}; Ctrl-C stops", file=sys.stderr, flush=True)
     try:
-        while server.process.poll() is None:  # frames() ends after 0.5 s without one
+        while server.running:  # frames() ends after 0.5 s without one
             relay(server.frames(timeout=0.5), outlets)
     except KeyboardInterrupt:
         pass

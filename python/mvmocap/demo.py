@@ -107,8 +107,8 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
     recording = out / "demo.rec"
     if recording.exists():
         recording.unlink()
-    with Server(rig=str(rig_file), profile=str(out / "profile.json"), method=method, record=str(recording),
-                extra=["--sensor-timeout", "2"]) as server:
+    with Server(rig=rig_file, profile=out / "profile.json", method=method, record=recording, sensor_timeout=2,
+                binary=True) as server:
         clients = [SensorClient(*server.address, sensor_id=o.sensor.sensor_id) for o in outputs]
         streaming = progress.bar("streaming to the server", quiet)
         t0 = time.monotonic()
@@ -126,7 +126,7 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
         fused = list(server.frames(timeout=1.0))
         for c in clients:
             c.close()
-    stats = server.stats or {}
+    stats = json.loads(server.stats.to_json()) if server.stats else {}
 
     # 4. What the server sent, frame by frame (its timestamps are capture times on its clock).
     live = np.full((frames, 25, 3), np.nan)

@@ -1,7 +1,8 @@
 """The live system from Python: sensor clients, the native server, recordings.
 
-``SensorClient`` streams one sensor's skeletons to a server; ``Server`` runs the native
-``mvmocap-server`` binary and yields its fused frames; ``read_recording`` reads a recording back.
+``SensorClient`` streams one sensor's skeletons to a server; ``Server`` runs the fusion server (in
+this process, or the native ``mvmocap-server`` as a child) and yields its fused frames;
+``read_recording`` reads a recording back.
 """
 
 from __future__ import annotations
@@ -98,59 +99,110 @@ def server_binary() -> str:
     raise FileNotFoundError("mvmocap-server not found (install the package, or set MVMOCAP_SERVER)")
 
 
-def server_arguments(listen: str = "127.0.0.1:9750", rig: str | None = None, profile: str | None = None,
-                     method: str = "state", outputs: Sequence[str] = (), record: str | None = None,
-                     stats_interval: float = 0.0, model: str | None = None, config: str | None = None,
-                     extra: Sequence[str] = (), keys: str | None = None) -> list[str]:
-    args = [server_binary()]
-    if config:
-        args += ["--config", str(config)]
-    args += ["--listen", listen, "--method", method, "--stats-format", "json"]
-    for flag, value in (("--rig", rig), ("--profile", profile), ("--record", record), ("--model", model),
-                        ("--keys", keys)):
-        if value is not None:
-            args += [flag, str(value)]
-    if stats_interval:
-        args += ["--stats-interval", str(stats_interval)]
-    for out in outputs:
-        args += ["--output", out]
-    return args + list(extra)
+def _option_table() -> dict:
+    """The server's options by their Python names (sync_window for --sync-window)."""
+    return {o.name.replace("-", "_"): o for o in _core.server_options()}
+
+
+def _option_values(options: dict) -> list[tuple[str, str]]:
+    """mm.Server's keyword arguments as (option name, text) pairs, in the table's order."""
+    table = _option_table()
+    for name in options:
+        if name not in table:
+            raise TypeError(f"Server: unknown option {name!r} (known: {', '.join(table)}; mvmocap-server --help)")
+    pairs = []
+    for name, opt in table.items():
+        value = options.get(name)
+        if value is None or value is False:
+            continue
+        if not opt.metavar:  # a switch
+            if value is not True:
+                raise TypeError(f"Server: {name} is a switch: True or False, not {value!r}")
+            pairs.append((opt.name, "true"))
+            continue
+        values = list(value) if opt.repeatable and isinstance(value, (list, tuple)) else [value]
+        pairs += [(opt.name, os.fspath(v) if isinstance(v, os.PathLike) else str(v)) for v in values]
+    return pairs
 
 
 class Server:
-    """The native server as a child process, fused frames delivered to this process.
+    """The fusion server, its fused frames delivered to this process.
 
-    >>> with Server(method="physical", profile="me.json") as server:   # doctest: +SKIP
+    >>> with Server(method="physical", profile="me.json", rig="rig.json") as server:   # doctest: +SKIP
     ...     client = SensorClient(*server.address, sensor_id=0)
     ...     for frame in server.frames(timeout=1.0): ...
 
-    ``listen`` defaults to a free port on 127.0.0.1 (``address`` says which). Besides sending to
-    ``outputs``, the server sends every fused frame to a socket of this object; ``frames()``
-    iterates them and ``stats`` holds the latest statistics line. ``keys``: a key file
-    (``--keys``): only signed datagrams of the sensors in it are fused.
+    Keyword arguments are the server's options (``mvmocap-server --help``, ``mm.server_options()``)
+    with underscores: ``method="physical"``, ``rig="rig.json"``, ``sync_window=10``,
+    ``output=["udp://HOST:PORT", ...]``, ``spin=True``; ``config`` is a ``--config`` JSON file (lists
+    given here add to its lists). ``listen`` defaults to a free port on 127.0.0.1 (``address`` says
+    which). Besides sending to its outputs the server sends every fused frame to a socket of this
+    object: ``frames()`` iterates them.
+
+    By default the server runs in this process: the C++ core's UDP server on a thread of its own,
+    without the GIL; ``stats`` reads its statistics live (a ``ServerStats``) and ``log`` holds its
+    log lines. ``binary=True`` runs the native ``mvmocap-server`` as a child process instead (as
+    deployed; ``extra``: more of its flags as a list), whose statistics arrive every
+    ``stats_interval`` seconds and at exit.
     """
 
-    def __init__(self, listen: str = "127.0.0.1:0", *, rig=None, profile=None, method: str = "state",
-                 outputs: Sequence[str] = (), record=None, stats_interval: float = 0.0, model=None,
-                 config=None, keys=None, extra: Sequence[str] = (), start: bool = True, echo: bool = False):
+    def __init__(self, listen: str = "127.0.0.1:0", *, config=None, binary: bool = False,
+                 extra: Sequence[str] = (), start: bool = True, echo: bool = False, **options):
+        if extra and not binary:
+            raise TypeError("Server: extra flags are for binary=True; give options as keyword arguments")
         self._inbox = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._inbox.bind(("127.0.0.1", 0))
         self._inbox.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
         inbox = f"udp://127.0.0.1:{self._inbox.getsockname()[1]}"
-        self.args = server_arguments(listen, rig, profile, method, [*outputs, inbox], record, stats_interval,
-                                     model, config, extra, keys)
+        outputs = options.pop("output", None) or []
+        outputs = [outputs] if isinstance(outputs, (str, os.PathLike)) else list(outputs)
+        self._pairs = _option_values({"listen": listen, **options, "output": [*outputs, inbox]})
+        self.config = None if config is None else os.fspath(config)
+        self.binary = binary
+        self.args: list[str] = []
+        if binary:
+            self.args = [server_binary()] + (["--config", self.config] if self.config else [])
+            for name, value in self._pairs:
+                self.args += [f"--{name}"] if value == "true" and name == "spin" else [f"--{name}", value]
+            self.args += ["--stats-format", "json", *extra]
         self.process: subprocess.Popen | None = None
         self.address: tuple[str, int] | None = None
-        self.stats: dict | None = None
         self.log: list[str] = []
         self.echo = echo  # also print the server's log lines on this process's stderr
+        self._stats = None
+        self._server = None
+        self._thread: threading.Thread | None = None
         self._lines: queue.Queue = queue.Queue()
         if start:
             self.start()
 
-    def start(self, timeout: float = 10.0) -> "Server":
-        import json
+    @property
+    def stats(self):
+        """The server's statistics (a ServerStats): live in process; from a child process, the
+        latest it printed (None before the first)."""
+        if self._server is not None and self._thread is not None and self._thread.is_alive():
+            return self._server.stats()
+        return self._stats
 
+    def _line(self, line: str) -> None:
+        self.log.append(line)
+        if self.echo:
+            print(line, file=sys.stderr, flush=True)
+
+    def start(self, timeout: float = 10.0) -> "Server":
+        if not self.binary:
+            settings = _core.ServerSettings()
+            if self.config:
+                settings.apply_config(Path(self.config).read_text(), f"config '{self.config}'")
+            for name, value in self._pairs:
+                settings.apply(name, value)
+            self._server = _core._Server(settings)
+            self._server.on_log(lambda text: [self._line(t) for t in text.rstrip("\n").split("\n")])
+            host, port = parse_endpoint(self._server.address, "server address")
+            self.address = (host, port)
+            self._thread = threading.Thread(target=self._server.run, name="mvmocap-server", daemon=True)
+            self._thread.start()
+            return self
         self.process = subprocess.Popen(self.args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                         stderr=subprocess.PIPE, text=True)
 
@@ -158,7 +210,7 @@ class Server:
             for line in self.process.stderr:
                 line = line.rstrip("\n")
                 if line.startswith(("stats ", "final ")):
-                    self.stats = json.loads(line.split(" ", 1)[1])
+                    self._stats = _core.ServerStats.from_json(line.split(" ", 1)[1])
                 else:
                     self.log.append(line)
                 if self.echo:
@@ -182,6 +234,12 @@ class Server:
         self.stop()
         raise RuntimeError("mvmocap-server did not start: " + " | ".join(self.log[-5:]))
 
+    @property
+    def running(self) -> bool:
+        if self._thread is not None:
+            return self._thread.is_alive()
+        return self.process is not None and self.process.poll() is None
+
     def frames(self, timeout: float = 1.0, count: int | None = None) -> Iterator[Frame]:
         """Fused frames as they arrive; ends after `timeout` seconds without one or after `count`."""
         self._inbox.settimeout(timeout)
@@ -195,7 +253,14 @@ class Server:
             yield decode_frame(data)
 
     def stop(self, timeout: float = 10.0) -> int:
-        """SIGINT, then wait: the server fuses what is pending and closes its recording."""
+        """Stops the server: it fuses what is pending and closes its recording. Returns the exit
+        status (0 in process)."""
+        if self._thread is not None:
+            if self._thread.is_alive():
+                self._server.stop()
+                self._thread.join(timeout)
+                self._stats = self._server.stats()
+            return 0
         if self.process is None:
             return 0
         if self.process.poll() is None:

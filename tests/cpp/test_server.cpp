@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <mvmocap/engine.hpp>
 #include <mvmocap/server.hpp>
+#include <mvmocap/server_config.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -347,4 +348,47 @@ TEST(Engine, AFastOrJumpingSensorDoesNotDisturbTheOthers) {
     EXPECT_EQ(h.sensor(1).late, 0u) << "mode " << mode;
     EXPECT_EQ(fused_from_both(h.fused), frames) << "mode " << mode;
   }
+}
+
+TEST(ServerSettings, TheOptionTableDrivesHelpConfigAndApply) {
+  const std::string help = server_options_help();
+  for (const ServerOption& o : server_options()) {
+    EXPECT_NE(help.find("--" + o.name + (o.metavar.empty() ? "" : " " + o.metavar)), std::string::npos) << o.name;
+    if (o.default_value.empty()) continue;
+    ServerSettings a;  // a default reads back as a valid value, on the command line and in a config file
+    EXPECT_NO_THROW(a.apply(o.name, o.default_value)) << o.name;
+    std::string key = o.name;
+    std::replace(key.begin(), key.end(), '-', '_');
+    ServerSettings b;
+    EXPECT_NO_THROW(b.apply_config("{\"" + key + "\": \"" + o.default_value + "\"}", "test")) << o.name;
+  }
+  EXPECT_NE(help.find("--sync-window MS          frames captured within this of each other are one frame (default 12)"),
+            std::string::npos);
+  ServerSettings s;
+  s.apply("sync-window", "7.5");
+  s.apply_config(R"({"max_wait": 250, "output": ["udp://127.0.0.1:1", "udp://127.0.0.1:2"], "spin": true})", "test");
+  EXPECT_EQ(s.options.sync_window_ms, 7.5);
+  EXPECT_EQ(s.options.max_wait_ms, 250.0);
+  EXPECT_EQ(s.options.outputs.size(), 2u);
+  EXPECT_TRUE(s.options.spin);
+  EXPECT_THROW(s.apply("frobnicate", "1"), std::invalid_argument);
+  EXPECT_THROW(s.apply("max-wait", "soon"), std::invalid_argument);
+  EXPECT_THROW(s.apply_config(R"({"max_wait": [1, 2]})", "test"), std::invalid_argument);
+  EXPECT_THROW(s.apply_config(R"({"help": true})", "test"), std::invalid_argument);
+}
+
+TEST(ServerStats, JsonRoundTrip) {
+  Harness h;
+  for (int i = 0; i < 5; ++i) h.deliver(datagram(3, i, i * kPeriod, 0.0), i * kPeriod + 100);
+  h.deliver(std::vector<std::uint8_t>(30, 7), 10 * kPeriod);
+  ServerStats st = h.server.stats();
+  st.recording_error = "disk \"full\"";
+  st.latency_p99_us = 123.5;
+  const ServerStats back = ServerStats::from_json(st.to_json());
+  EXPECT_EQ(back.to_json(), st.to_json());
+  ASSERT_EQ(back.sensors.size(), 1u);
+  EXPECT_EQ(back.sensors[0].sensor_id, 3);
+  EXPECT_EQ(back.sensors[0].received, 5u);
+  EXPECT_EQ(back.malformed_unattributed, 1u);
+  EXPECT_THROW(ServerStats::from_json("{\"fused_frames\": \"many\"}"), std::invalid_argument);
 }

@@ -48,7 +48,7 @@ def test_with_keys_only_signed_fresh_frames_of_keyed_sensors_are_fused(key_file)
     assert sorted(keys) == [0, 1] and all(len(k) == 32 for k in keys.values())
     frames = 60
     walk = person(frames)
-    with mm.Server(keys=str(key_file), method="average", extra=["--max-wait", "250"]) as server:
+    with mm.Server(keys=key_file, method="average", max_wait=250, binary=True) as server:
         assert any("authentication on" in line for line in server.log)
         good = {s: mm.SensorClient(*server.address, sensor_id=s, key=keys[s]) for s in (0, 1)}
         hostile = mm.SensorClient(*server.address, sensor_id=0)  # no key
@@ -75,20 +75,20 @@ def test_with_keys_only_signed_fresh_frames_of_keyed_sensors_are_fused(key_file)
         stats = server.stats
     for c in (*good.values(), hostile, forger, stolen, outsider):
         c.close()
-    sensors = {s["id"]: s for s in stats["sensors"]}
+    sensors = {s.sensor_id: s for s in stats.sensors}
     assert sorted(sensors) == [0, 1]
-    assert sensors[0]["received"] == frames and sensors[1]["received"] == frames
-    assert sensors[0]["unauthenticated"] == frames
-    assert sensors[1]["forged"] == 2 * frames
-    assert sensors[0]["replayed"] + sensors[1]["replayed"] == frames - 2
-    assert stats["unknown_sensor"] == frames
+    assert sensors[0].received == frames and sensors[1].received == frames
+    assert sensors[0].unauthenticated == frames
+    assert sensors[1].forged == 2 * frames
+    assert sensors[0].replayed + sensors[1].replayed == frames - 2
+    assert stats.unknown_sensor == frames
     assert len(fused) >= frames - 2
     for frame in fused:  # nothing hostile reached the fused body
         assert np.nanmax(np.abs(frame.positions[0] - walk[0])) < 2.0
 
 
 def test_without_keys_the_server_says_it_accepts_anyone():
-    with mm.Server() as server:
+    with mm.Server(binary=True) as server:
         assert any("accepted from anyone" in line for line in server.log), server.log
 
 
@@ -106,7 +106,7 @@ def test_bad_key_files_are_refused_with_the_line(tmp_path):
 def test_kill_9_while_recording_keeps_every_whole_record(tmp_path):
     rec = tmp_path / "live.rec"
     walk = person(400)
-    server = mm.Server(record=str(rec))
+    server = mm.Server(record=rec, binary=True)
     client = mm.SensorClient(*server.address, sensor_id=0)
     try:
         for f in range(400):
@@ -127,7 +127,7 @@ def test_kill_9_while_recording_keeps_every_whole_record(tmp_path):
     assert [f.sequence for f in sensor_frames] == list(range(len(sensor_frames)))
     assert not back.damage or back.valid_bytes > rec.stat().st_size - 8192
     # A new server appends to it: whatever the cut left is repaired first.
-    with mm.Server(record=str(rec)) as again:
+    with mm.Server(record=rec, binary=True) as again:
         with mm.SensorClient(*again.address, sensor_id=0) as c:
             c.sequence = 1000
             c.send(walk[0][None], tracked(1, 1, 25)[0])
@@ -154,12 +154,12 @@ def test_a_full_disk_stops_the_recording_not_the_fusion(small_disk):
     rec = small_disk / "full.rec"
     walk = person(600)
     # A 1 ms sync window: frames 3 ms apart are separate frames, none late.
-    with mm.Server(record=str(rec), stats_interval=0.2, extra=["--sync-window", "1"]) as server:
+    with mm.Server(record=rec, stats_interval=0.2, sync_window=1, binary=True) as server:
         with mm.SensorClient(*server.address, sensor_id=0) as client:
             for f in range(600):  # 600 x ~360 B sent + fused > 256 KiB
                 client.send(walk[f % 600][None], tracked(1, 1, 25)[0])
                 time.sleep(0.003)
-            fused_before = server.stats["fused_frames"] if server.stats else 0
+            fused_before = server.stats.fused_frames if server.stats else 0
             for f in range(60):  # the disk is full now; fusion must go on
                 client.send(walk[f][None], tracked(1, 1, 25)[0])
                 time.sleep(0.005)
@@ -167,12 +167,12 @@ def test_a_full_disk_stops_the_recording_not_the_fusion(small_disk):
         assert server.stop() == 0
         stats = server.stats
     assert any("recording stopped" in line and "No space left" in line for line in server.log), server.log[-5:]
-    assert "No space left" in stats["recording"]["error"]
-    assert stats["fused_frames"] >= fused_before + 50  # it kept fusing after the disk filled
+    assert "No space left" in stats.recording_error
+    assert stats.fused_frames >= fused_before + 50  # it kept fusing after the disk filled
     assert len(fused) >= 600
     back = mm.read_recording(rec)
     assert not back.damage  # cut back to the last whole record
-    assert back.valid_bytes == rec.stat().st_size == stats["recording"]["bytes"]
+    assert back.valid_bytes == rec.stat().st_size == stats.recorded_bytes
     assert len(back.frames) > 100
 
 
@@ -249,7 +249,7 @@ def test_a_sensor_at_10x_its_rate_or_with_jumping_clock_does_not_disturb_the_oth
     frames = 60
     walk = person(frames)
     states = tracked(1, 1, 25)[0]
-    with mm.Server(method="average", extra=["--max-wait", "100"]) as server:
+    with mm.Server(method="average", max_wait=100, binary=True) as server:
         good = [mm.SensorClient(*server.address, sensor_id=s) for s in (0, 1)]
         fast = mm.SensorClient(*server.address, sensor_id=2)
         jumpy = mm.SensorClient(*server.address, sensor_id=3)
@@ -265,7 +265,7 @@ def test_a_sensor_at_10x_its_rate_or_with_jumping_clock_does_not_disturb_the_oth
             time.sleep(max(0.0, start + (f + 1) / 30 - time.monotonic()))
         fused = list(server.frames(timeout=1.0))
         server.stop()
-        stats = {s["id"]: s for s in server.stats["sensors"]}
+        stats = {s.sensor_id: s for s in server.stats.sensors}
     for c in (*good, fast, jumpy):
         c.close()
     both = 0
@@ -275,5 +275,5 @@ def test_a_sensor_at_10x_its_rate_or_with_jumping_clock_does_not_disturb_the_oth
             if abs(p[0] - walk[0, 0, 0]) < 1.0:  # the good sensors' person
                 both += any(np.allclose(p, walk[f, 0] + [0.01, 0, 0], atol=1e-4) for f in range(frames))
     assert both == frames, f"{both} of {frames} frames fused from both good sensors"
-    assert stats[0]["late"] == 0 and stats[1]["late"] == 0
-    assert stats[2]["received"] == 10 * frames
+    assert stats[0].late == 0 and stats[1].late == 0
+    assert stats[2].received == 10 * frames

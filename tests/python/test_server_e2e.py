@@ -22,7 +22,7 @@ pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # the real binaries over real 
 
 FPS = 60.0
 # A generous wait for late sensors: a test client stalled by a busy machine must not split a frame.
-PATIENT = ["--max-wait", "250"]
+PATIENT = {"max_wait": 250}  # ms: a loaded machine delays a sender
 CLOCK_OFFSETS_US = (0, 3_500_000, -7_250_000)  # sensor PCs' clocks, seconds apart
 
 
@@ -120,15 +120,17 @@ def profile_file(tmp_path, profile):
     return str(path)
 
 
-def test_fused_output_equals_the_in_process_fuser(rig_file, profile_file, model, profile, tmp_path):
+@pytest.mark.parametrize("binary", [True, False], ids=["mvmocap-server", "in process"])
+def test_fused_output_equals_the_in_process_fuser(rig_file, profile_file, model, profile, tmp_path, binary):
     poses = sensor_poses()
     _, camera, states = views(60, poses)
-    with mm.Server(rig=rig_file, profile=profile_file, method="physical", record=str(tmp_path / "s.rec"),
-                   extra=PATIENT) as srv:
+    with mm.Server(rig=rig_file, profile=profile_file, method="physical", record=tmp_path / "s.rec",
+                   **PATIENT, binary=binary) as srv:
         warm_up(srv, camera, states)
         sent = stream(srv, camera, states)
         fused = list(srv.frames(timeout=0.5))
-    assert srv.process.returncode == 0
+    assert srv.stop() == 0
+    assert any("sensor 2 joined" in line for line in srv.log)
     expected = in_process(sent, poses, model, profile, "physical")
     assert len(fused) == 60
     for i, frame in enumerate(fused):
@@ -137,11 +139,11 @@ def test_fused_output_equals_the_in_process_fuser(rig_file, profile_file, model,
         np.testing.assert_array_equal(frame.states[0], expected.states[i])
         np.testing.assert_allclose(frame.positions[0][ok], expected.positions[i][ok], atol=1e-6)
         np.testing.assert_allclose(frame.confidence[0], expected.confidence[i], atol=1e-6)
-    for s in srv.stats["sensors"]:
+    for s in srv.stats.sensors:
         # late: at most the warm-up frame, which came after sensor 0's had been fused alone
-        assert s["received"] == 61 and s["malformed"] == 0 and s["late"] <= 1
+        assert s.received == 61 and s.malformed == 0 and s.late <= 1
     # Clock offsets of seconds were estimated (server clock - sensor clock, incl. the delay).
-    offsets = {s["id"]: s["clock_offset_us"] for s in srv.stats["sensors"]}
+    offsets = {s.sensor_id: s.clock_offset_us for s in srv.stats.sensors}
     assert abs((offsets[1] - offsets[0]) + 3_500_000) < 5_000
     assert abs((offsets[2] - offsets[0]) - 7_250_000) < 5_000
     # The recording holds every raw frame and every fused one, and they read back.
@@ -154,7 +156,7 @@ def test_fused_output_equals_the_in_process_fuser(rig_file, profile_file, model,
 def test_two_people_three_sensors_two_bodies_with_stable_ids(rig_file):
     poses = sensor_poses()
     world, camera, states = views(50, poses, seed=1, people=2)
-    with mm.Server(rig=rig_file, method="state", extra=PATIENT) as srv:
+    with mm.Server(rig=rig_file, method="state", **PATIENT, binary=True) as srv:
         warm_up(srv, camera, states)
         stream(srv, camera, states)
         fused = list(srv.frames(timeout=0.5))
@@ -173,13 +175,13 @@ def test_a_sensor_that_drops_out_and_returns(rig_file):
     poses = sensor_poses()
     _, camera, states = views(150, poses, seed=2)
     gone = range(30, 110)  # sensor 2 silent for 80 frames = 1.33 s > the 1 s timeout
-    with mm.Server(rig=rig_file, method="state", stats_interval=0.2) as srv:
+    with mm.Server(rig=rig_file, method="state", stats_interval=0.2, binary=True) as srv:
         warm_up(srv, camera, states)
         stream(srv, camera, states, skip=lambda f, s: s == 2 and f in gone)
         fused = list(srv.frames(timeout=0.5))
-    sensor2 = next(s for s in srv.stats["sensors"] if s["id"] == 2)
-    assert sensor2["dropouts"] == 1 and sensor2["live"]
-    assert sensor2["received"] == 1 + 150 - len(gone)
+    sensor2 = next(s for s in srv.stats.sensors if s.sensor_id == 2)
+    assert sensor2.dropouts == 1 and sensor2.live
+    assert sensor2.received == 1 + 150 - len(gone)
     # Fusion went on without it: a fused frame for every instant (the first ones of the gap wait
     # for it up to --max-wait, until the timeout drops it).
     assert len(fused) == 150
@@ -189,7 +191,7 @@ def test_a_sensor_that_drops_out_and_returns(rig_file):
 def test_duplicates_reordering_and_late_frames(rig_file):
     poses = sensor_poses()
     _, camera, states = views(60, poses, seed=3)
-    with mm.Server(rig=rig_file, method="state", extra=PATIENT) as srv:
+    with mm.Server(rig=rig_file, method="state", **PATIENT, binary=True) as srv:
         warm_up(srv, camera, states)
         clients = {s: mm.SensorClient(*srv.address, sensor_id=s) for s in range(3)}
         start, start_us = time.monotonic(), time.time_ns() // 1000
@@ -210,12 +212,12 @@ def test_duplicates_reordering_and_late_frames(rig_file):
                 clients[2].send_raw(datagram[2][f])
             time.sleep(max(0.0, start + (f + 1) / FPS - time.monotonic()))
         fused = list(srv.frames(timeout=0.5))
-    by_id = {s["id"]: s for s in srv.stats["sensors"]}
-    assert by_id[1]["duplicate"] == 6 and by_id[1]["out_of_order"] == 0
-    assert by_id[2]["out_of_order"] == 4 and by_id[2]["duplicate"] == 0
+    by_id = {s.sensor_id: s for s in srv.stats.sensors}
+    assert by_id[1].duplicate == 6 and by_id[1].out_of_order == 0
+    assert by_id[2].out_of_order == 4 and by_id[2].duplicate == 0
     # Its frame f+1 completed group f+1, so group f went out without it: f came too late.
-    assert 4 <= by_id[2]["late"] <= 5
-    assert by_id[0]["late"] == 0 and by_id[0]["received"] == 61
+    assert 4 <= by_id[2].late <= 5
+    assert by_id[0].late == 0 and by_id[0].received == 61
     assert len(fused) == 60
 
 
@@ -236,15 +238,15 @@ def test_malformed_datagrams_are_rejected_counted_and_change_nothing(rig_file, p
         if s == 1:
             client.send_raw(bad[f % len(bad)])
 
-    with mm.Server(rig=rig_file, profile=profile_file, method="physical", extra=PATIENT) as srv:
+    with mm.Server(rig=rig_file, profile=profile_file, method="physical", **PATIENT, binary=True) as srv:
         warm_up(srv, camera, states)
         sent = stream(srv, camera, states, extra=junk)
         fused = list(srv.frames(timeout=0.5))
     stats = srv.stats
-    total_bad = stats["malformed_unattributed"] + sum(s["malformed"] for s in stats["sensors"])
+    total_bad = stats.malformed_unattributed + sum(s.malformed for s in stats.sensors)
     assert total_bad == 60
     # NaN and huge counts keep a readable header naming sensor 1: counted against it.
-    assert next(s for s in stats["sensors"] if s["id"] == 1)["malformed"] >= 20
+    assert next(s for s in stats.sensors if s.sensor_id == 1).malformed >= 20
     expected = in_process(sent, poses, model, profile, "physical")
     assert len(fused) == 60
     for i, frame in enumerate(fused):
@@ -304,3 +306,34 @@ def test_server_flags_and_files_are_checked(tmp_path):
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=10)
     assert proc.returncode == 0 and "final {" in err
+
+
+def test_in_process_statistics_are_live_objects(rig_file):
+    poses = sensor_poses()
+    _, camera, states = views(20, poses)
+    with mm.Server(rig=rig_file, method="state", **PATIENT) as srv:
+        assert srv.process is None and srv.running  # no child process: the server runs on a thread here
+        assert srv.stats.fused_frames == 0 and srv.stats.sensors == []
+        warm_up(srv, camera, states)
+        stream(srv, camera, states)
+        fused = list(srv.frames(timeout=0.5))
+        live = srv.stats  # read while it runs
+    assert not srv.running
+    assert len(fused) == 20 and live.sensor(1).received == 21
+    assert live.fused_frames >= len(fused) + 1  # and the warm-up's
+    assert srv.stats.fused_frames == live.fused_frames  # the last, kept once it stopped
+    with pytest.raises(KeyError, match="sensor 7"):
+        live.sensor(7)
+
+
+def test_server_arguments_are_the_option_table(rig_file):
+    names = {o.name.replace("-", "_") for o in mm.server_options()}
+    assert {"sync_window", "max_wait", "output", "raw_output", "spin", "rig", "method"} <= names
+    with pytest.raises(TypeError, match="unknown option 'sync_windw'"):
+        mm.Server(sync_windw=10, start=False)
+    with pytest.raises(ValueError, match="--max-wait: 'soon' is not a number"):
+        mm.Server(max_wait="soon")
+    with pytest.raises(TypeError, match="spin is a switch"):
+        mm.Server(spin="yes", start=False)
+    srv = mm.Server(rig=rig_file, sync_window=5, spin=True, binary=True, start=False)
+    assert srv.args[srv.args.index("--sync-window") + 1] == "5" and "--spin" in srv.args

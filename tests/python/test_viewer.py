@@ -173,8 +173,8 @@ def test_live_view_of_a_running_server(tmp_path):
         assert f"listening on 127.0.0.1:{port}" in viewer.stdout.readline()
         _, camera, states = views(40, poses)
         to_viewer = f"udp://127.0.0.1:{port}"
-        with mm.Server(rig=str(tmp_path / "rig.json"), extra=["--max-wait", "250", "--output", to_viewer,
-                                                              "--raw-output", to_viewer]) as srv:
+        with mm.Server(rig=str(tmp_path / "rig.json"), max_wait=250, output=to_viewer,
+                       raw_output=to_viewer, binary=True) as srv:
             warm_up(srv, camera, states)
             stream(srv, camera, states)
         stdout, stderr = viewer.communicate(timeout=60)

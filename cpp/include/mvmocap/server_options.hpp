@@ -69,6 +69,9 @@ struct ServerStats {
   std::uint64_t fused_frames = 0, fused_bodies = 0;
   double latency_p50_us = 0.0, latency_p99_us = 0.0, latency_max_us = 0.0;  ///< last contributing datagram in -> fused out
   std::string to_json() const;
+  /// The statistics back from to_json()'s text (a child process's "stats {...}" lines);
+  /// std::invalid_argument for anything else.
+  static ServerStats from_json(const std::string& text);
   std::string to_text() const;
 };
 

@@ -45,6 +45,39 @@ std::string ServerStats::to_json() const {
   return doc.dump();
 }
 
+ServerStats ServerStats::from_json(const std::string& text) {
+  try {
+    const nlohmann::json doc = nlohmann::json::parse(text);
+    ServerStats st;
+    st.fused_frames = doc.at("fused_frames").get<std::uint64_t>();
+    st.fused_bodies = doc.at("fused_bodies").get<std::uint64_t>();
+    st.malformed_unattributed = doc.at("malformed_unattributed").get<std::uint64_t>();
+    st.over_sensor_limit = doc.at("over_sensor_limit").get<std::uint64_t>();
+    st.unknown_sensor = doc.at("unknown_sensor").get<std::uint64_t>();
+    st.recorded_bytes = doc.at("recording").at("bytes").get<std::uint64_t>();
+    st.recording_error = doc.at("recording").at("error").get<std::string>();
+    st.latency_p50_us = doc.at("latency_us").at("p50").get<double>();
+    st.latency_p99_us = doc.at("latency_us").at("p99").get<double>();
+    st.latency_max_us = doc.at("latency_us").at("max").get<double>();
+    for (const auto& s : doc.at("sensors")) {
+      SensorStats x;
+      x.sensor_id = s.at("id").get<int>();
+      x.live = s.at("live").get<bool>();
+      for (auto [name, field] : {std::pair{"received", &x.received}, {"malformed", &x.malformed},
+                                 {"duplicate", &x.duplicate}, {"out_of_order", &x.out_of_order}, {"late", &x.late},
+                                 {"rejected", &x.rejected}, {"unauthenticated", &x.unauthenticated},
+                                 {"forged", &x.forged}, {"replayed", &x.replayed}, {"wrong_source", &x.wrong_source},
+                                 {"dropouts", &x.dropouts}})
+        *field = s.at(name).get<std::uint64_t>();
+      x.clock_offset_us = s.at("clock_offset_us").get<std::int64_t>();
+      st.sensors.push_back(x);
+    }
+    return st;
+  } catch (const nlohmann::json::exception& e) {
+    throw std::invalid_argument(std::string("server statistics: not the JSON of ServerStats::to_json: ") + e.what());
+  }
+}
+
 std::string ServerStats::to_text() const {
   char line[512];
   std::snprintf(line, sizeof line,

@@ -1,0 +1,63 @@
+"""The server's engine from Python: datagrams in at the times a test chooses, no socket, no clock."""
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+from mvmocap import synthetic
+
+PERIOD_US = 33_333
+
+
+def settings(**options):
+    s = mm.ServerSettings()
+    for name, value in options.items():
+        s.apply(name.replace("_", "-"), str(value))
+    return s
+
+
+def test_the_engine_fuses_on_the_times_it_is_given(model):
+    engine = mm.Engine(settings(method="average", max_wait=30))
+    pose = synthetic.place(synthetic.pose(), position=(0.0, 0.95, 2.5))
+    fused = []
+    for f in range(5):
+        t = 1_000_000 + f * PERIOD_US
+        for sensor in (0, 1):
+            data = mm.encode_frame(sensor, f, t, (pose + [0.01 * sensor, 0, 0])[None], np.full((1, 25), 2))
+            out = engine.receive(data, t + 500, "127.0.0.1:4000")
+            assert out.accepted
+            fused += out.fused
+        fused += engine.tick(t + 1000).fused
+    fused += engine.flush(2_000_000).fused
+    assert len(fused) == 5
+    for f in fused:
+        frame = mm.decode_frame(f.datagram)
+        assert frame.sensor_id == mm.FUSED_SENSOR_ID and frame.positions.shape == (1, 25, 3)
+        np.testing.assert_allclose(frame.positions[0], pose + [0.005, 0, 0], atol=1e-6)
+        np.testing.assert_array_equal(f.frame.body_ids, frame.body_ids)
+    stats = engine.stats()
+    assert stats.sensor(0).received == 5 and stats.fused_frames == 5
+    assert engine.next_deadline == 2**63 - 1  # nothing waits
+
+
+def test_the_engine_counts_and_logs_what_it_drops():
+    engine = mm.Engine(settings())
+    out = engine.receive(b"not a datagram", 1000)
+    assert not out.accepted and out.fused == []
+    first = engine.receive(mm.encode_frame(4, 0, 0, np.zeros((1, 25, 3)), np.full((1, 25), 2)), 2000)
+    assert first.accepted and "sensor 4 joined" in first.log
+    again = engine.receive(mm.encode_frame(4, 0, 0, np.zeros((1, 25, 3)), np.full((1, 25), 2)), 3000)
+    assert not again.accepted  # the same sequence number: a duplicate
+    stats = engine.stats()
+    assert stats.malformed_unattributed == 1 and stats.sensor(4).duplicate == 1
+    with pytest.raises(ValueError, match="is not an IP address"):
+        engine.receive(b"", 4000, "somewhere")
+
+
+def test_statistics_read_back_from_their_json():
+    engine = mm.Engine(settings())
+    engine.receive(mm.encode_frame(2, 0, 0, np.zeros((1, 25, 3)), np.full((1, 25), 2)), 1000)
+    stats = engine.stats()
+    back = mm.ServerStats.from_json(stats.to_json())
+    assert back.to_json() == stats.to_json() and back.sensor(2).received == 1
+    assert "sensor     2 live" in str(back)
