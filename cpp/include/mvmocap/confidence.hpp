@@ -4,6 +4,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string_view>
 #include <vector>
@@ -42,33 +43,6 @@ void joint_angles(const SkeletonModel& model, const double* positions, const std
 /// g(error) for a kernel and scale.
 double kernel_value(Kernel kernel, double error, double scale);
 
-namespace detail {
-/// Not an API: the model, profile and options flattened for the hot loops (src/confidence_kernels.hpp).
-struct ConfidencePlan {
-  /// Angles whose range is not the full circle, grouped by the geometry they measure (a joint's
-  /// flexion and abduction share one segment: it is computed once).
-  struct AngleGroup {
-    int kind = 0, a = -1, b = -1, c = -1, frame = -1;
-    int first = 0, last = 0;  ///< its angles: angles[first, last)
-  };
-  struct Angle {  ///< the axis and sign it is read with, its range [lo, hi] in radians and the bounds' directions
-    int index = -1, joint = -1, axis = 0;
-    double sign = 1.0;
-    double lo = 0.0, hi = 0.0, lo_x = 1.0, lo_y = 0.0, hi_x = 1.0, hi_y = 0.0;
-    bool short_arc = true;
-  };
-  struct Link {  ///< a bone, parent -> joint, with its measured length (0: none)
-    int joint = -1, parent = -1;
-    double expected = 0.0;
-  };
-  int num_joints = 0;
-  std::vector<BodyFrameDef> frames;
-  std::vector<AngleGroup> groups;
-  std::vector<Angle> angles;
-  std::vector<Link> links;  ///< topological order
-  ConfidenceOptions options;
-};
-}  // namespace detail
 
 /// Computes the three terms for one skeleton (positions N x 3, states N). Terms are in [0, 1]; without a profile the bone-length term is 1 and the ranges of
 /// motion are the model's defaults.
@@ -97,16 +71,13 @@ class ConfidenceModel {
   void physical_terms(int count, std::size_t stride, const double* positions, const std::uint8_t* states,
                       double* out) const;
 
-  const SkeletonModel& model() const { return model_; }
-  const std::optional<BodyProfile>& profile() const { return profile_; }
-  const ConfidenceOptions& options() const { return plan_.options; }
+  const SkeletonModel& model() const;
+  const std::optional<BodyProfile>& profile() const;
+  const ConfidenceOptions& options() const;
 
  private:
-  SkeletonModel model_;
-  std::optional<BodyProfile> profile_;
-  detail::ConfidencePlan plan_;
-  void batch_terms(bool rom, int count, std::size_t stride, const double* positions, const std::uint8_t* states,
-                   double* out) const;
+  struct Impl;  // the model, profile and options flattened for the hot loops (confidence.cpp)
+  std::shared_ptr<const Impl> impl_;  // immutable: copies share it
 };
 
 }  // namespace mvmocap

@@ -3,6 +3,7 @@
 // confidence-weighted mean), with the paper's method, its baselines and its future work.
 #include <Eigen/Core>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string_view>
 #include <vector>
@@ -94,36 +95,20 @@ class Fuser {
   /// Forgets the previous frame (Motion is stateful across frames).
   void reset();
 
-  const SkeletonModel& model() const { return confidence_.model(); }
-  const std::optional<BodyProfile>& profile() const { return confidence_.profile(); }
-  FusionMethod method() const { return method_; }
-  const FuserOptions& options() const { return options_; }
+  const SkeletonModel& model() const;
+  const std::optional<BodyProfile>& profile() const;
+  FusionMethod method() const;
+  const FuserOptions& options() const;
+
+  ~Fuser();
+  Fuser(const Fuser& other);  ///< a copy with the other's state (Motion's and Robust's last frame)
+  Fuser& operator=(const Fuser& other);
+  Fuser(Fuser&&) noexcept;
+  Fuser& operator=(Fuser&&) noexcept;
 
  private:
-  // first_frame: the batch index of the input's first frame for messages, -1 for a single frame.
-  void validate(const SensorSkeletons& input, int num_frames, int first_frame) const;
-  // terms: null, or the frame's bone-length or physical terms (K x N) computed beforehand.
-  void fuse_unchecked(const SensorSkeletons& input, const FusedSkeletonView& output, const double* terms = nullptr);
-  void compute_weights(const SensorSkeletons& input, double* raw_weights, const double* terms);
-  void best_view_weights(const SensorSkeletons& input, double* raw_weights) const;
-  SensorSkeletons robust_unmirror(const SensorSkeletons& input);
-  void robust_reject_outliers(const SensorSkeletons& input, double* raw_weights) const;
-  void robust_filter(const FusedSkeletonView& output);
-
-  FusionMethod method_;
-  FuserOptions options_;
-  ConfidenceModel confidence_;
-  std::vector<double> raw_weights_, inv_total_;  // inv_total_: 1 / each joint's total weight
-  std::vector<double> block_terms_;                // fuse_batch: a block's terms, F x K x N
-  std::vector<double> previous_positions_;   // Motion: K x N x 3 of the last frame
-  std::vector<int> mirror_;                  // joint -> its left/right counterpart (itself on the midline)
-  std::vector<double> robust_positions_;     // Robust: the input with mirrored sensors swapped back
-  std::vector<std::uint8_t> robust_states_;
-  std::vector<double> filter_x_, filter_dx_;  // Robust: One Euro state, N x 3 each
-  std::vector<std::uint8_t> filter_valid_;
-  Eigen::Vector3d previous_forward_ = Eigen::Vector3d::Zero();  // Robust: the body's last facing
-  std::vector<std::uint8_t> previous_states_;
-  int previous_sensors_ = -1;
+  struct Impl;  // the method's state (fusion.cpp)
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace mvmocap

@@ -134,8 +134,24 @@ void joint_angles(const SkeletonModel& model, const double* positions, const std
   });
 }
 
+struct ConfidenceModel::Impl {
+  SkeletonModel model_;
+  std::optional<BodyProfile> profile_;
+  ConfidencePlan plan_;
+  Impl(SkeletonModel model, std::optional<BodyProfile> profile, const ConfidenceOptions& options);
+  void batch_terms(bool rom, int count, std::size_t stride, const double* positions, const std::uint8_t* states,
+                   double* out) const;
+};
+
 ConfidenceModel::ConfidenceModel(SkeletonModel model, std::optional<BodyProfile> profile,
                                  const ConfidenceOptions& options)
+    : impl_(std::make_shared<const Impl>(std::move(model), std::move(profile), options)) {}
+
+const SkeletonModel& ConfidenceModel::model() const { return impl_->model_; }
+const std::optional<BodyProfile>& ConfidenceModel::profile() const { return impl_->profile_; }
+const ConfidenceOptions& ConfidenceModel::options() const { return impl_->plan_.options; }
+
+ConfidenceModel::Impl::Impl(SkeletonModel model, std::optional<BodyProfile> profile, const ConfidenceOptions& options)
     : model_(std::move(model)), profile_(std::move(profile)) {
   options.validate();
   plan_ = plan_of(model_);
@@ -168,7 +184,7 @@ ConfidenceModel::ConfidenceModel(SkeletonModel model, std::optional<BodyProfile>
       plan_);
 }
 
-void ConfidenceModel::batch_terms(bool rom, int count, std::size_t stride, const double* p, const std::uint8_t* s,
+void ConfidenceModel::Impl::batch_terms(bool rom, int count, std::size_t stride, const double* p, const std::uint8_t* s,
                                   double* out) const {
 #if defined(MVMOCAP_HAVE_AVX2)
   if (use_avx2()) return batch_terms_avx2(plan_, rom, count, stride, p, s, out);
@@ -177,37 +193,37 @@ void ConfidenceModel::batch_terms(bool rom, int count, std::size_t stride, const
 }
 
 void ConfidenceModel::state_term(const std::uint8_t* states, double* out) const {
-  for (int j = 0; j < model_.num_joints(); ++j) out[j] = plan_.options.state_weights[states[j]];
+  for (int j = 0; j < impl_->model_.num_joints(); ++j) out[j] = impl_->plan_.options.state_weights[states[j]];
 }
 
 void ConfidenceModel::bone_length_term(const double* p, const std::uint8_t* s, double* out) const {
-  one_skeleton_terms(plan_, true, false, p, s, out);
+  one_skeleton_terms(impl_->plan_, true, false, p, s, out);
 }
 
 void ConfidenceModel::range_of_motion_term(const double* p, const std::uint8_t* s, double* out) const {
-  one_skeleton_terms(plan_, false, true, p, s, out);
+  one_skeleton_terms(impl_->plan_, false, true, p, s, out);
 }
 
 void ConfidenceModel::angle_terms(const double* p, const std::uint8_t* s, double* out) const {
-  std::fill(out, out + model_.angles().size(), 1.0);
-  if (plan_.groups.empty()) return;
-  each_angle(plan_, p, s, [&](const ConfidencePlan::Angle& a, bool defined, double x, double y) {
-    if (defined) out[a.index] = past_bound(plan_, a, x, y);
+  std::fill(out, out + impl_->model_.angles().size(), 1.0);
+  if (impl_->plan_.groups.empty()) return;
+  each_angle(impl_->plan_, p, s, [&](const ConfidencePlan::Angle& a, bool defined, double x, double y) {
+    if (defined) out[a.index] = past_bound(impl_->plan_, a, x, y);
   });
 }
 
 void ConfidenceModel::physical_term(const double* p, const std::uint8_t* s, double* out) const {
-  one_skeleton_terms(plan_, true, true, p, s, out);
+  one_skeleton_terms(impl_->plan_, true, true, p, s, out);
 }
 
 void ConfidenceModel::bone_length_terms(int count, std::size_t stride, const double* p, const std::uint8_t* s,
                                         double* out) const {
-  batch_terms(false, count, stride, p, s, out);
+  impl_->batch_terms(false, count, stride, p, s, out);
 }
 
 void ConfidenceModel::physical_terms(int count, std::size_t stride, const double* p, const std::uint8_t* s,
                                      double* out) const {
-  batch_terms(true, count, stride, p, s, out);
+  impl_->batch_terms(true, count, stride, p, s, out);
 }
 
 }  // namespace mvmocap

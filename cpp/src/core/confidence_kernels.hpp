@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "body_frame.hpp"
+#include "confidence_plan.hpp"
 #include "mvmocap/confidence.hpp"
 
 namespace mvmocap::detail {

@@ -106,7 +106,37 @@ std::vector<std::string> method_names() {
   return out;
 }
 
-Fuser::Fuser(SkeletonModel model, std::optional<BodyProfile> profile, FusionMethod method, FuserOptions options)
+struct Fuser::Impl {
+  Impl(SkeletonModel model, std::optional<BodyProfile> profile, FusionMethod method, FuserOptions options);
+  void reset();
+  void fuse(const SensorSkeletons& input, const FusedSkeletonView& output);
+  void fuse_batch(const SensorSkeletons& frames, int num_frames, const FusedSkeletonView& output);
+  // first_frame: the batch index of the input's first frame for messages, -1 for a single frame.
+  void validate(const SensorSkeletons& input, int num_frames, int first_frame) const;
+  // terms: null, or the frame's bone-length or physical terms (K x N) computed beforehand.
+  void fuse_unchecked(const SensorSkeletons& input, const FusedSkeletonView& output, const double* terms = nullptr);
+  void compute_weights(const SensorSkeletons& input, double* raw_weights, const double* terms);
+  void best_view_weights(const SensorSkeletons& input, double* raw_weights) const;
+  SensorSkeletons robust_unmirror(const SensorSkeletons& input);
+  void robust_reject_outliers(const SensorSkeletons& input, double* raw_weights) const;
+  void robust_filter(const FusedSkeletonView& output);
+  FusionMethod method_;
+  FuserOptions options_;
+  ConfidenceModel confidence_;
+  std::vector<double> raw_weights_, inv_total_;  // inv_total_: 1 / each joint's total weight
+  std::vector<double> block_terms_;                // fuse_batch: a block's terms, F x K x N
+  std::vector<double> previous_positions_;   // Motion: K x N x 3 of the last frame
+  std::vector<int> mirror_;                  // joint -> its left/right counterpart (itself on the midline)
+  std::vector<double> robust_positions_;     // Robust: the input with mirrored sensors swapped back
+  std::vector<std::uint8_t> robust_states_;
+  std::vector<double> filter_x_, filter_dx_;  // Robust: One Euro state, N x 3 each
+  std::vector<std::uint8_t> filter_valid_;
+  Eigen::Vector3d previous_forward_ = Eigen::Vector3d::Zero();  // Robust: the body's last facing
+  std::vector<std::uint8_t> previous_states_;
+  int previous_sensors_ = -1;
+};
+
+Fuser::Impl::Impl(SkeletonModel model, std::optional<BodyProfile> profile, FusionMethod method, FuserOptions options)
     : method_(method), options_(std::move(options)), confidence_(std::move(model), std::move(profile), options_.confidence) {
   if (method_needs_profile(method_) && !confidence_.profile())
     throw std::invalid_argument(std::string("profile: method '") + method_name(method_) +
@@ -149,7 +179,7 @@ Fuser::Fuser(SkeletonModel model, std::optional<BodyProfile> profile, FusionMeth
   filter_valid_.assign(n, 0);
 }
 
-void Fuser::reset() {
+void Fuser::Impl::reset() {
   previous_positions_.clear();
   previous_states_.clear();
   previous_sensors_ = -1;
@@ -157,7 +187,7 @@ void Fuser::reset() {
   previous_forward_.setZero();
 }
 
-void Fuser::validate(const SensorSkeletons& in, int num_frames, int first_frame) const {
+void Fuser::Impl::validate(const SensorSkeletons& in, int num_frames, int first_frame) const {
   if (in.sensors < 1) throw std::invalid_argument("positions: at least one sensor is needed");
   if (num_frames < 0) throw std::invalid_argument("number of frames must be >= 0");
   if (in.positions == nullptr || in.states == nullptr) throw std::invalid_argument("positions and states are required");
@@ -217,7 +247,7 @@ void Fuser::validate(const SensorSkeletons& in, int num_frames, int first_frame)
   }
 }
 
-void Fuser::best_view_weights(const SensorSkeletons& in, double* raw) const {
+void Fuser::Impl::best_view_weights(const SensorSkeletons& in, double* raw) const {
   const SkeletonModel& model = confidence_.model();
   const int k = in.sensors, n = model.num_joints();
   // How directly the body faces each sensor, judged from that sensor's own skeleton.
@@ -254,7 +284,7 @@ void Fuser::best_view_weights(const SensorSkeletons& in, double* raw) const {
   }
 }
 
-void Fuser::compute_weights(const SensorSkeletons& in, double* raw, const double* terms) {
+void Fuser::Impl::compute_weights(const SensorSkeletons& in, double* raw, const double* terms) {
   const SkeletonModel& model = confidence_.model();
   const int k = in.sensors, n = model.num_joints();
   if (method_ == FusionMethod::BestView) {
@@ -312,7 +342,7 @@ void Fuser::compute_weights(const SensorSkeletons& in, double* raw, const double
   }
 }
 
-void Fuser::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView& out, const double* terms) {
+void Fuser::Impl::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView& out, const double* terms) {
   const SensorSkeletons in = method_ == FusionMethod::Robust ? robust_unmirror(given) : given;
   const int k = in.sensors, n = confidence_.model().num_joints();
   const std::size_t kn = static_cast<std::size_t>(k) * n;
@@ -344,7 +374,7 @@ void Fuser::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView
   if (method_ == FusionMethod::Robust) robust_filter(out);
 }
 
-SensorSkeletons Fuser::robust_unmirror(const SensorSkeletons& in) {
+SensorSkeletons Fuser::Impl::robust_unmirror(const SensorSkeletons& in) {
   const SkeletonModel& model = confidence_.model();
   const int k = in.sensors, n = model.num_joints();
   const std::size_t kn = static_cast<std::size_t>(k) * n;
@@ -456,7 +486,7 @@ SensorSkeletons Fuser::robust_unmirror(const SensorSkeletons& in) {
   return {robust_positions_.data(), robust_states_.data(), in.confidence, k};
 }
 
-void Fuser::robust_reject_outliers(const SensorSkeletons& in, double* raw) const {
+void Fuser::Impl::robust_reject_outliers(const SensorSkeletons& in, double* raw) const {
   // With three or more estimates of a joint, one that no other comes within outlier_distance of
   // is an outlier (rotation- and order-invariant; two estimates cannot outvote each other).
   const int k = in.sensors, n = confidence_.model().num_joints();
@@ -484,7 +514,7 @@ void Fuser::robust_reject_outliers(const SensorSkeletons& in, double* raw) const
   }
 }
 
-void Fuser::robust_filter(const FusedSkeletonView& out) {
+void Fuser::Impl::robust_filter(const FusedSkeletonView& out) {
   // One Euro filter per joint (causal): a low-pass whose cut-off rises with the joint's speed.
   const int n = confidence_.model().num_joints();
   const double rate = options_.frame_rate_hz;
@@ -513,13 +543,13 @@ void Fuser::robust_filter(const FusedSkeletonView& out) {
   }
 }
 
-void Fuser::fuse(const SensorSkeletons& input, const FusedSkeletonView& output) {
+void Fuser::Impl::fuse(const SensorSkeletons& input, const FusedSkeletonView& output) {
   validate(input, 1, -1);
   fuse_unchecked(input, output);
 }
 
 FusedSkeleton Fuser::fuse(const SensorSkeletons& input) {
-  const int n = confidence_.model().num_joints();
+  const int n = model().num_joints();
   FusedSkeleton result;
   result.positions.resize(static_cast<std::size_t>(n) * 3);
   result.states.resize(n);
@@ -529,7 +559,7 @@ FusedSkeleton Fuser::fuse(const SensorSkeletons& input) {
   return result;
 }
 
-void Fuser::fuse_batch(const SensorSkeletons& frames, int num_frames, const FusedSkeletonView& output) {
+void Fuser::Impl::fuse_batch(const SensorSkeletons& frames, int num_frames, const FusedSkeletonView& output) {
   validate(frames, 0, 0);  // the shape checks, even for zero frames
   const int k = frames.sensors, n = confidence_.model().num_joints();
   const std::size_t in_stride = static_cast<std::size_t>(k) * n;
@@ -582,5 +612,26 @@ void Fuser::fuse_batch(const SensorSkeletons& frames, int num_frames, const Fuse
     throw;
   }
 }
+
+Fuser::Fuser(SkeletonModel model, std::optional<BodyProfile> profile, FusionMethod method, FuserOptions options)
+    : impl_(std::make_unique<Impl>(std::move(model), std::move(profile), method, std::move(options))) {}
+Fuser::~Fuser() = default;
+Fuser::Fuser(const Fuser& other) : impl_(std::make_unique<Impl>(*other.impl_)) {}
+Fuser& Fuser::operator=(const Fuser& other) {
+  if (this != &other) impl_ = std::make_unique<Impl>(*other.impl_);
+  return *this;
+}
+Fuser::Fuser(Fuser&&) noexcept = default;
+Fuser& Fuser::operator=(Fuser&&) noexcept = default;
+
+void Fuser::fuse(const SensorSkeletons& input, const FusedSkeletonView& output) { impl_->fuse(input, output); }
+void Fuser::fuse_batch(const SensorSkeletons& frames, int num_frames, const FusedSkeletonView& output) {
+  impl_->fuse_batch(frames, num_frames, output);
+}
+void Fuser::reset() { impl_->reset(); }
+const SkeletonModel& Fuser::model() const { return impl_->confidence_.model(); }
+const std::optional<BodyProfile>& Fuser::profile() const { return impl_->confidence_.profile(); }
+FusionMethod Fuser::method() const { return impl_->method_; }
+const FuserOptions& Fuser::options() const { return impl_->options_; }
 
 }  // namespace mvmocap
