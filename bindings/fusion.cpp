@@ -10,19 +10,32 @@ struct FusionResult {  // an output that was not asked for is None
   py::object positions = py::none(), states = py::none(), weights = py::none(), confidence = py::none();
 };
 
-ConfidenceOptions confidence_options(const py::object& state_weights, const std::string& bone_kernel,
-                                     double bone_scale, const std::string& rom_kernel, double rom_below,
-                                     double rom_above) {
-  ConfidenceOptions o;
-  DoubleArray sw = float_array(state_weights, "state_weights", {{{3}, "(3,): NotTracked, Inferred, Tracked"}});
-  for (int i = 0; i < 3; ++i) o.state_weights[i] = sw.at(i);
-  o.bone_kernel = kernel_from_name(bone_kernel);
-  o.bone_scale = bone_scale;
-  o.rom_kernel = kernel_from_name(rom_kernel);
-  o.rom_scale_below_deg = rom_below;
-  o.rom_scale_above_deg = rom_above;
-  o.validate();
-  return o;
+// Keyword arguments onto option structs bound below: each name is an attribute of the first
+// object that has it (its setter converts and checks the value); TypeError for one that none has.
+void apply_options(const char* who, const py::kwargs& kwargs, std::initializer_list<py::object> targets) {
+  for (const auto& [key, value] : kwargs) {
+    const std::string name = py::str(key);
+    bool done = false;
+    for (const py::object& t : targets)
+      if (!done && py::hasattr(t, name.c_str()) && name.rfind("_", 0) != 0 && name != "validate") {
+        py::setattr(t, name.c_str(), value);
+        done = true;
+      }
+    if (!done) {
+      std::string known;
+      for (const py::object& t : targets)
+        for (const auto& attr : py::list(t.attr("__class__").attr("__dict__").attr("keys")()))
+          if (const std::string a = py::str(attr); a.rfind("_", 0) != 0 && a != "validate" && a != "confidence")
+            known += (known.empty() ? "" : ", ") + a;
+      throw py::type_error(std::string(who) + ": unknown option '" + name + "' (known: " + known + ")");
+    }
+  }
+}
+
+std::string repr_of(const py::object& o, std::initializer_list<const char*> fields) {
+  std::string out = std::string(py::str(o.attr("__class__").attr("__name__"))) + "(";
+  for (const char* f : fields) out += std::string(out.back() == '(' ? "" : ", ") + f + "=" + std::string(py::repr(o.attr(f)));
+  return out + ")";
 }
 
 std::optional<BodyProfile> optional_profile(const py::object& profile) {
@@ -75,6 +88,71 @@ py::array output_array(const py::object* reuse, const char* name, std::vector<py
 }  // namespace
 
 void define_fusion(py::module_& m) {
+  py::class_<ConfidenceOptions>(m, "ConfidenceOptions", R"doc(
+The confidence terms' settings (docs/method.md); the defaults are the C++ core's.
+
+state_weights : weights of NotTracked, Inferred, Tracked (the paper's 0, 0.3, 0.7).
+bone_kernel, bone_scale : g(|l_pre - l|) of the bone-length term: 'inverse', 'cauchy' or 'gaussian', metres.
+rom_kernel, rom_scale_below_deg, rom_scale_above_deg : the range-of-motion term past each bound, degrees.
+)doc")
+      .def(py::init<>())
+      .def_property(
+          "state_weights", [](const ConfidenceOptions& o) { return py::make_tuple(o.state_weights[0], o.state_weights[1], o.state_weights[2]); },
+          [](ConfidenceOptions& o, const py::object& v) {
+            DoubleArray w = float_array(v, "state_weights", {{{3}, "(3,): NotTracked, Inferred, Tracked"}});
+            for (int i = 0; i < 3; ++i) o.state_weights[i] = w.at(i);
+          })
+      .def_property(
+          "bone_kernel", [](const ConfidenceOptions& o) { return std::string(kernel_name(o.bone_kernel)); },
+          [](ConfidenceOptions& o, const std::string& v) { o.bone_kernel = kernel_from_name(v); })
+      .def_readwrite("bone_scale", &ConfidenceOptions::bone_scale)
+      .def_property(
+          "rom_kernel", [](const ConfidenceOptions& o) { return std::string(kernel_name(o.rom_kernel)); },
+          [](ConfidenceOptions& o, const std::string& v) { o.rom_kernel = kernel_from_name(v); })
+      .def_readwrite("rom_scale_below_deg", &ConfidenceOptions::rom_scale_below_deg)
+      .def_readwrite("rom_scale_above_deg", &ConfidenceOptions::rom_scale_above_deg)
+      .def("validate", &ConfidenceOptions::validate, "ValueError naming a bad setting.")
+      .def("__repr__", [](const py::object& o) {
+        return repr_of(o, {"state_weights", "bone_kernel", "bone_scale", "rom_kernel", "rom_scale_below_deg",
+                           "rom_scale_above_deg"});
+      });
+
+  py::class_<FuserOptions>(m, "FuserOptions", R"doc(
+A fuser's settings besides its method (docs/method.md); the defaults are the C++ core's.
+
+confidence : ConfidenceOptions.
+motion_scale : 'motion' only: metres per frame of the displacement kernel.
+sensor_positions : (K, 3) world-frame sensor positions; required by 'best_view'.
+outlier_distance : 'robust': with 3+ estimates of a joint, one that no other comes within this (m) of is rejected.
+filter_min_cutoff_hz, filter_beta, frame_rate_hz : 'robust': its causal One Euro filter.
+)doc")
+      .def(py::init<>())
+      .def_readwrite("confidence", &FuserOptions::confidence)
+      .def_readwrite("motion_scale", &FuserOptions::motion_scale)
+      .def_property(
+          "sensor_positions",
+          [](const FuserOptions& o) -> py::object {
+            if (o.sensor_positions.empty()) return py::none();
+            py::array_t<double> a({static_cast<py::ssize_t>(o.sensor_positions.size()), py::ssize_t{3}});
+            for (std::size_t k = 0; k < o.sensor_positions.size(); ++k)
+              for (int c = 0; c < 3; ++c) a.mutable_at(k, c) = o.sensor_positions[k][c];
+            return std::move(a);
+          },
+          [](FuserOptions& o, const py::object& v) {
+            o.sensor_positions.clear();
+            if (v.is_none()) return;
+            DoubleArray sp = float_array(v, "sensor_positions", {{{-1, 3}, "(K, 3)"}});
+            for (py::ssize_t k = 0; k < sp.shape(0); ++k) o.sensor_positions.emplace_back(sp.at(k, 0), sp.at(k, 1), sp.at(k, 2));
+          })
+      .def_readwrite("outlier_distance", &FuserOptions::outlier_distance)
+      .def_readwrite("filter_min_cutoff_hz", &FuserOptions::filter_min_cutoff_hz)
+      .def_readwrite("filter_beta", &FuserOptions::filter_beta)
+      .def_readwrite("frame_rate_hz", &FuserOptions::frame_rate_hz)
+      .def("__repr__", [](const py::object& o) {
+        return repr_of(o, {"confidence", "motion_scale", "sensor_positions", "outlier_distance",
+                           "filter_min_cutoff_hz", "filter_beta", "frame_rate_hz"});
+      });
+
   py::class_<FusionResult>(m, "FusionResult", "Fused skeleton(s): positions, states and the weights used.")
       .def_readonly("positions", &FusionResult::positions, "(N, 3) or (F, N, 3) world-frame metres; NaN where NotTracked")
       .def_readonly("states", &FusionResult::states,
@@ -92,41 +170,23 @@ Fuses K sensors' skeletons (already in the world frame) joint by joint (paper eq
 Parameters
 ----------
 model : SkeletonModel
-profile : BodyProfile, optional; required by 'bone_length' and 'physical'.
+profile : BodyProfile, optional; required by 'bone_length', 'physical' and 'robust'.
 method : 'average', 'state', 'bone_length', 'physical', 'best_view', 'motion' or 'robust'.
-state_weights : weights of NotTracked, Inferred, Tracked (default 0, 0.3, 0.7).
-bone_kernel, bone_scale : g(|l_pre - l|), 'cauchy' with 0.03 m by default.
-rom_kernel, rom_scale_below_deg, rom_scale_above_deg : range-of-motion term past each bound.
-motion_scale : 'motion' only: metres per frame of the displacement kernel.
-sensor_positions : (K, 3) world-frame sensor positions; required by 'best_view'.
-outlier_distance : 'robust': with 3+ estimates of a joint, one no other comes within this (m) of is rejected.
-filter_min_cutoff_hz, filter_beta, frame_rate_hz : 'robust': its causal One Euro filter.
+options : FuserOptions, optional (its defaults otherwise).
+**settings : any field of FuserOptions or ConfidenceOptions by name, e.g. ``bone_scale=0.05``,
+    ``sensor_positions=(K, 3)``, ``state_weights=(0, 0.3, 0.7)``; they override ``options``.
 )doc")
       .def(py::init([](const SkeletonModel& model, const py::object& profile, const std::string& method,
-                       const py::object& state_weights, const std::string& bone_kernel, double bone_scale,
-                       const std::string& rom_kernel, double rom_below, double rom_above, double motion_scale,
-                       const py::object& sensor_positions, double outlier_distance, double filter_min_cutoff_hz,
-                       double filter_beta, double frame_rate_hz) {
-             FuserOptions o;
-             o.confidence = confidence_options(state_weights, bone_kernel, bone_scale, rom_kernel, rom_below, rom_above);
-             o.motion_scale = motion_scale;
-             o.outlier_distance = outlier_distance;
-             o.filter_min_cutoff_hz = filter_min_cutoff_hz;
-             o.filter_beta = filter_beta;
-             o.frame_rate_hz = frame_rate_hz;
-             if (!sensor_positions.is_none()) {
-               DoubleArray sp = float_array(sensor_positions, "sensor_positions", {{{-1, 3}, "(K, 3)"}});
-               for (py::ssize_t k = 0; k < sp.shape(0); ++k)
-                 o.sensor_positions.emplace_back(sp.at(k, 0), sp.at(k, 1), sp.at(k, 2));
-             }
+                       const py::object& options, const py::kwargs& kwargs) {
+             FuserOptions o = options.is_none() ? FuserOptions() : options.cast<FuserOptions>();
+             py::object wrapped = py::cast(o);
+             apply_options("Fuser", kwargs, {wrapped, wrapped.attr("confidence")});
+             o = wrapped.cast<FuserOptions>();
              return std::make_unique<Fuser>(model, optional_profile(profile), method_from_name(method), o);
            }),
            py::arg("model"), py::arg("profile") = py::none(), py::arg("method") = "physical", py::kw_only(),
-           py::arg("state_weights") = std::vector<double>{0.0, 0.3, 0.7}, py::arg("bone_kernel") = "cauchy",
-           py::arg("bone_scale") = 0.03, py::arg("rom_kernel") = "cauchy", py::arg("rom_scale_below_deg") = 10.0,
-           py::arg("rom_scale_above_deg") = 10.0, py::arg("motion_scale") = 0.05,
-           py::arg("sensor_positions") = py::none(), py::arg("outlier_distance") = 0.15,
-           py::arg("filter_min_cutoff_hz") = 1.0, py::arg("filter_beta") = 20.0, py::arg("frame_rate_hz") = 30.0)
+           py::arg("options") = py::none())
+      .def_property_readonly("options", &Fuser::options, "The FuserOptions it fuses with (a copy).")
       .def_property_readonly("method", [](const Fuser& f) { return std::string(method_name(f.method())); })
       .def_property_readonly("model", &Fuser::model)
       .def_property_readonly("profile", [](const Fuser& f) -> py::object {
@@ -223,11 +283,11 @@ out : a FusionResult of an earlier call whose arrays are written again instead o
   m.def(
       "confidence_terms",
       [](const py::object& positions, const py::object& states, const SkeletonModel& model, const py::object& profile,
-         const py::object& state_weights, const std::string& bone_kernel, double bone_scale,
-         const std::string& rom_kernel, double rom_below, double rom_above) {
+         const py::object& options, const py::kwargs& kwargs) {
+        py::object wrapped = py::cast(options.is_none() ? ConfidenceOptions() : options.cast<ConfidenceOptions>());
+        apply_options("confidence_terms", kwargs, {wrapped});
         CheckedInput in = check_input(positions, states, py::none(), model.num_joints(), false);
-        ConfidenceModel cm(model, optional_profile(profile),
-                           confidence_options(state_weights, bone_kernel, bone_scale, rom_kernel, rom_below, rom_above));
+        ConfidenceModel cm(model, optional_profile(profile), wrapped.cast<ConfidenceOptions>());
         const int k = static_cast<int>(in.positions.shape(0)), n = model.num_joints();
         py::array_t<double> state({k, n}), bone({k, n}), rom({k, n}), total({k, n});
         for (int s = 0; s < k; ++s) {
@@ -250,12 +310,11 @@ out : a FusionResult of an earlier call whose arrays are written again instead o
         return out;
       },
       py::arg("positions"), py::arg("states"), py::arg("model"), py::arg("profile") = py::none(), py::kw_only(),
-      py::arg("state_weights") = std::vector<double>{0.0, 0.3, 0.7}, py::arg("bone_kernel") = "cauchy",
-      py::arg("bone_scale") = 0.03, py::arg("rom_kernel") = "cauchy", py::arg("rom_scale_below_deg") = 10.0,
-      py::arg("rom_scale_above_deg") = 10.0, R"doc(
+      py::arg("options") = py::none(), R"doc(
 Every confidence term on its own, for diagnostics: positions (K, N, 3), states (K, N) ->
 {'state', 'bone_length', 'range_of_motion', 'total'}, each (K, N). Without a profile the
-bone-length term is 1 and the ranges of motion are the model's defaults.
+bone-length term is 1 and the ranges of motion are the model's defaults. options: ConfidenceOptions;
+**settings: any of its fields by name (``bone_scale=0.05``).
 )doc");
 
   m.def(

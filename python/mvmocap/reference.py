@@ -11,7 +11,7 @@ import json
 
 import numpy as np
 
-from . import BodyProfile, SkeletonModel
+from . import BodyProfile, SkeletonModel, _core
 
 _MIN_IN_PLANE = 0.5
 
@@ -111,15 +111,16 @@ def joint_angles_rad(p: np.ndarray, s: np.ndarray, data: _ModelData) -> np.ndarr
 
 
 def fuse_batch(model: SkeletonModel, profile: BodyProfile | None, method: str, positions: np.ndarray,
-               states: np.ndarray, *, state_weights=(0.0, 0.3, 0.7), bone_kernel="cauchy", bone_scale=0.03,
-               rom_kernel="cauchy", rom_scale_below_deg=10.0, rom_scale_above_deg=10.0, data: _ModelData | None = None):
-    """positions (F, K, N, 3), states (F, K, N) -> (fused (F, N, 3), states (F, N), weights (F, K, N))."""
+               states: np.ndarray, *, options=None, data: _ModelData | None = None):
+    """positions (F, K, N, 3), states (F, K, N) -> (fused (F, N, 3), states (F, N), weights (F, K, N)).
+    options: a ConfidenceOptions (the core's defaults when None)."""
     if method not in ("average", "state", "bone_length", "physical"):
         raise ValueError(f"method: the reference implements average, state, bone_length, physical, not {method!r}")
+    o = options or _core.ConfidenceOptions()
     data = data or _ModelData(model)
     p = np.asarray(positions, dtype=np.float64)
     s = np.asarray(states).astype(np.int64)
-    sw = np.asarray(state_weights, dtype=np.float64)
+    sw = np.asarray(o.state_weights, dtype=np.float64)
     if method == "average":
         w = (s > 0).astype(np.float64)
     else:
@@ -130,7 +131,7 @@ def fuse_batch(model: SkeletonModel, profile: BodyProfile | None, method: str, p
         for j in data.order[1:]:
             parent = data.parents[j]
             l = np.linalg.norm(p[..., j, :] - p[..., parent, :], axis=-1)
-            own = _kernel(bone_kernel, np.abs(lengths[j] - l), bone_scale)
+            own = _kernel(o.bone_kernel, np.abs(lengths[j] - l), o.bone_scale)
             use = (s[..., j] > 0) & (s[..., parent] > 0) & ~np.isnan(lengths[j])
             bone[..., j] = bone[..., parent] * np.where(use, own, 1.0)
         w = w * bone
@@ -146,8 +147,8 @@ def fuse_batch(model: SkeletonModel, profile: BodyProfile | None, method: str, p
             wrapped = lo + np.mod(t - lo, 2 * np.pi)
             above, below = wrapped - hi, lo + 2 * np.pi - wrapped
             term = np.where(above <= below,
-                            _kernel(rom_kernel, np.degrees(above), rom_scale_above_deg),
-                            _kernel(rom_kernel, np.degrees(below), rom_scale_below_deg))
+                            _kernel(o.rom_kernel, np.degrees(above), o.rom_scale_above_deg),
+                            _kernel(o.rom_kernel, np.degrees(below), o.rom_scale_below_deg))
             inside = np.isnan(t) | (wrapped <= hi)
             rom[..., a["joint"]] *= np.where(inside, 1.0, term)
         for j in data.order[1:]:

@@ -260,3 +260,25 @@ def test_fuse_batch_writes_into_the_arrays_of_out(model, profile):
         f.fuse_batch(pos, states, outputs=["weights"], out=f.fuse_batch(pos, states))
     with pytest.raises(ValueError, match="out: expected a FusionResult"):
         f.fuse_batch(pos, states, out={"positions": first.positions})
+
+
+def test_options_are_the_cores_and_settings_override_them(model, profile):
+    pos, states = scene(5, frames=6)
+    opts = mm.FuserOptions()
+    opts.confidence.bone_scale = 0.05
+    a = mm.Fuser(model, profile, "physical", options=opts)
+    b = mm.Fuser(model, profile, "physical", bone_scale=0.05)
+    c = mm.Fuser(model, profile, "physical", options=opts, bone_scale=mm.ConfidenceOptions().bone_scale)  # overrides
+    d = mm.Fuser(model, profile, "physical")
+    assert a.options.confidence.bone_scale == b.options.confidence.bone_scale == 0.05
+    assert c.options.confidence.bone_scale == d.options.confidence.bone_scale == mm.ConfidenceOptions().bone_scale
+    np.testing.assert_array_equal(a.fuse_batch(pos, states).positions, b.fuse_batch(pos, states).positions)
+    np.testing.assert_array_equal(c.fuse_batch(pos, states).positions, d.fuse_batch(pos, states).positions)
+    assert not np.array_equal(a.fuse_batch(pos, states).positions, d.fuse_batch(pos, states).positions)
+    with pytest.raises(TypeError, match=r"Fuser: unknown option 'bone_scal' \(known: .*bone_scale"):
+        mm.Fuser(model, profile, "physical", bone_scal=0.05)
+    terms = mm.confidence_terms(pos[0], states[0], model, profile, bone_scale=0.05)
+    same = mm.confidence_terms(pos[0], states[0], model, profile, options=opts.confidence)
+    np.testing.assert_array_equal(terms["bone_length"], same["bone_length"])
+    with pytest.raises(TypeError, match="confidence_terms: unknown option 'motion_scale'"):
+        mm.confidence_terms(pos[0], states[0], model, profile, motion_scale=1.0)
