@@ -60,7 +60,7 @@ def main() -> int:
         t0 = time.perf_counter()
         result = mm.icp(b, a, init=init)
         times.append(time.perf_counter() - t0)
-    rows.append(("mvmocap.icp point-to-plane", statistics.median(times), *errors(truth, result.transform),
+    rows.append(("mvmocap.icp point-to-plane", statistics.median(times), *errors(truth, result.T_target_source),
                  result.fitness))
     try:
         import open3d as o3d

@@ -64,7 +64,7 @@ void define_calibration(py::module_& m) {
   }, py::arg("points"), py::arg("voxel_size"));
 
   py::class_<IcpResult>(m, "IcpResult")
-      .def_property_readonly("transform", [](const IcpResult& r) { return PyTransform{r.transform}; },
+      .def_property_readonly("T_target_source", [](const IcpResult& r) { return PyTransform{r.T_target_source}; },
                              "Transform mapping source onto target")
       .def_readonly("fitness", &IcpResult::fitness, "fraction of source points with a target point within the final distance")
       .def_readonly("rmse", &IcpResult::rmse, "RMS distance of those correspondences, metres")
@@ -106,7 +106,7 @@ voxel size (coarse levels on coarser grids: an eighth of their distance), corres
 it rejected, up to `max_iterations` per level. Point-to-plane uses normals from each point's 20
 neighbours (multithreaded).
 
-Returns an IcpResult (.transform, .fitness, .rmse, .converged, .iterations). Raises
+Returns an IcpResult (.T_target_source, .fitness, .rmse, .converged, .iterations). Raises
 CalibrationError rather than return an untrustworthy result: fitness below `min_fitness`, no
 convergence, or an RMSE above `max_rmse` (0: two thirds of the final distance).
 )doc");

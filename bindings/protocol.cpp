@@ -185,14 +185,14 @@ joint is tracked, more than the protocol's 8192 bytes, a key of the wrong size).
   m.attr("FUSED_SENSOR_ID") = protocol::kFusedSensorId;
   m.attr("MAX_DATAGRAM") = protocol::kMaxDatagram;
 
-  py::class_<RecordingContents>(m, "RecordingContents")
+  py::class_<RecordedFrame>(m, "RecordedFrame", "One record: a datagram decoded and when it was received.")
+      .def_readonly("received_us", &RecordedFrame::received_us)
+      .def_readonly("frame", &RecordedFrame::frame);
+  py::class_<RecordingContents>(m, "RecordingContents", "What read_recording found: whole records and what is past them.")
       .def_readonly("frames", &RecordingContents::frames)
       .def_readonly("valid_bytes", &RecordingContents::valid_bytes)
       .def_readonly("file_bytes", &RecordingContents::file_bytes)
       .def_readonly("damage", &RecordingContents::damage);
-  py::class_<RecordedFrame>(m, "RecordedFrame")
-      .def_readonly("received_us", &RecordedFrame::received_us)
-      .def_readonly("frame", &RecordedFrame::frame);
   m.def("_read_recording", [](const std::string& path) {
     py::gil_scoped_release release;
     return read_recording(path);

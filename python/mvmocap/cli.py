@@ -444,7 +444,7 @@ def cmd_calibrate(args) -> int:
             report["pairs"] = {"count": int(len(ref_points)), "rms_m": float(init.rms)}
         result = mm.icp(sen, ref, init=init, method=args.method, voxel_size=args.voxel_size,
                         max_correspondence_distance=args.max_distance, min_fitness=args.min_fitness)
-        t = result.transform
+        t = result.T_target_source
         report.update(method=f"icp {args.method}", fitness=result.fitness, rmse_m=result.rmse,
                       iterations=result.iterations)
         warnings = []

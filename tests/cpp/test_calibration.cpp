@@ -32,7 +32,7 @@ TEST(Calibration, IcpRecoversAKnownMotionAndReportsItsQuality) {
   for (IcpMethod method : {IcpMethod::PointToPlane, IcpMethod::PointToPoint}) {
     o.method = method;
     const IcpResult r = icp(bunny, motion.apply(bunny), Transform(), o);
-    const Transform error = motion.inverse() * r.transform;
+    const Transform error = motion.inverse() * r.T_target_source;
     EXPECT_TRUE(r.converged);
     EXPECT_GT(r.fitness, 0.99);
     EXPECT_LT(angle_deg(error), 0.05);

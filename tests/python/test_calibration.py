@@ -45,7 +45,7 @@ def test_icp_recovers_a_known_motion_of_the_bunny(method):
     motion = mm.Transform(rotation_about((1, 2, 3), 5.0), [0.01, -0.005, 0.008])
     moved = motion.apply(bunny)
     r = mm.icp(bunny, moved, method=method, voxel_size=0.0, max_correspondence_distance=0.05, max_iterations=100)
-    error = motion.inverse() @ r.transform
+    error = motion.inverse() @ r.T_target_source
     assert r.converged and r.fitness > 0.99
     assert angle_deg(error) < 0.05 and np.linalg.norm(error.translation) < 5e-4
 
@@ -83,7 +83,7 @@ def test_icp_on_a_noisy_synthetic_room_pair_from_10_degrees_and_10_cm(seed):
     truth = ta.inverse() @ tb
     init = truth @ mm.Transform(rotation_about((1, 2, 0.5), 10.0), [0.06, -0.05, 0.06])  # 10 deg, 9.9 cm
     r = mm.icp(b, a, init=init)
-    error = truth.inverse() @ r.transform
+    error = truth.inverse() @ r.T_target_source
     assert angle_deg(error) < 0.1 and np.linalg.norm(error.translation) < 0.002
 
 
@@ -131,7 +131,7 @@ def test_icp_on_two_consecutive_frames_of_a_real_sensor():
     b = mm.read_point_cloud(SHARED / "frame_20121214T142256.068683.pcd")
     r = mm.icp(b, a)
     assert r.converged and r.fitness > 0.95 and r.rmse < 0.01
-    assert angle_deg(r.transform) < 3.0 and np.linalg.norm(r.transform.translation) < 0.05  # 0.25 s apart
+    assert angle_deg(r.T_target_source) < 3.0 and np.linalg.norm(r.T_target_source.translation) < 0.05  # 0.25 s apart
 
 
 def test_skeleton_calibration_with_kinect_like_noise():

@@ -14,6 +14,16 @@ def test_the_version_is_the_one_in_cmakelists():
     assert importlib.metadata.version("mvmocap") == mm.__version__
 
 
+def test_the_checked_in_stubs_are_generated_from_the_module():
+    """python/mvmocap/_core.pyi is what pybind11-stubgen makes of the compiled module, nothing by hand."""
+    import subprocess
+    from pathlib import Path
+
+    script = Path(__file__).parents[2] / "scripts" / "generate_stubs.py"
+    run = subprocess.run([sys.executable, str(script), "--check"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout[-4000:] + run.stderr
+
+
 def test_a_missing_extra_is_named(monkeypatch):
     monkeypatch.setitem(sys.modules, "rerun", None)  # as if rerun-sdk were not installed
     with pytest.raises(MissingExtra, match=r"the viewer needs the 'viewer' extra \(rerun is not installed\): "

@@ -44,7 +44,7 @@ struct IcpOptions {
 };
 
 struct IcpResult {
-  Transform transform;  ///< maps source onto target
+  Transform T_target_source;  ///< maps source points onto the target cloud
   double fitness = 0.0; ///< fraction of (downsampled) source points with a target point within the final distance
   double rmse = 0.0;    ///< RMS distance of those correspondences, metres
   int iterations = 0;   ///< over all levels

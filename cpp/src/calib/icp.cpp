@@ -209,7 +209,7 @@ IcpResult icp(const Points3& source, const Points3& target, const Transform& ini
   }
   result.source_points = static_cast<int>(src->size());
   result.target_points = static_cast<int>(tgt->size());
-  result.transform = from_matrix4f(guess);
+  result.T_target_source = from_matrix4f(guess);
   result.converged = converged;
 
   // Fitness and RMSE at the finest distance, measured here rather than trusted from PCL.
@@ -221,7 +221,7 @@ IcpResult icp(const Points3& source, const Points3& target, const Transform& ini
   double sum2 = 0.0;
   int matched = 0;
   for (const auto& p : *src) {
-    const Eigen::Vector3d q = result.transform.apply(Eigen::Vector3d(p.x, p.y, p.z));
+    const Eigen::Vector3d q = result.T_target_source.apply(Eigen::Vector3d(p.x, p.y, p.z));
     const pcl::PointXYZ moved(static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z()));
     if (tree.nearestKSearch(moved, 1, index, dist2) == 1 && dist2[0] <= limit * limit) {
       sum2 += dist2[0];
@@ -230,7 +230,7 @@ IcpResult icp(const Points3& source, const Points3& target, const Transform& ini
   }
   result.fitness = static_cast<double>(matched) / static_cast<double>(src->size());
   result.rmse = matched ? std::sqrt(sum2 / matched) : 0.0;
-  result.transform = Transform(result.transform.rotation(), result.transform.translation(), result.rmse);
+  result.T_target_source = Transform(result.T_target_source.rotation(), result.T_target_source.translation(), result.rmse);
   const double max_rmse = o.max_rmse > 0.0 ? o.max_rmse : 2.0 * limit / 3.0;
   char buffer[256];
   if (result.fitness < o.min_fitness) {
