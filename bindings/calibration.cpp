@@ -97,8 +97,10 @@ void define_calibration(py::module_& m) {
         return icp(s, t, guess, o);
       },
       py::arg("source"), py::arg("target"), py::arg("init") = py::none(), py::arg("method") = "point_to_plane",
-      py::arg("voxel_size") = 0.01, py::arg("max_correspondence_distance") = 0.5, py::arg("max_iterations") = 30,
-      py::arg("min_fitness") = 0.3, py::arg("max_rmse") = 0.0, R"doc(
+      py::arg("voxel_size") = IcpOptions().voxel_size,
+      py::arg("max_correspondence_distance") = IcpOptions().max_correspondence_distance,
+      py::arg("max_iterations") = IcpOptions().max_iterations, py::arg("min_fitness") = IcpOptions().min_fitness,
+      py::arg("max_rmse") = IcpOptions().max_rmse, R"doc(
 Refines the pose of `source` (P, 3) against `target` (Q, 3), starting from `init` (a Transform or a
 4x4 matrix mapping source onto target). PCL ICP after a `voxel_size` downsampling, coarse to fine:
 the correspondence distance starts at `max_correspondence_distance` and halves down to twice the
@@ -110,6 +112,20 @@ Returns an IcpResult (.T_target_source, .fitness, .rmse, .converged, .iterations
 CalibrationError rather than return an untrustworthy result: fitness below `min_fitness`, no
 convergence, or an RMSE above `max_rmse` (0: two thirds of the final distance).
 )doc");
+
+  py::class_<IcpOptions>(m, "IcpOptions", "ICP's settings with the C++ core's defaults (the arguments of icp()).")
+      .def(py::init<>())
+      .def_readonly("voxel_size", &IcpOptions::voxel_size)
+      .def_readonly("max_correspondence_distance", &IcpOptions::max_correspondence_distance)
+      .def_readonly("max_iterations", &IcpOptions::max_iterations)
+      .def_readonly("min_fitness", &IcpOptions::min_fitness)
+      .def_readonly("max_rmse", &IcpOptions::max_rmse);
+  py::class_<SkeletonCalibrationOptions>(m, "SkeletonCalibrationOptions",
+                                         "calibrate_from_skeletons()'s settings with the C++ core's defaults.")
+      .def(py::init<>())
+      .def_readonly("inlier_threshold", &SkeletonCalibrationOptions::inlier_threshold)
+      .def_readonly("min_correspondences", &SkeletonCalibrationOptions::min_correspondences)
+      .def_readonly("seed", &SkeletonCalibrationOptions::seed);
 
   m.def(
       "calibrate_from_skeletons",
@@ -128,7 +144,9 @@ convergence, or an RMSE above `max_rmse` (0: two thirds of the final distance).
         return from_fit(c.fit);
       },
       py::arg("pos_a"), py::arg("states_a"), py::arg("pos_b"), py::arg("states_b"), py::kw_only(),
-      py::arg("inlier_threshold") = 0.08, py::arg("min_correspondences") = 30, py::arg("seed") = 0, R"doc(
+      py::arg("inlier_threshold") = SkeletonCalibrationOptions().inlier_threshold,
+      py::arg("min_correspondences") = SkeletonCalibrationOptions().min_correspondences,
+      py::arg("seed") = SkeletonCalibrationOptions().seed, R"doc(
 The pose of sensor b in sensor a's frame from skeletons both saw at the same time: frame f of
 (F, N, 3) / (F, N) arrays a and b simultaneous. Joints Tracked by both are correspondences;
 RANSAC (`inlier_threshold` metres), then least squares on the inliers. Returns a Transform mapping

@@ -23,7 +23,9 @@ JSON file with ``SkeletonModel.load(path)``.
       .def_static("load", &SkeletonModel::load, py::arg("path"), "Reads a model from a JSON file (OSError if it cannot).")
       .def_static("from_json", &SkeletonModel::from_json, py::arg("text"), "Parses a model from its JSON text.")
       .def_static("builtin", &SkeletonModel::builtin, py::arg("name"), "A built-in model by name.")
-      .def_static("builtin_names", &SkeletonModel::builtin_names)
+      .def_static("builtin_names", &SkeletonModel::builtin_names, "The built-in models' names (the files of cpp/models/).")
+      .def_static("named", &SkeletonModel::named, py::arg("name_or_path"),
+                  "A built-in model by name, else a model file by its path (OSError naming it).")
       .def("to_json", &SkeletonModel::to_json)
       .def_property_readonly("name", &SkeletonModel::name)
       .def_property_readonly("num_joints", &SkeletonModel::num_joints)

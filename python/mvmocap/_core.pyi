@@ -9,7 +9,7 @@ import numpy.typing
 import os
 import typing
 import typing_extensions
-__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpResult', 'MAX_DATAGRAM', 'MvmocapIOError', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
+__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MvmocapIOError', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
 class MvmocapIOError(OSError):
     pass
 class TrackingState(enum.IntEnum):
@@ -38,7 +38,9 @@ class SkeletonModel:
         """
     @staticmethod
     def builtin_names() -> list[str]:
-        ...
+        """
+        The built-in models' names (the files of cpp/models/).
+        """
     @staticmethod
     def from_json(text: str) -> SkeletonModel:
         """
@@ -48,6 +50,11 @@ class SkeletonModel:
     def load(path: str) -> SkeletonModel:
         """
         Reads a model from a JSON file (OSError if it cannot).
+        """
+    @staticmethod
+    def named(name_or_path: str) -> SkeletonModel:
+        """
+        A built-in model by name, else a model file by its path (OSError naming it).
         """
     def __len__(self) -> int:
         ...
@@ -527,6 +534,42 @@ class IcpResult:
         ...
     @property
     def target_points(self) -> int:
+        ...
+class IcpOptions:
+    """
+    ICP's settings with the C++ core's defaults (the arguments of icp()).
+    """
+    def __init__(self) -> None:
+        ...
+    @property
+    def max_correspondence_distance(self) -> float:
+        ...
+    @property
+    def max_iterations(self) -> int:
+        ...
+    @property
+    def max_rmse(self) -> float:
+        ...
+    @property
+    def min_fitness(self) -> float:
+        ...
+    @property
+    def voxel_size(self) -> float:
+        ...
+class SkeletonCalibrationOptions:
+    """
+    calibrate_from_skeletons()'s settings with the C++ core's defaults.
+    """
+    def __init__(self) -> None:
+        ...
+    @property
+    def inlier_threshold(self) -> float:
+        ...
+    @property
+    def min_correspondences(self) -> int:
+        ...
+    @property
+    def seed(self) -> int:
         ...
 class DepthCamera:
     """

@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import _core
 
-__all__ = ["capture_cloud", "read_depth_image", "read_pairs", "pair_frames", "update_rig"]
+__all__ = ["Calibration", "calibrate_clouds", "calibrate_skeleton_recordings", "capture_cloud", "read_depth_image",
+           "read_pairs", "pair_frames", "update_rig"]
 
 
 def parse_intrinsics(text: str | None):
@@ -135,3 +137,72 @@ def update_rig(path, reference: int, sensor: int, t_ref_sensor, floor_world=None
     rig = _core.Rig(poses, world=world, reference=reference, sources=sources)
     rig.save(str(path))
     return rig
+
+
+# When a calibration is written but looks wrong (warnings; the C++ core refuses outright what it
+# cannot trust): beyond Kinect v2's joint noise, a minority of agreeing joints, little overlap,
+# or an ICP that wandered far from the picked pairs' fit.
+MAX_SKELETON_RMS_M = 0.06
+MIN_SKELETON_INLIER_FRACTION = 0.5
+MIN_CLOUD_FITNESS = 0.5
+MAX_ICP_MOVE_FROM_PAIRS_M = 0.2
+
+
+@dataclass
+class Calibration:
+    """One sensor's pose against the reference sensor, with how it was found and how good it looks."""
+
+    T_reference_sensor: "_core.Transform"
+    report: dict
+    warnings: list = field(default_factory=list)
+    floor_world: "_core.Transform | None" = None  # T_world_reference of a floor-aligned world
+
+
+def calibrate_skeleton_recordings(reference, sensor, inlier_threshold: float | None = None) -> Calibration:
+    """The sensor's pose from two skeleton recordings (.rec, .skeleton, .csv) of one person that the
+    reference sensor and it saw at the same time."""
+    from .replay import load_tracks
+
+    tracks = [load_tracks([path])[0] for path in (reference, sensor)]
+    pos_a, st_a, pos_b, st_b = pair_frames(*tracks)
+    if len(pos_a) == 0:
+        raise ValueError("the two skeleton recordings share no simultaneous frames with a body")
+    options = {} if inlier_threshold is None else {"inlier_threshold": inlier_threshold}
+    t = _core.calibrate_from_skeletons(pos_a, st_a, pos_b, st_b, **options)
+    report = {"method": "skeletons", "frames": int(len(pos_a)), "correspondences": int(len(t.inliers)),
+              "used": int(t.num_inliers), "rms_m": float(t.rms)}
+    warnings = []
+    if t.rms > MAX_SKELETON_RMS_M:
+        warnings.append(f"the residual ({t.rms * 100:.1f} cm) is larger than Kinect noise explains")
+    if t.num_inliers < MIN_SKELETON_INLIER_FRACTION * len(t.inliers):
+        warnings.append(f"only {t.num_inliers} of {len(t.inliers)} correspondences agree")
+    return Calibration(t, report, warnings)
+
+
+def calibrate_clouds(reference_cloud, sensor_cloud, pairs=None, floor: bool = False, **icp_options) -> Calibration:
+    """The sensor's pose from its depth cloud and the reference sensor's (files), refined by ICP from
+    the picked point pairs' fit (a file) when given; with `floor`, also a floor-aligned world.
+    `icp_options`: mvmocap.icp's (method, voxel_size, max_correspondence_distance, min_fitness)."""
+    ref, sen = _core.read_point_cloud(reference_cloud), _core.read_point_cloud(sensor_cloud)
+    report, init = {}, None
+    if pairs:
+        ref_points, sen_points = read_pairs(pairs)
+        init = _core.rigid_transform(sen_points, ref_points)
+        report["pairs"] = {"count": int(len(ref_points)), "rms_m": float(init.rms)}
+    result = _core.icp(sen, ref, init=init, **icp_options)
+    t = result.T_target_source
+    report.update(method=f"icp {icp_options.get('method', 'point_to_plane')}", fitness=result.fitness,
+                  rmse_m=result.rmse, iterations=result.iterations)
+    warnings = []
+    if result.fitness < MIN_CLOUD_FITNESS:
+        warnings.append(f"only {result.fitness:.0%} of the sensor's points found a match: check the overlap")
+    if init is not None:
+        moved = np.linalg.norm((init.inverse() @ t).translation)
+        if moved > MAX_ICP_MOVE_FROM_PAIRS_M:
+            warnings.append(f"ICP moved {moved:.2f} m away from the picked pairs' fit: check the pairs")
+    floor_world = None
+    if floor:
+        normal, offset, inliers = _core.find_floor(ref)
+        floor_world = _core.floor_aligned_world(normal, offset)
+        report["floor"] = {"sensor_height_m": float(offset), "inliers": int(inliers)}
+    return Calibration(t, report, warnings, floor_world)

@@ -113,12 +113,13 @@ def recording_views(rec, rig, tolerance_ms: float | None = None):
 
 
 def compare_methods(positions, states, model, profile=None, truth=None, methods=None, fps: float = 30.0,
-                    sensor_positions=None, single_sensors: bool = True, fused: dict | None = None) -> dict:
+                    sensor_positions=None, single_sensors: bool = True, fused: dict | None = None,
+                    skipped: dict | None = None) -> dict:
     """Fuses (F, K, N, 3) / (F, K, N) with each method and measures the result: a dict
     name -> {"mpjpe_mm", "leg_bone_error_mm", "bone_error_mm", "jitter_mm_s2", "tracked_fraction"}
     (the ones the inputs allow), plus "sensor k" rows for each sensor alone. Methods that need
-    what is not given (a profile, sensor positions) are left out. `fused`, if given, receives each
-    row's (F, N, 3) positions."""
+    what is not given (a profile, sensor positions) are left out; `skipped`, if given, receives
+    why (method -> reason). `fused`, if given, receives each row's (F, N, 3) positions."""
     methods = list(_core.methods()) if methods is None else list(methods)
     leg = LEG_BONES if model.name == "kinect_v2" else None
     rows = {}
@@ -140,9 +141,13 @@ def compare_methods(positions, states, model, profile=None, truth=None, methods=
         kwargs = {}
         if method == "best_view":
             if sensor_positions is None:
+                if skipped is not None:
+                    skipped[method] = "no sensor positions"
                 continue
             kwargs["sensor_positions"] = sensor_positions
         if _core.method_needs_profile(method) and profile is None:
+            if skipped is not None:
+                skipped[method] = "no body profile"
             continue
         fuser = _core.Fuser(model, profile if _core.method_needs_profile(method) else None, method, **kwargs)
         out = fuser.fuse_batch(positions, states)
@@ -152,3 +157,26 @@ def compare_methods(positions, states, model, profile=None, truth=None, methods=
             p = np.where(states[:, k, :, None] > 0, positions[:, k], np.nan)
             rows[f"sensor {k}"] = measure(f"sensor {k}", p, states[:, k])
     return rows
+
+
+def recording_report(rec, model, profile, fps: float = 30.0, rig=None) -> dict:
+    """A recording measured without ground truth: the fused body's and each sensor's bone lengths
+    against the profile (mean error, the leg bones' spread over time) and jitter, per row ("fused",
+    "sensor k"); with the rig, also how far the sensors' views of the fused person lie apart (mm)."""
+    rows = {}
+    for sensor in sorted(set(rec.sensor_ids.tolist())):
+        _, _, positions, _ = rec.stack(sensor)
+        name = "fused" if sensor == _core.FUSED_SENSOR_ID else f"sensor {sensor}"
+        bones = bone_error_mm(positions[:, 0], model, profile, per_bone=True)
+        legs = [bones[b] for b in LEG_BONES]
+        rows[name] = {"frames": int(len(positions)),
+                      "bone_error_mm": float(np.nanmean([m for m, _ in bones.values()])),
+                      "leg_bone_error_mm": float(np.nanmean([m for m, _ in legs])),
+                      "leg_bone_spread_mm": float(np.nanmean([sd for _, sd in legs])),
+                      "jitter_mm_s2": jitter_mm_s2(positions[:, 0], fps)}
+    report = {"ground_truth": False, "methods": rows}
+    if rig is not None:
+        views, view_states, sensors = recording_views(rec, rig)
+        report["disagreement_mm"] = disagreement_mm(views, view_states)
+        report["disagreement_sensors"] = sensors
+    return report

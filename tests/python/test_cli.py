@@ -7,17 +7,35 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
+from mvmocap import cli
 
 
 def run(*args):
     return subprocess.run([sys.executable, "-m", "mvmocap.cli", *args], capture_output=True, text=True, timeout=120)
 
 
-@pytest.mark.parametrize("args", [[], ["fuse"], ["profile"]])
-def test_every_command_has_help(args):
-    r = run(*args, "--help")
-    assert r.returncode == 0, r.stderr
-    assert "usage: mvmocap" in r.stdout and "Example:" in r.stdout
+COMMANDS = [command.__name__.rsplit(".", 1)[1] for command in cli.COMMANDS]
+
+
+@pytest.mark.parametrize("command", ["mvmocap", *COMMANDS])
+def test_every_command_has_help_with_an_example(command, capfd):
+    argv = ([] if command == "mvmocap" else [command]) + ["--help"]
+    try:
+        code = cli.main(argv)
+    except SystemExit as done:
+        code = done.code
+    out = capfd.readouterr().out
+    assert code == 0
+    assert "usage: mvmocap" in out and "example" in out.lower(), out
+    example = out[out.lower().rindex("example"):]  # the last example section: the command's own
+    assert ("mvmocap " if command == "mvmocap" else f"mvmocap {command} ") in example, example
+
+
+def test_every_command_is_in_the_top_level_help(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    out = capsys.readouterr().out
+    assert all(command in out for command in COMMANDS)
 
 
 def test_mvmocap_entry_point_is_installed():
@@ -49,7 +67,7 @@ def test_fuse_table_and_save(tmp_path):
 
 
 def test_profile_command(tmp_path):
-    from mvmocap.cli import bundled_scene
+    from mvmocap.cli.common import bundled_scene
     out = tmp_path / "me.json"
     r = run("profile", str(bundled_scene()), "--out", str(out))
     assert r.returncode == 0, r.stderr
@@ -100,6 +118,6 @@ def test_evaluate_a_scene_against_its_truth():
 
 
 def mm_sample():
-    from mvmocap.cli import bundled_scene
+    from mvmocap.cli.common import bundled_scene
 
     return bundled_scene()

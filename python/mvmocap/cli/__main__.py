@@ -1,0 +1,5 @@
+import sys
+
+from mvmocap.cli import main
+
+sys.exit(main())
