@@ -9,7 +9,7 @@ like row, on the same 1 cm voxel grid. Prints median seconds over the repeats, t
 error of each result against the ground truth.
 
 Run: .venv/bin/python bench/icp.py [--repeats 3] [--noise | --no-noise]
-Target (issue 3): our time / Open3D time <= 1.0 at equal or better error.
+Target: our time / Open3D time <= 1.0 at equal or better error.
 """
 
 from __future__ import annotations

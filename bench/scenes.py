@@ -1,4 +1,4 @@
-"""Fusion methods on several simulated scenes (issue 5's targets), in process, no network.
+"""Fusion methods on several simulated scenes against their targets, in process, no network.
 
 Each scene is mvmocap.demo's pipeline without the server: a bundled CMU clip (walking or hopping),
 K virtual Kinect v2 sensors on an arc in front of the person, a table hiding the legs from the

@@ -10,7 +10,7 @@
    rate with no loss is reported.
 
 Run: .venv/bin/python bench/server.py [--seconds 10] [--method physical]
-Targets (issue 4): p99 < 1 ms at the nominal load; >= 100,000 datagrams/s ingest on one core.
+Targets: p99 < 1 ms at the nominal load; >= 100,000 datagrams/s ingest on one core.
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# All tests: the C++ unit tests and the consumer example through ctest, then pytest; then the
-# same C++ tests and the end-to-end tests under AddressSanitizer + UBSan (scripts/sanitize.sh)
+# All tests: the C++ unit tests and the consumer projects (against a shared install) through ctest,
+# then pytest; then the same C++ tests (the consumers against a static install) and the end-to-end
+# tests under AddressSanitizer + UBSan (scripts/sanitize.sh)
 # and a minute of each fuzz target (scripts/fuzz.sh).
-# Run scripts/bootstrap.sh first (the README's test command does both).
+# Run scripts/bootstrap.sh --test first (the README's test command does both).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <random>
 #include <string>
 #include <vector>
@@ -79,6 +80,20 @@ TEST(Calibration, SkeletonCalibrationFindsTheRelativePose) {
   EXPECT_THROW(calibrate_from_skeletons(a.data(), sa.data(), b.data(), sb.data(), frames, joints), std::invalid_argument);
 }
 
+namespace {
+// OpenNI2's test device (Debian's libopenni2-0 ships it): without it the capture tests cannot run.
+bool dummy_device_installed() {
+  namespace fs = std::filesystem;
+  for (const char* dir : {"/usr/lib/x86_64-linux-gnu/OpenNI2/Drivers", "/usr/lib/aarch64-linux-gnu/OpenNI2/Drivers",
+                          "/usr/lib/OpenNI2/Drivers"})
+    if (fs::exists(fs::path(dir) / "libDummyDevice.so")) return true;
+  return false;
+}
+#define SKIP_WITHOUT_DUMMY_DEVICE()                                                                          \
+  if (!dummy_device_installed())                                                                             \
+  GTEST_SKIP() << "OpenNI2's Dummy device driver (libDummyDevice, from Debian's libopenni2-0) is not installed"
+}  // namespace
+
 TEST(Capture, DepthToPointsAndTheDummyDevice) {
   std::vector<std::uint16_t> wall(40 * 30, 1500);
   const Intrinsics k{50.0, 50.0, 19.5, 14.5};
@@ -88,6 +103,7 @@ TEST(Capture, DepthToPointsAndTheDummyDevice) {
   EXPECT_GT(p(0, 0), 0.0);  // top-left pixel: the sensor's left (+x) and up (+y) in Kinect space
   EXPECT_GT(p(0, 1), 0.0);
   EXPECT_THROW(depth_to_points(wall.data(), 40, 30, Intrinsics{}), std::invalid_argument);
+  SKIP_WITHOUT_DUMMY_DEVICE();
   DepthCamera camera("Dummy");
   const DepthFrame f1 = camera.read(), f2 = camera.read();
   EXPECT_EQ(f1.width, 320);
@@ -98,6 +114,7 @@ TEST(Capture, DepthToPointsAndTheDummyDevice) {
 }
 
 TEST(Capture, AnOniRecordingPlaysBackTheFramesRead) {
+  SKIP_WITHOUT_DUMMY_DEVICE();
   const std::string path = ::testing::TempDir() + "mvmocap_capture_test.oni";
   std::vector<DepthFrame> read;
   {

@@ -1,3 +1,5 @@
+import glob
+
 import numpy as np
 import pytest
 
@@ -39,3 +41,9 @@ def random_rotation(rng):
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
     ])
+
+
+# OpenNI2's test device (Debian's libopenni2-0 ships it): without it the capture tests cannot run.
+needs_dummy_device = pytest.mark.skipif(
+    not glob.glob("/usr/lib/*/OpenNI2/Drivers/libDummyDevice.so*") + glob.glob("/usr/lib/OpenNI2/Drivers/libDummyDevice.so*"),
+    reason="OpenNI2's Dummy device driver (libDummyDevice, from Debian's libopenni2-0) is not installed")

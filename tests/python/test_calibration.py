@@ -8,7 +8,7 @@ import pytest
 import mvmocap as mm
 from mvmocap import depthsim, synthetic
 
-from conftest import random_rotation
+from conftest import needs_dummy_device, random_rotation
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "pointclouds"
 SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "pointclouds"
@@ -165,6 +165,7 @@ def test_floor_and_floor_aligned_world():
     assert np.abs(floor_points[:, 1]).max() < 0.02
 
 
+@needs_dummy_device
 def test_depth_capture_from_openni2_dummy_device(tmp_path):
     camera = mm.DepthCamera("Dummy")
     assert (camera.width, camera.height) == (320, 240)

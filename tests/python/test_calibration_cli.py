@@ -11,7 +11,7 @@ import pytest
 import mvmocap as mm
 from mvmocap import depthsim, formats, synthetic
 
-from conftest import tracked
+from conftest import needs_dummy_device, tracked
 
 SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "pointclouds"
 
@@ -39,6 +39,7 @@ def room_pair(tmp_path_factory):
 
 
 @pytest.mark.slow
+@needs_dummy_device
 def test_capture_from_the_dummy_device(tmp_path):
     out = run("capture", "--device", "Dummy", "--intrinsics", "365.5,365.5,160,120", "--frames", "5",
               "--out", str(tmp_path / "view.pcd"), "--record", str(tmp_path / "view.oni"), "--json")
@@ -58,6 +59,7 @@ def test_capture_from_the_dummy_device(tmp_path):
     assert "--device" in run("capture", "--out", str(tmp_path / "x.pcd"), expect=2).stderr
 
 
+@needs_dummy_device
 def test_native_capture_tool(tmp_path):
     exe = Path(mm.net.server_binary()).with_name("mvmocap-capture")
     done = subprocess.run([str(exe), "--device", "Dummy", "--intrinsics", "365.5,365.5,160,120", "--frames", "3",
