@@ -1,6 +1,7 @@
 """Multi-view skeletons in Rerun (rerun-sdk): every sensor's view of the people and the fused
 skeletons in the world frame, on a time line, with the sensors' positions and view directions;
-from a recording (`log_recording`, `save_rrd`) or live from a running server (`log_live`).
+from a recording (`log_recording`, `save_rrd`) or live from a running server (`log_live`); `show`
+serves either to a viewer (native, web or an .rrd being written), as `mvmocap view` does.
 
 Entities (all world frame, metres):
     world/sensors/sensor_<id>            the sensor's pose (Transform3D) and its view axis (Arrows3D)
@@ -17,6 +18,7 @@ Time lines: `time` (seconds from the first fused frame, live: from the first dat
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import sys
 import time
@@ -212,4 +214,56 @@ def log_live(sock: socket.socket, rig=None, model=None, recording=None, frames: 
         pass
     if status is not None and last_status > start:
         print(file=status)
+    return counts
+
+
+def show(recording, rig, *, sock=None, save=None, web: bool = False, spawn: bool = False, frames=None, seconds=None,
+         port: int = 9090, grpc_port: int = 9876, listen: str | None = None):
+    """Shows a recording (a path) or, with `sock` (listen_socket's), a running server's stream in
+    Rerun: to an .rrd file being written (`save`, live only), Rerun's web viewer served on 127.0.0.1
+    until Ctrl-C (`web`), and/or a spawned native viewer (`spawn`). Live, returns the counts of
+    log_live; for a recording, None once served."""
+    from urllib.parse import quote
+
+    from . import progress
+    from .fileio import atomic_path
+
+    rr = require("rerun", "mvmocap view")
+    stream = rr.RecordingStream("mvmocap")
+    with atomic_path(save) if save else contextlib.nullcontext() as tmp:
+        sinks = []
+        if save:
+            sinks.append(rr.FileSink(str(tmp)))
+        if web:  # only on this machine: the viewer shows what the sensors see
+            server = rr.GrpcServerSink("127.0.0.1", grpc_port)
+            sinks.append(server)
+            grpc = server.uri
+            rr.serve_web_viewer(web_port=port, open_browser=False, connect_to=grpc)
+            where = f"http://127.0.0.1:{port}/?url={quote(grpc, safe='')}"
+        if spawn:
+            rr.spawn(connect=False)
+            sinks.append(rr.GrpcSink())
+        if sinks:
+            stream.set_sinks(*sinks)
+        if sock is None:
+            count = log_recording(recording, rig, recording=stream, progress=progress.bar("logging", unit="frames"))
+            stream.flush()
+            print(f"serving {count} fused frames: open {where} ; Ctrl-C stops" if web
+                  else f"{count} fused frames sent to the viewer", flush=True)
+            try:
+                while web:
+                    time.sleep(1.0)
+            except KeyboardInterrupt:
+                pass
+            return None
+        print(f"listening on {listen} for a server's --output (fused) and --raw-output (sensors)"
+              + (f"; open {where}" if web else "") + (f"; writing {save}" if save else "")
+              + "; Ctrl-C stops", flush=True)
+        try:
+            counts = log_live(sock, rig, recording=stream, frames=frames, seconds=seconds)
+        finally:
+            sock.close()
+        stream.flush()
+        if save:
+            stream.disconnect()
     return counts

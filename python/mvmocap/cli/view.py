@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
-import time
 
 import mvmocap as mm
 from mvmocap import progress
@@ -60,52 +58,12 @@ def run(args) -> int:
         print(f"wrote {args.save}: {count} fused frames (open it with: rerun {args.save})")
         if not args.web:
             return 0
-    from mvmocap.extras import require
-    from mvmocap.fileio import atomic_path
-
-    rr = require("rerun", "mvmocap view")
-
     rig = mm.Rig.load(args.rig) if args.rig else None
-    stream = rr.RecordingStream("mvmocap")
-    with atomic_path(args.save) if live and args.save else contextlib.nullcontext() as tmp:
-        sinks = []
-        if live and args.save:
-            sinks.append(rr.FileSink(str(tmp)))
-        if args.web:  # only on this machine: the viewer shows what the sensors see
-            server = rr.GrpcServerSink("127.0.0.1", args.grpc_port)
-            sinks.append(server)
-            grpc = server.uri
-            rr.serve_web_viewer(web_port=args.port, open_browser=False, connect_to=grpc)
-            from urllib.parse import quote
-
-            where = f"http://127.0.0.1:{args.port}/?url={quote(grpc, safe='')}"
-        if spawn:
-            rr.spawn(connect=False)
-            sinks.append(rr.GrpcSink())
-        if sinks:
-            stream.set_sinks(*sinks)
-        if not live:
-            count = viewer.log_recording(args.recording, rig, recording=stream,
-                                         progress=progress.bar("logging", unit="frames"))
-            stream.flush()
-            print(f"serving {count} fused frames: open {where} ; Ctrl-C stops" if args.web
-                  else f"{count} fused frames sent to the viewer", flush=True)
-            try:
-                while args.web:
-                    time.sleep(1.0)
-            except KeyboardInterrupt:
-                pass
-            return 0
-        print(f"listening on {args.listen} for a server's --output (fused) and --raw-output (sensors)"
-              + (f"; open {where}" if args.web else "") + (f"; writing {args.save}" if args.save else "")
-              + "; Ctrl-C stops", flush=True)
-        try:
-            counts = viewer.log_live(sock, rig, recording=stream, frames=args.frames, seconds=args.seconds)
-        finally:
-            sock.close()
-        stream.flush()
-        if live and args.save:
-            stream.disconnect()
+    counts = viewer.show(args.recording, rig, sock=sock, save=args.save if live else None, web=args.web,
+                         spawn=spawn, frames=args.frames, seconds=args.seconds, port=args.port,
+                         grpc_port=args.grpc_port, listen=args.listen)
+    if counts is None:  # a recording, served
+        return 0
     print(f"{counts['fused']} fused frames, {counts['sensor']} sensor frames"
           + "".join(f", {v} {k.replace('_', ' ')}" for k, v in counts.items() if k in ("bad", "unknown_sensor") and v)
           + (f"; wrote {args.save}" if args.save else ""))
