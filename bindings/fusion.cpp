@@ -244,14 +244,12 @@ weights (K, N) and confidence (N,). 'motion' remembers this frame for the next c
               result.weights = output_array<double>(reuse ? &reuse->weights : nullptr, "weights", {frames, k, nn});
             if (want_confidence)
               result.confidence = output_array<double>(reuse ? &reuse->confidence : nullptr, "confidence", {frames, nn});
-            // The fusion needs somewhere to put the states even when they are not asked for.
-            std::vector<std::uint8_t> scratch_states(want_states ? 0 : static_cast<std::size_t>(frames) * n);
             SensorSkeletons s{in.positions.data(), in.states.data(), in.confidence ? in.confidence->data() : nullptr,
                               static_cast<int>(k)};
             auto data = [](const py::object& a) { return a.cast<py::array>().mutable_data(); };
             FusedSkeletonView view{
                 static_cast<double*>(data(result.positions)),
-                want_states ? static_cast<std::uint8_t*>(data(result.states)) : scratch_states.data(),
+                want_states ? static_cast<std::uint8_t*>(data(result.states)) : nullptr,
                 want_weights ? static_cast<double*>(data(result.weights)) : nullptr,
                 want_confidence ? static_cast<double*>(data(result.confidence)) : nullptr};
             {

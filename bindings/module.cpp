@@ -55,15 +55,16 @@ py::array_t<std::uint8_t, py::array::c_style> state_array(const py::handle& obj,
     // Already uint8: no copy when C-contiguous; only the values are checked.
     auto narrow = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(a);
     const std::uint8_t* v = narrow.data();
+    const py::ssize_t size = narrow.size();  // (size() multiplies the shape out on every call)
     std::uint8_t worst = 0;
-    for (py::ssize_t i = 0; i < narrow.size(); ++i) worst = v[i] > worst ? v[i] : worst;
+    for (py::ssize_t i = 0; i < size; ++i) worst = v[i] > worst ? v[i] : worst;
     if (worst <= 2) return narrow;
   }
   auto wide = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(a);
   py::array_t<std::uint8_t, py::array::c_style> out(shape);
   const std::int64_t* src = wide.data();
   std::uint8_t* dst = out.mutable_data();
-  for (py::ssize_t i = 0; i < wide.size(); ++i) {
+  for (py::ssize_t i = 0, size = wide.size(); i < size; ++i) {
     if (src[i] < 0 || src[i] > 2) {
       std::string where;
       for (py::ssize_t d = static_cast<py::ssize_t>(shape.size()) - 1, rest = i; d >= 0; --d) {

@@ -15,12 +15,14 @@ set(component_of_calibration calib)
 foreach(area skeleton geometry profile confidence fusion protocol recording server calibration)
   add_executable(test_${area} test_${area}.cpp)
   target_link_libraries(test_${area} PRIVATE mvmocap::${component_of_${area}} GTest::gtest_main)
-  gtest_discover_tests(test_${area} DISCOVERY_TIMEOUT 30 PROPERTIES LABELS "unit;${component_of_${area}}")
+  # One label each (a list does not survive gtest_discover_tests): ctest -L unit runs them all
+  # (the label is a regex), -L unit-core one component's.
+  gtest_discover_tests(test_${area} DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit-${component_of_${area}})
 endforeach()
 # The batch kernels once more on the baseline instruction set (where AVX2 is there, it is the default).
 foreach(area confidence fusion)
   gtest_discover_tests(test_${area} TEST_SUFFIX .baseline_simd
-                       PROPERTIES ENVIRONMENT MVMOCAP_SIMD=baseline LABELS "unit;core" DISCOVERY_TIMEOUT 30)
+                       PROPERTIES ENVIRONMENT MVMOCAP_SIMD=baseline LABELS unit-core DISCOVERY_TIMEOUT 30)
 endforeach()
 target_compile_definitions(test_skeleton PRIVATE MVMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(test_calibration PRIVATE MVMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

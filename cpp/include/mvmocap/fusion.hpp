@@ -56,7 +56,7 @@ struct SensorSkeletons {
   int sensors = 0;
 };
 
-/// Where fuse() writes: positions N x 3 (NaN where not fused), states N, weights K x N
+/// Where fuse() writes: positions N x 3 (NaN where not fused), states N (may be null), weights K x N
 /// (normalised: each fused joint's column sums to 1; all 0 where the joint is NotTracked),
 /// confidence N: the fused joint's confidence, the mean of the contributing sensors' confidences
 /// weighted as in the fusion (sum_k w_kn c_kn; 0 where not fused; docs/method.md).
@@ -88,7 +88,7 @@ class Fuser {
   /// the sensor positions (BestView).
   void fuse(const SensorSkeletons& input, const FusedSkeletonView& output);
   FusedSkeleton fuse(const SensorSkeletons& input);
-  /// F consecutive frames: input arrays F x K x N x 3 / F x K x N, outputs F x N x 3 / F x N /
+  /// F consecutive frames: input arrays F x K x N x 3 / F x K x N, outputs F x N x 3 / F x N (or null) /
   /// F x K x N / F x N. When a frame is invalid it throws naming the frame; the fuser's state is then
   /// as before the call and the outputs' contents are unspecified.
   void fuse_batch(const SensorSkeletons& frames, int num_frames, const FusedSkeletonView& output);

@@ -1,6 +1,7 @@
 #include "mvmocap/fusion.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -69,6 +70,9 @@ void eq2(int k, int n, const double* given, const double* __restrict sw, const s
   }
 }
 
+// Average's weights by state: any estimate counts once.
+constexpr std::array<double, kNumTrackingStates> kAverageWeights{0.0, 1.0, 1.0};
+
 // eq2 for k sensors, unrolled for 2-4.
 template <bool Weigh>
 auto eq2_for(int k) {
@@ -124,6 +128,8 @@ struct Fuser::Impl {
   FuserOptions options_;
   ConfidenceModel confidence_;
   std::vector<double> raw_weights_, inv_total_;  // inv_total_: 1 / each joint's total weight
+  std::vector<double> ones_;                       // state, average: eq. 2's terms, all 1
+  std::vector<std::uint8_t> states_scratch_;       // a frame's states when the caller wants none
   std::vector<double> block_terms_;                // fuse_batch: a block's terms, F x K x N
   std::vector<double> previous_positions_;   // Motion: K x N x 3 of the last frame
   std::vector<int> mirror_;                  // joint -> its left/right counterpart (itself on the midline)
@@ -342,19 +348,29 @@ void Fuser::Impl::compute_weights(const SensorSkeletons& in, double* raw, const 
   }
 }
 
-void Fuser::Impl::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView& out, const double* terms) {
+void Fuser::Impl::fuse_unchecked(const SensorSkeletons& given, const FusedSkeletonView& asked, const double* terms) {
   const SensorSkeletons in = method_ == FusionMethod::Robust ? robust_unmirror(given) : given;
   const int k = in.sensors, n = confidence_.model().num_joints();
+  FusedSkeletonView out = asked;
+  if (!out.states) {  // not asked for: the frame's states still decide (robust's filter reads them)
+    if (states_scratch_.size() < static_cast<std::size_t>(n)) states_scratch_.resize(n);
+    out.states = states_scratch_.data();
+  }
   const std::size_t kn = static_cast<std::size_t>(k) * n;
   if (raw_weights_.size() < kn) raw_weights_.resize(kn);
   double* raw = raw_weights_.data();
-  // Precomputed terms (bone length, physical) are weighted by state inside eq. 2's loop.
-  const bool weigh_terms = terms != nullptr && in.confidence == nullptr;
+  // Precomputed terms (bone length, physical) are weighted by state inside eq. 2's loop, and so
+  // are state's and average's weights, which are the state weights alone (times 1: exact).
+  const bool by_state = (method_ == FusionMethod::State || method_ == FusionMethod::Average) && !in.confidence;
+  const bool weigh_terms = (terms != nullptr && in.confidence == nullptr) || by_state;
+  if (by_state && ones_.size() < kn) ones_.assign(kn, 1.0);
   if (!weigh_terms) compute_weights(in, raw, terms);
   if (method_ == FusionMethod::Robust) robust_reject_outliers(in, raw);
   double* __restrict inv_total = inv_total_.data();
-  const double* sw = weigh_terms ? options_.confidence.state_weights.data() : nullptr;
-  const double* given_weights = weigh_terms ? terms : raw;
+  const double* sw = !weigh_terms ? nullptr
+                     : method_ == FusionMethod::Average ? kAverageWeights.data()
+                                                        : options_.confidence.state_weights.data();
+  const double* given_weights = by_state ? ones_.data() : weigh_terms ? terms : raw;
   const auto fuse = weigh_terms ? eq2_for<true>(k) : eq2_for<false>(k);
   fuse(k, n, given_weights, sw, in.states, in.positions, raw, inv_total, out);
   if (out.weights)
@@ -598,7 +614,7 @@ void Fuser::Impl::fuse_batch(const SensorSkeletons& frames, int num_frames, cons
         if (frames.confidence) one.confidence = frames.confidence + in_stride * f;
         FusedSkeletonView o;
         o.positions = output.positions + static_cast<std::size_t>(3) * n * f;
-        o.states = output.states + static_cast<std::size_t>(n) * f;
+        o.states = output.states ? output.states + static_cast<std::size_t>(n) * f : nullptr;
         o.weights = output.weights ? output.weights + in_stride * f : nullptr;
         o.confidence = output.confidence ? output.confidence + static_cast<std::size_t>(n) * f : nullptr;
         fuse_unchecked(one, o, batch_terms ? block_terms_.data() + in_stride * (f - first) : nullptr);
