@@ -213,6 +213,42 @@ TEST(Fusion, InvalidInputIsRejectedWithContext) {
   EXPECT_THROW(method_from_name("median"), std::invalid_argument);
 }
 
+// State and average check a block's positions while they fuse it: the first bad one is still named,
+// and NaN where a joint is NotTracked is still allowed.
+TEST(Fusion, StateAndAverageNameTheFirstBadPositionOfABatch) {
+  const SkeletonModel m = kinect_v2();
+  const int frames = 150;
+  std::vector<double> positions;
+  std::vector<std::uint8_t> states(static_cast<std::size_t>(frames) * 3 * 25, 2);
+  for (int f = 0; f < frames * 3; ++f) {
+    const std::vector<double> p = test::standing(m, f % 40);
+    positions.insert(positions.end(), p.begin(), p.end());
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  const std::size_t not_tracked = static_cast<std::size_t>(20) * 75 + 25 + 3;  // frame 20, sensor 1, joint 3
+  states[not_tracked] = 0;
+  positions[not_tracked * 3 + 1] = nan;
+  std::vector<double> op(frames * 75);
+  for (FusionMethod method : {FusionMethod::State, FusionMethod::Average}) {
+    Fuser fuser(m, std::nullopt, method);
+    EXPECT_NO_THROW(fuser.fuse_batch({positions.data(), states.data(), nullptr, 3}, frames, {op.data(), nullptr}));
+    EXPECT_TRUE(std::isfinite(op[20 * 75 + 3 * 3 + 1]));  // from the two sensors that track it
+    for (double bad : {nan, inf}) {
+      std::vector<double> p = positions;
+      p[(static_cast<std::size_t>(97) * 75 + 2 * 25 + 11) * 3 + 2] = bad;  // frame 97, sensor 2, joint 11
+      p[(static_cast<std::size_t>(140) * 75 + 5) * 3] = bad;                 // and a later one
+      try {
+        fuser.fuse_batch({p.data(), states.data(), nullptr, 3}, frames, {op.data(), nullptr});
+        ADD_FAILURE() << method_name(method) << " took a bad position";
+      } catch (const std::invalid_argument& e) {
+        EXPECT_NE(std::string(e.what()).find("positions[97, 2, 11] (joint HandRight) is NaN or inf but its state is Tracked"),
+                  std::string::npos)
+            << e.what();
+      }
+    }
+  }
+}
+
 TEST(Fusion, ABadFrameInABatchNamesItAndLeavesTheFuserAsItWas) {
   const SkeletonModel m = kinect_v2();
   const int frames = 150;  // more than one validation block
