@@ -4,7 +4,7 @@ Side by side in one run, on identical input: the C++ core alone (native benchmar
 same core through Python (mvmocap.Fuser.fuse_batch) with every output, with the default outputs,
 and with the positions alone written into reused arrays (out=), and a straightforward vectorised
 NumPy implementation of the same method (mvmocap.reference). Prints medians of the repeats and
-ratios to NumPy.
+ratios to NumPy (taken round by round: every implementation runs once in each round).
 
 Run: .venv/bin/python bench/fusion.py [--frames 100000] [--repeats 5] [--methods state,physical]
 (builds the native binary into build/cpp first if it is not there)
@@ -67,13 +67,10 @@ def time_native(positions, states, profile, method: str, repeats: int) -> list[f
     return json.loads(result.stdout)["seconds"]
 
 
-def timed(call, repeats: int) -> tuple[list[float], object]:
-    seconds, result = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        result = call()
-        seconds.append(time.perf_counter() - t0)
-    return seconds, result
+def timed_once(call) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    result = call()
+    return time.perf_counter() - t0, result
 
 
 def main() -> int:
@@ -94,28 +91,33 @@ def main() -> int:
     positions, states = make_input(args.frames, args.sensors, seed=1)
     profile = mm.BodyProfile.measure(synthetic.walking(60), np.full((60, 25), 2), model)
     data_cache = reference._ModelData(model)
-    print(f"fuse_batch: {args.frames} frames x {args.sensors} sensors x 25 joints, median of {args.repeats} repeats, "
-          f"one thread each ({os.cpu_count()} cores on this machine)")
+    print(f"fuse_batch: {args.frames} frames x {args.sensors} sensors x 25 joints, {args.repeats} rounds (each "
+          f"implementation once a round), medians; one thread each ({os.cpu_count()} cores on this machine)")
     print(f"{'method':<12}{'implementation':<34}{'median s':>10}{'skeletons/s':>14}{'vs NumPy':>10}")
     for method in methods:
         fuser = mm.Fuser(model, profile, method)
         every = ["positions", "states", "weights", "confidence"]
         reused = fuser.fuse_batch(positions, states, outputs=["positions"])
-        np_seconds, ref = timed(lambda: reference.fuse_batch(model, profile, method, positions, states,
-                                                             data=data_cache), args.repeats)
-        rows = [
-            ("C++ core (native)", time_native(positions, states, profile, method, args.repeats)),
-            ("Python, every output", timed(lambda: fuser.fuse_batch(positions, states, outputs=every), args.repeats)[0]),
-            ("Python, positions and states", timed(lambda: fuser.fuse_batch(positions, states), args.repeats)[0]),
-            ("Python, positions into out=", timed(lambda: fuser.fuse_batch(positions, states, outputs=["positions"],
-                                                                             out=reused), args.repeats)[0]),
-            ("NumPy vectorised", np_seconds),
-        ]
-        agree = float(np.nanmax(np.abs(reused.positions - ref[0])))
-        numpy_rate = args.frames / statistics.median(np_seconds)
-        for name, secs in rows:
+        calls = {
+            "Python, every output": lambda: fuser.fuse_batch(positions, states, outputs=every),
+            "Python, positions and states": lambda: fuser.fuse_batch(positions, states),
+            "Python, positions into out=": lambda: fuser.fuse_batch(positions, states, outputs=["positions"], out=reused),
+            "NumPy vectorised": lambda: reference.fuse_batch(model, profile, method, positions, states, data=data_cache),
+        }
+        # Round by round, each implementation once, so that they all see the machine as it is then;
+        # the ratio to NumPy is taken in each round, and its median reported.
+        seconds = {"C++ core (native)": [], **{name: [] for name in calls}}
+        for _ in range(args.repeats):
+            seconds["C++ core (native)"] += time_native(positions, states, profile, method, 1)
+            for name, call in calls.items():
+                spent, result = timed_once(call)
+                seconds[name].append(spent)
+        agree = float(np.nanmax(np.abs(reused.positions - result[0])))
+        numpy_s = seconds["NumPy vectorised"]
+        for name, secs in seconds.items():
+            ratio = statistics.median(n / s for n, s in zip(numpy_s, secs))
             med = statistics.median(secs)
-            print(f"{method:<12}{name:<34}{med:>10.3f}{args.frames / med:>14,.0f}{args.frames / med / numpy_rate:>9.1f}x")
+            print(f"{method:<12}{name:<34}{med:>10.3f}{args.frames / med:>14,.0f}{ratio:>9.1f}x")
         print(f"{method:<12}max |ours - NumPy| = {agree:.1e} m")
     print("targets: state through Python (positions into out=) >= 10x NumPy; physical through Python >= 800,000/s;"
           " physical native >= 1,000,000/s")
