@@ -103,8 +103,14 @@ The server's settings as mvmocap-server's flags give them: apply(name, value) fo
 server_options(), values as text), apply_config(json_text) for a --config file.
 )doc")
       .def(py::init<>())
+      .def_property_readonly("output", [](const ServerSettings& s) { return s.options.outputs; },
+                             "the fused frames' destinations so far")
+      .def_property_readonly("raw_output", [](const ServerSettings& s) { return s.options.raw_outputs; })
       .def("apply", &ServerSettings::apply, py::arg("name"), py::arg("value"))
-      .def("apply_config", &ServerSettings::apply_config, py::arg("json_text"), py::arg("origin") = "config");
+      .def("apply_config", &ServerSettings::apply_config, py::arg("json_text"), py::arg("origin") = "config")
+      .def("apply_arguments", &ServerSettings::apply_arguments, py::arg("options"),
+           "[(name, value), ...] in command-line order: ('config', PATH) reads a --config file; a repeatable "
+           "option given here replaces the config file's list.");
 
   py::class_<PyFused>(m, "FusedOutput", "A fused frame the engine emits: .frame, its .datagram, .last_arrival_us.")
       .def_readonly("frame", &PyFused::frame)

@@ -1,7 +1,7 @@
 # The native tools: the fusion server and depth capture. In the wheel they go to the environment's
 # bin/ (on PATH).
 add_executable(mvmocap-server server_main.cpp)
-target_link_libraries(mvmocap-server PRIVATE mvmocap_server nlohmann_json::nlohmann_json)
+target_link_libraries(mvmocap-server PRIVATE mvmocap_server)
 add_executable(mvmocap-capture capture_main.cpp)
 target_link_libraries(mvmocap-capture PRIVATE mvmocap_calib)
 foreach(app mvmocap-server mvmocap-capture)

@@ -1,4 +1,5 @@
 // mvmocap-server: the native UDP fusion server. See --help and docs/server.md.
+#include <mvmocap/error.hpp>
 #include <mvmocap/server.hpp>
 #include <mvmocap/server_config.hpp>
 #include <mvmocap/version.hpp>
@@ -9,11 +10,9 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
-#include <nlohmann/json.hpp>
-#include <sstream>
-#include <set>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace {
 
@@ -54,14 +53,6 @@ struct Usage : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-std::string read_file(const std::string& flag, const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw Usage(flag + ": cannot open '" + path + "'");
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
 // Keys are secrets: say so when others may read the file.
 void check_key_file_mode(const std::string& path) {
   struct stat st {};
@@ -74,7 +65,7 @@ void check_key_file_mode(const std::string& path) {
 int main(int argc, char** argv) {
   mvmocap::ServerSettings s;
   try {
-    std::set<std::string> lists_flagged;  // a list flag replaces the config file's list
+    std::vector<std::pair<std::string, std::string>> given;
     for (int i = 1; i < argc; ++i) {
       std::string arg = argv[i];
       if (arg == "-h" || arg == "--help") {
@@ -90,7 +81,7 @@ int main(int argc, char** argv) {
       if (arg.rfind("--", 0) != 0) throw Usage("unexpected argument '" + arg + "' (see --help)");
       std::string key = arg.substr(2), value;
       if (takes_no_value(key)) {  // a switch: --spin
-        s.apply(key, "true");
+        given.emplace_back(key, "true");
         continue;
       }
       const auto eq = key.find('=');
@@ -101,19 +92,14 @@ int main(int argc, char** argv) {
         if (i + 1 >= argc) throw Usage("--" + key + " needs a value");
         value = argv[++i];
       }
-      try {
-        if (key == "config") {
-          s.apply_config(read_file("--config", value), "--config '" + value + "'");
-        } else if (key == "output" || key == "raw-output") {  // a flag's list replaces the config file's
-          auto& list = key == "output" ? s.options.outputs : s.options.raw_outputs;
-          if (lists_flagged.insert(key).second) list.clear();
-          s.apply(key, value);
-        } else {
-          s.apply(key, value);
-        }
-      } catch (const std::invalid_argument& e) {
-        throw Usage(e.what());
-      }
+      given.emplace_back(key, value);
+    }
+    try {
+      s.apply_arguments(given);
+    } catch (const std::invalid_argument& e) {
+      throw Usage(e.what());
+    } catch (const mvmocap::IoError& e) {
+      throw Usage(e.what());
     }
     if (!s.keys.empty()) check_key_file_mode(s.keys);
     const mvmocap::ServerOptions options = s.resolve();

@@ -772,7 +772,19 @@ class ServerSettings:
         ...
     def apply(self, name: str, value: str) -> None:
         ...
+    def apply_arguments(self, options: collections.abc.Sequence[tuple[str, str]]) -> None:
+        """
+        [(name, value), ...] in command-line order: ('config', PATH) reads a --config file; a repeatable option given here replaces the config file's list.
+        """
     def apply_config(self, json_text: str, origin: str = 'config') -> None:
+        ...
+    @property
+    def output(self) -> list[str]:
+        """
+        the fused frames' destinations so far
+        """
+    @property
+    def raw_output(self) -> list[str]:
         ...
 class FusedOutput:
     """

@@ -105,7 +105,8 @@ def _option_table() -> dict:
 
 
 def _option_values(options: dict) -> list[tuple[str, str]]:
-    """mm.Server's keyword arguments as (option name, text) pairs, in the table's order."""
+    """mm.Server's keyword arguments as (option name, text) pairs in the table's order (a switch's
+    text is "true")."""
     table = _option_table()
     for name in options:
         if name not in table:
@@ -134,8 +135,9 @@ class Server:
 
     Keyword arguments are the server's options (``mvmocap-server --help``, ``mm.server_options()``)
     with underscores: ``method="physical"``, ``rig="rig.json"``, ``sync_window=10``,
-    ``output=["udp://HOST:PORT", ...]``, ``spin=True``; ``config`` is a ``--config`` JSON file (lists
-    given here add to its lists). ``listen`` defaults to a free port on 127.0.0.1 (``address`` says
+    ``output=["udp://HOST:PORT", ...]``, ``spin=True``; ``config`` is a ``--config`` JSON file whose
+    settings these override (a list given here replaces the file's, as on the command line).
+    ``listen`` defaults to a free port on 127.0.0.1 (``address`` says
     which). Besides sending to its outputs the server sends every fused frame to a socket of this
     object: ``frames()`` iterates them.
 
@@ -154,16 +156,21 @@ class Server:
         self._inbox.bind(("127.0.0.1", 0))
         self._inbox.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
         inbox = f"udp://127.0.0.1:{self._inbox.getsockname()[1]}"
-        outputs = options.pop("output", None) or []
-        outputs = [outputs] if isinstance(outputs, (str, os.PathLike)) else list(outputs)
-        self._pairs = _option_values({"listen": listen, **options, "output": [*outputs, inbox]})
         self.config = None if config is None else os.fspath(config)
+        outputs = options.pop("output", None)
+        if outputs is None and self.config:  # the file's outputs, and this object's (which would replace them)
+            from_file = _core.ServerSettings()
+            from_file.apply_arguments([("config", self.config)])
+            outputs = from_file.output
+        outputs = [outputs] if isinstance(outputs, (str, os.PathLike)) else list(outputs or [])
+        self._pairs = _option_values({"listen": listen, **options, "output": [*outputs, inbox]})
         self.binary = binary
         self.args: list[str] = []
         if binary:
+            switches = {o.name for o in _core.server_options() if not o.metavar}
             self.args = [server_binary()] + (["--config", self.config] if self.config else [])
             for name, value in self._pairs:
-                self.args += [f"--{name}"] if value == "true" and name == "spin" else [f"--{name}", value]
+                self.args += [f"--{name}"] if name in switches else [f"--{name}", value]
             self.args += ["--stats-format", "json", *extra]
         self.process: subprocess.Popen | None = None
         self.address: tuple[str, int] | None = None
@@ -192,10 +199,7 @@ class Server:
     def start(self, timeout: float = 10.0) -> "Server":
         if not self.binary:
             settings = _core.ServerSettings()
-            if self.config:
-                settings.apply_config(Path(self.config).read_text(), f"config '{self.config}'")
-            for name, value in self._pairs:
-                settings.apply(name, value)
+            settings.apply_arguments(([("config", self.config)] if self.config else []) + self._pairs)
             self._server = _core._Server(settings)
             self._server.on_log(lambda text: [self._line(t) for t in text.rstrip("\n").split("\n")])
             host, port = parse_endpoint(self._server.address, "server address")

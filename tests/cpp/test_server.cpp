@@ -1,12 +1,17 @@
 // The server's engine (admission, clock offsets, grouping, association, fusion, counters), driven
 // without any socket or clock: datagrams are handed to it with the arrival times a test chooses.
+// Then the server's settings (the option table, config files) and the transport's address checks,
+// which fail before any socket is opened.
 #include <gtest/gtest.h>
 #include <mvmocap/engine.hpp>
+#include <mvmocap/error.hpp>
 #include <mvmocap/server.hpp>
 #include <mvmocap/server_config.hpp>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 
 #include "test_helpers.hpp"
 
@@ -391,4 +396,23 @@ TEST(ServerStats, JsonRoundTrip) {
   EXPECT_EQ(back.sensors[0].received, 5u);
   EXPECT_EQ(back.malformed_unattributed, 1u);
   EXPECT_THROW(ServerStats::from_json("{\"fused_frames\": \"many\"}"), std::invalid_argument);
+}
+
+TEST(ServerSettings, ArgumentsReadAConfigFileAndTheirListsReplaceItsLists) {
+  const std::string path = ::testing::TempDir() + "mvmocap_server_config.json";
+  std::ofstream(path) << R"({"output": ["udp://127.0.0.1:1", "udp://127.0.0.1:2"], "raw_output": "udp://127.0.0.1:3",
+                            "max_wait": 99})";
+  ServerSettings a;
+  a.apply_arguments({{"config", path}});
+  EXPECT_EQ(a.options.outputs.size(), 2u);
+  EXPECT_EQ(a.options.max_wait_ms, 99.0);
+  ServerSettings b;
+  b.apply_arguments({{"config", path}, {"output", "udp://127.0.0.1:4"}, {"output", "udp://127.0.0.1:5"},
+                     {"max-wait", "10"}, {"spin", "true"}});
+  EXPECT_EQ(b.options.outputs, (std::vector<std::string>{"udp://127.0.0.1:4", "udp://127.0.0.1:5"}));
+  EXPECT_EQ(b.options.raw_outputs, std::vector<std::string>{"udp://127.0.0.1:3"});  // not given: the file's
+  EXPECT_EQ(b.options.max_wait_ms, 10.0);
+  EXPECT_TRUE(b.options.spin);
+  EXPECT_THROW(ServerSettings().apply_arguments({{"config", path + ".missing"}}), IoError);
+  std::remove(path.c_str());
 }

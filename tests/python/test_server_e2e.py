@@ -3,7 +3,9 @@
 Streams run at 60 Hz for about a second each; every test is bounded in frames and time.
 """
 
+import json
 import signal
+import socket
 import struct
 import subprocess
 import sys
@@ -337,3 +339,19 @@ def test_server_arguments_are_the_option_table(rig_file):
         mm.Server(spin="yes", start=False)
     srv = mm.Server(rig=rig_file, sync_window=5, spin=True, binary=True, start=False)
     assert srv.args[srv.args.index("--sync-window") + 1] == "5" and "--spin" in srv.args
+
+
+@pytest.mark.parametrize("binary", [True, False], ids=["mvmocap-server", "in process"])
+def test_a_config_file_s_outputs_are_kept_beside_this_object_s(tmp_path, binary):
+    extra = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    extra.bind(("127.0.0.1", 0))
+    extra.settimeout(5.0)
+    config = tmp_path / "server.json"
+    config.write_text(json.dumps({"method": "average", "max_wait": 50,
+                                  "output": [f"udp://127.0.0.1:{extra.getsockname()[1]}"]}))
+    with extra, mm.Server(config=config, binary=binary) as srv:
+        with mm.SensorClient(*srv.address, sensor_id=0) as client:
+            client.send(np.zeros((1, 25, 3)) + [0.0, 1.0, 2.0], np.full((1, 25), 2))
+        ours = list(srv.frames(timeout=3.0, count=1))
+        theirs = mm.decode_frame(extra.recv(65536))
+    assert len(ours) == 1 and theirs.sequence == ours[0].sequence == 0

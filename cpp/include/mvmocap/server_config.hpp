@@ -2,6 +2,7 @@
 // The server's settings as the command line, --config files and mm.Server give them: one table of
 // options (names without the dashes, values as text) that also writes mvmocap-server --help.
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "mvmocap/server_options.hpp"
@@ -32,6 +33,10 @@ struct ServerSettings {
   /// A --config file's text: a JSON object of options ("sync_window" or "sync-window"; only the
   /// repeatable ones may be lists). std::invalid_argument naming `origin` and the key.
   void apply_config(const std::string& json_text, const std::string& origin);
+  /// Options in command-line order, as mvmocap-server and mm.Server take them: ("config", PATH)
+  /// reads a --config file (IoError naming it), ("spin", "true") sets a switch, and a repeatable
+  /// option given here replaces the list a config file gave it.
+  void apply_arguments(const std::vector<std::pair<std::string, std::string>>& options);
   /// Reads the rig, profile and key files and checks the method: the options to start a Server
   /// with. IoError / std::invalid_argument naming the file or option.
   ServerOptions resolve() const;

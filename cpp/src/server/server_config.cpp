@@ -2,10 +2,13 @@
 // current value reads. --help, --config files and mm.Server's arguments all come from this table.
 #include "mvmocap/server_config.hpp"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+
+#include "file_io.hpp"
 
 namespace mvmocap {
 namespace {
@@ -37,6 +40,7 @@ struct Entry {
   ServerOption info;
   void (*apply)(ServerSettings&, const std::string& key, const std::string& value);
   std::string (*get)(const ServerSettings&);
+  void (*clear)(ServerSettings&) = nullptr;  // a repeatable option's list emptied
 };
 
 const std::vector<Entry>& table() {
@@ -60,11 +64,12 @@ const std::vector<Entry>& table() {
       {option("model", "NAME|FILE", "skeleton model: " + joined(SkeletonModel::builtin_names()) + " or a JSON file"),
        [](S& s, K, K v) { s.options.model = v; }, [](const S& s) { return s.options.model; }},
       {option("output", "udp://HOST:PORT", "send fused frames there", true),
-       [](S& s, K, K v) { s.options.outputs.push_back(v); }, [](const S& s) { return joined(s.options.outputs); }},
+       [](S& s, K, K v) { s.options.outputs.push_back(v); }, [](const S& s) { return joined(s.options.outputs); },
+       [](S& s) { s.options.outputs.clear(); }},
       {option("raw-output", "udp://HOST:PORT",
         "send every accepted sensor datagram there as it came (for a live viewer: mvmocap view --listen)", true),
        [](S& s, K, K v) { s.options.raw_outputs.push_back(v); },
-       [](const S& s) { return joined(s.options.raw_outputs); }},
+       [](const S& s) { return joined(s.options.raw_outputs); }, [](S& s) { s.options.raw_outputs.clear(); }},
       {option("record", "FILE", "append raw and fused frames to this recording"),
        [](S& s, K, K v) { s.options.record = v; }, [](const S& s) { return s.options.record; }},
       {option("stats-interval", "SECONDS", "print per-sensor statistics this often (0: only at exit)"),
@@ -191,6 +196,22 @@ void ServerSettings::apply_config(const std::string& text, const std::string& or
         throw std::invalid_argument(origin + ": " + ex.what());
       }
     }
+  }
+}
+
+void ServerSettings::apply_arguments(const std::vector<std::pair<std::string, std::string>>& options) {
+  std::vector<std::string> replaced;  // the repeatable options given here: theirs replace a config file's lists
+  for (const auto& [key, value] : options) {
+    if (key == "config") {
+      apply_config(detail::read_text_file(value, "server config"), "--config '" + value + "'");
+      continue;
+    }
+    const Entry* e = find(key);
+    if (e && e->clear && std::find(replaced.begin(), replaced.end(), key) == replaced.end()) {
+      e->clear(*this);
+      replaced.push_back(key);
+    }
+    apply(key, value);
   }
 }
 
