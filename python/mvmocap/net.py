@@ -279,6 +279,7 @@ class Server:
 
     def close(self) -> None:
         self.stop()
+        self._server = None  # an in-process server's sockets close with it
         self._inbox.close()
 
     def __enter__(self):

@@ -17,6 +17,13 @@ namespace mvmocap {
 
 using namespace detail;
 
+namespace {
+ServerOptions validated(ServerOptions o) {
+  o.validate();
+  return o;
+}
+}  // namespace
+
 struct Engine::Impl {
   ServerOptions opt;
   SkeletonModel model;
@@ -37,10 +44,10 @@ struct Engine::Impl {
   std::vector<Slot> ready;
 
   Impl(ServerOptions o, std::int64_t wall)
-      : opt(std::move(o)),
+      : opt(validated(std::move(o))),
         model(SkeletonModel::named(opt.model)),
         wall_minus_server(wall),
-        admission((opt.validate(), opt), model.num_joints(), model.name()),
+        admission(opt, model.num_joints(), model.name()),
         grouper(opt, sensors),
         tracks(opt.association_distance_m),
         builder(model.num_joints()) {
