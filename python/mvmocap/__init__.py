@@ -65,6 +65,14 @@ except ImportError as exc:  # pragma: no cover - only when the package was not b
 
 from .net import Recording, SensorClient, Server, read_recording
 
+
+def __getattr__(name):  # mm.batch, imported when first used (it brings pandas and Dask along)
+    if name == "batch":
+        import importlib
+
+        return importlib.import_module(".batch", __name__)
+    raise AttributeError(f"module 'mvmocap' has no attribute {name!r}")
+
 __all__ = [
     "FUSED_SENSOR_ID",
     "BodyProfile",

@@ -10,11 +10,13 @@ import numpy as np
 
 from . import _core
 
-__all__ = ["LEG_BONES", "mpjpe_mm", "bone_error_mm", "jitter_mm_s2", "disagreement_mm", "recording_views",
-           "compare_methods"]
+__all__ = ["LEG_BONES", "BOTH_LEGS", "mpjpe_mm", "bone_error_mm", "jitter_mm_s2", "disagreement_mm", "bone_spread_mm",
+           "distance_to_views_mm", "coverage", "recording_views", "compare_methods"]
 
 #: The paper's Fig. 10 pair: the right thigh and shin.
 LEG_BONES = (("HipRight", "KneeRight"), ("KneeRight", "AnkleRight"))
+#: Both thighs and shins: the real-data measure of how steady the fused bones are.
+BOTH_LEGS = (("HipLeft", "KneeLeft"), ("KneeLeft", "AnkleLeft")) + LEG_BONES
 
 
 def mpjpe_mm(positions: np.ndarray, truth: np.ndarray, per_joint: bool = False):
@@ -61,6 +63,35 @@ def disagreement_mm(positions: np.ndarray, states: np.ndarray) -> float:
             total += d.sum()
             count += d.size
     return float(total / count * 1000.0) if count else float("nan")
+
+
+def bone_spread_mm(positions: np.ndarray, model, bones=BOTH_LEGS) -> float:
+    """Without ground truth or profile: the standard deviation over time of each bone's length,
+    averaged over the (parent, child) bones (default: both legs), mm. (F, N, 3), NaN where a joint
+    is missing; a bone seen in fewer than two frames is left out."""
+    spreads = []
+    for a, b in bones:
+        lengths = np.linalg.norm(positions[:, model.index(b)] - positions[:, model.index(a)], axis=-1)
+        lengths = lengths[np.isfinite(lengths)]
+        if len(lengths) >= 2:
+            spreads.append(lengths.std() * 1000.0)
+    return float(np.mean(spreads)) if spreads else float("nan")
+
+
+def distance_to_views_mm(fused: np.ndarray, positions: np.ndarray, states: np.ndarray) -> float:
+    """The fused joints' mean distance to the sensors' Tracked estimates of them, mm: how far the
+    fusion moved away from what was seen (smoothing the motion away raises it). fused (F, N, 3),
+    views (F, K, N, 3) and (F, K, N) in the same frame."""
+    d = np.linalg.norm(positions - fused[:, None], axis=-1)
+    ok = (states == 2) & np.isfinite(d)
+    return float(d[ok].mean() * 1000.0) if ok.any() else float("nan")
+
+
+def coverage(fused_states: np.ndarray, states: np.ndarray) -> float:
+    """The fraction of joints fused (not NotTracked) in the frames in which some sensor saw the
+    body: fused (F, N), views (F, K, N)."""
+    seen = (states > 0).any(axis=(1, 2))
+    return float(np.mean(fused_states[seen] > 0)) if seen.any() else float("nan")
 
 
 def recording_views(rec, rig, tolerance_ms: float | None = None):

@@ -1,5 +1,6 @@
 """Optional dependencies, installed as extras of the package: ``mvmocap[viewer]`` (Rerun),
-``mvmocap[streams]`` (LSL and OSC), ``mvmocap[plots]`` (matplotlib), ``mvmocap[all]``.
+``mvmocap[streams]`` (LSL and OSC), ``mvmocap[plots]`` (matplotlib), ``mvmocap[batch]`` (Dask, pandas,
+pyarrow), ``mvmocap[all]``.
 
 ``require`` imports one where a feature needs it, or raises ``MissingExtra`` naming the extra to
 install.
@@ -11,7 +12,8 @@ import importlib
 from types import ModuleType
 
 # The top-level module -> the extra that installs it (pyproject.toml's optional-dependencies).
-EXTRA_OF = {"rerun": "viewer", "pylsl": "streams", "pythonosc": "streams", "matplotlib": "plots"}
+EXTRA_OF = {"rerun": "viewer", "pylsl": "streams", "pythonosc": "streams", "matplotlib": "plots",
+            "distributed": "batch", "pandas": "batch", "pyarrow": "batch"}
 
 
 class MissingExtra(ImportError):

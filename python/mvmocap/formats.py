@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SkeletonTrack", "read_ntu_skeleton", "read_skeleton_csv", "write_skeleton_csv"]
+__all__ = ["SkeletonTrack", "read_ntu_skeleton", "write_ntu_skeleton", "read_skeleton_csv", "write_skeleton_csv"]
 
 
 @dataclass
@@ -84,6 +84,38 @@ def read_ntu_skeleton(path, fps: float = 30.0, sensor_id: int = 0) -> SkeletonTr
     ids, pos, st = _pad(frames, 25)
     times = np.round(np.arange(frame_count) * 1e6 / fps).astype(np.int64)
     return SkeletonTrack(times, ids, pos, st, sensor_id)
+
+
+# Kinect v2's depth (512 x 424) and colour (1920 x 1080) projections of camera space, as NTU's
+# files show them (a pinhole fit to their pixel columns); written so that the columns are plausible.
+_DEPTH_PROJECTION = (366.8, -367.7, 256.3, 208.5)
+_COLOUR_PROJECTION = (1063.4, -1058.0, 976.4, 567.3)
+
+
+def write_ntu_skeleton(path, track: SkeletonTrack) -> None:
+    """Writes one sensor's frames as an NTU RGB+D ``.skeleton`` file (25 Kinect v2 joints, metres in
+    camera space): the 3-D columns and tracking states are the track's, the pixel columns their
+    projection with Kinect v2's intrinsics, the orientations and hand states zero (not simulated).
+    NotTracked joints are written at 0, 0, 0."""
+    from .fileio import atomic_path
+
+    if track.positions.ndim != 4 or track.positions.shape[2:] != (25, 3):
+        raise ValueError(f"write_ntu_skeleton: positions must be (F, B, 25, 3), got {track.positions.shape}")
+    lines = [str(len(track.body_ids))]
+    for i in range(len(track.body_ids)):
+        bodies = [k for k in range(track.body_ids.shape[1]) if track.body_ids[i, k] >= 0]
+        lines.append(str(len(bodies)))
+        for k in bodies:
+            lines.append(f"{int(track.body_ids[i, k])} 0 0 0 0 0 0 0 0 2")
+            lines.append("25")
+            for p, s in zip(track.positions[i, k], track.states[i, k]):
+                x, y, z = (float(v) for v in p) if s else (0.0, 0.0, 0.0)
+                pixels = []
+                for fx, fy, cx, cy in (_DEPTH_PROJECTION, _COLOUR_PROJECTION):
+                    pixels += [fx * x / z + cx, fy * y / z + cy] if z > 0 else [0.0, 0.0]
+                lines.append(f"{x:.7g} {y:.7g} {z:.7g} " + " ".join(f"{v:.7g}" for v in pixels) + f" 0 0 0 0 {int(s)}")
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
 
 
 def _csv_header(joint_names) -> list[str]:

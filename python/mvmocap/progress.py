@@ -3,20 +3,26 @@
 from __future__ import annotations
 
 import sys
+import time
 from typing import Callable
 
 
-def bar(label: str, quiet: bool = False, unit: str = "") -> Callable[[int, int], None]:
-    """A callback (done, total) drawing `label [#####.....] done/total unit`, redrawn only when the
-    bar grows, ended with a newline when done reaches total."""
+def bar(label: str, quiet: bool = False, unit: str = "") -> Callable[..., None]:
+    """A callback (done, total, note="") drawing `label [#####.....] done/total unit note`, redrawn
+    when the bar grows or, for a changing note, at most 4 times a second; ended with a newline when
+    done reaches total."""
     width = 30
+    last = [0.0]
 
-    def draw(done: int, total: int) -> None:
+    def draw(done: int, total: int, note: str = "") -> None:
         filled = width * done // max(total, 1)
-        if quiet or (filled == width * (done - 1) // max(total, 1) and done < total):
+        grew = filled != width * (done - 1) // max(total, 1)
+        due = bool(note) and time.monotonic() - last[0] >= 0.25
+        if quiet or not (grew or due or done >= total):
             return
-        print(f"\r{label:<28}[{'#' * filled}{'.' * (width - filled)}] {done}/{total}{' ' + unit if unit else ''}",
-              end="", file=sys.stderr, flush=True)
+        last[0] = time.monotonic()
+        print(f"\r{label:<28}[{'#' * filled}{'.' * (width - filled)}] {done}/{total}{' ' + unit if unit else ''}"
+              f"{'  ' + note if note else ''}\033[K", end="", file=sys.stderr, flush=True)
         if done >= total:
             print(file=sys.stderr)
 

@@ -9,11 +9,11 @@ import sys
 import mvmocap as mm
 from mvmocap.extras import MissingExtra
 
-from . import (calibrate, capture, demo, evaluate, export, fuse, keys, picture, profile, replay, serve,
+from . import (batch, calibrate, capture, demo, evaluate, export, fuse, keys, picture, profile, replay, serve,
                view)
 from .common import CliError
 
-COMMANDS = (demo, fuse, profile, calibrate, capture, serve, replay, keys, evaluate, export, view, picture)
+COMMANDS = (demo, fuse, profile, calibrate, capture, serve, replay, keys, evaluate, export, view, picture, batch)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,104 @@
+"""The NTU RGB+D layout: sample names, and a synthetic data set in that layout written by the simulator.
+
+NTU RGB+D names every file ``S###C###P###R###A###.skeleton``: setup, camera, performer,
+replication, action. The cameras C001-C003 of one sample recorded the same performance at once
+from -45, 0 and +45 degrees (C001 in the middle); a setup fixes their heights and distances.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import mocap, sim
+from .formats import SkeletonTrack, write_ntu_skeleton
+
+__all__ = ["NtuName", "parse_name", "write_synthetic"]
+
+_NAME = re.compile(r"^S(\d{3})C(\d{3})P(\d{3})R(\d{3})A(\d{3})$")
+
+
+@dataclass(frozen=True)
+class NtuName:
+    setup: int
+    camera: int
+    performer: int
+    replication: int
+    action: int
+
+    @property
+    def sample(self) -> str:
+        """The name without the camera: what the files of one performance share."""
+        return f"S{self.setup:03d}P{self.performer:03d}R{self.replication:03d}A{self.action:03d}"
+
+    def file_name(self) -> str:
+        return (f"S{self.setup:03d}C{self.camera:03d}P{self.performer:03d}R{self.replication:03d}"
+                f"A{self.action:03d}.skeleton")
+
+
+def parse_name(path) -> NtuName | None:
+    """The parts of an NTU file name (``S001C002P003R001A027.skeleton``), or None if it is not one."""
+    m = _NAME.match(Path(path).name.split(".")[0])
+    return NtuName(*(int(g) for g in m.groups())) if m else None
+
+
+# The synthetic performances: (bundled CMU clip, first frame at 30 Hz) per action.
+_ACTIONS = (("cmu_131_01", 40), ("cmu_131_03", 60), ("cmu_131_01", 120), ("cmu_131_03", 150))
+
+
+def _truth(action: int, performer: int, frames: int) -> np.ndarray:
+    clip, start = _ACTIONS[(action - 1) % len(_ACTIONS)]
+    bvh = mocap.read_bvh(mocap.bundled_clip(clip))
+    step = max(1, int(round(1.0 / (bvh.frame_time * 30.0))))
+    truth = mocap.cmu_to_kinect(bvh)[::step]
+    start = min(start, max(0, len(truth) - frames))
+    truth = truth[start:start + frames]
+    if len(truth) < frames:
+        raise ValueError(f"frames: the synthetic actions are at most {len(truth)} frames long")
+    root = truth[:, 0].mean(axis=0)
+    scale = 0.9 + 0.08 * ((performer - 1) % 4)  # performers of different sizes
+    return (truth - [root[0], 0.0, root[2]]) * scale
+
+
+def write_synthetic(out, setups: int = 2, performers: int = 2, actions: int = 2, replications: int = 1,
+                    frames: int = 100, missing_every: int = 5, malformed: bool = True, seed: int = 0) -> list[Path]:
+    """Writes a data set in the NTU layout from the simulator's virtual Kinect v2 sensors: every
+    combination of setup, performer, replication and action, three cameras each (C002, C001, C003
+    from left to right on a 90 degree arc, the person facing C001; each setup its own distance and
+    height), the bundled CMU clips as the performances. Every `missing_every`-th sample lacks one
+    camera's file (0: none); with `malformed`, the last file written is cut off mid-frame.
+    Returns the files written, in order."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    index = 0
+    for s in range(1, setups + 1):
+        rng = np.random.default_rng([seed, s])
+        rig = sim.ring_of_sensors(3, radius=2.6 + 0.4 * rng.random(), height=0.8 + 0.5 * rng.random(),
+                                  yaw_deg=180.0, arc_deg=90.0, seed=seed + s)
+        for p in range(1, performers + 1):
+            for r in range(1, replications + 1):
+                for a in range(1, actions + 1):
+                    truth = _truth(a, p, frames)
+                    outputs = sim.simulate(truth, rig, seed=seed * 7919 + index)
+                    index += 1
+                    skip = (index % missing_every == 0) if missing_every else False
+                    for k, camera in enumerate((2, 1, 3)):  # left to right
+                        if skip and camera == 1 + index % 3:
+                            continue
+                        o = outputs[k]
+                        kept = o.sent
+                        ids = np.where(kept, 72057594037927936 + 1000 * index + camera, -1)[:, None]
+                        states = np.where(kept[:, None], o.states, 0).astype(np.uint8)
+                        track = SkeletonTrack(np.arange(frames) * 33333, ids, o.positions[:, None],
+                                              states[:, None], camera)
+                        path = out / NtuName(s, camera, p, r, a).file_name()
+                        write_ntu_skeleton(path, track)
+                        written.append(path)
+    if malformed and written:
+        text = written[-1].read_text().split("\n")
+        written[-1].write_text("\n".join(text[: len(text) // 2]) + "\n1.0 2.0\n")
+    return written

@@ -1,0 +1,329 @@
+"""The batch re-fusion of whole data sets: the NTU layout and its synthetic data set, the samples'
+outputs, resuming, failures, and Dask (a LocalCluster, and a real scheduler with two workers)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+from mvmocap import batch, cli, ntu
+from mvmocap.formats import SkeletonTrack, read_ntu_skeleton, write_ntu_skeleton
+
+NTU_3VIEW = Path(__file__).resolve().parents[3] / "shared" / "data" / "kinect" / "ntu-3view"
+METHODS = ["state", "physical", "robust"]
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    """8 samples in 2 setups; the 5th lacks a camera, the last has a malformed file."""
+    folder = tmp_path_factory.mktemp("ntu")
+    ntu.write_synthetic(folder, setups=2, performers=2, actions=2, frames=60)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def in_process(dataset, tmp_path_factory):
+    """The batch run here, without Dask: the reference the other runs must equal."""
+    out = tmp_path_factory.mktemp("in-process")
+    return out, batch.run(dataset, out, methods=METHODS, workers=0)
+
+
+def outputs_of(out: Path) -> dict:
+    """Every sample's arrays and summary row (without its timings)."""
+    result = {}
+    for npz in sorted((out / "samples").rglob("*.npz")):
+        with np.load(npz) as z:
+            result[npz.stem] = {k: z[k] for k in z.files}
+    for js in sorted((out / "samples").rglob("*.json")):
+        row = json.loads(js.read_text())
+        result[js.stem + ".json"] = {k: v for k, v in row.items() if k not in ("seconds", "fusion_seconds")}
+    return result
+
+
+def assert_same_outputs(a: Path, b: Path) -> None:
+    oa, ob = outputs_of(a), outputs_of(b)
+    assert oa.keys() == ob.keys()
+    for name in oa:
+        if name.endswith(".json"):
+            assert oa[name] == ob[name], name
+        else:
+            assert oa[name].keys() == ob[name].keys()
+            for key in oa[name]:
+                np.testing.assert_array_equal(oa[name][key], ob[name][key], err_msg=f"{name} {key}")
+
+
+def test_the_ntu_writer_writes_what_the_reader_reads(tmp_path):
+    rng = np.random.default_rng(0)
+    positions = rng.uniform(-1, 1, (4, 2, 25, 3)) + [0, 0, 3]
+    states = rng.integers(0, 3, (4, 2, 25)).astype(np.uint8)
+    ids = np.array([[7, 9], [7, -1], [7, 9], [-1, -1]])
+    write_ntu_skeleton(tmp_path / "S001C002P003R001A004.skeleton", SkeletonTrack(np.arange(4) * 33333, ids, positions,
+                                                                                   states, 2))
+    back = read_ntu_skeleton(tmp_path / "S001C002P003R001A004.skeleton")
+    assert back.body_ids.tolist() == [[7, 9], [7, -1], [7, 9], [-1, -1]]
+    seen = back.body_ids >= 0
+    np.testing.assert_array_equal(back.states[seen], states[seen])
+    tracked = seen[..., None] & (states > 0)
+    np.testing.assert_allclose(back.positions[tracked], positions[tracked], rtol=1e-6)
+    assert ntu.parse_name("x/S001C002P003R001A004.skeleton") == ntu.NtuName(1, 2, 3, 1, 4)
+    assert ntu.parse_name("S001C002P003R001A004.skeleton").sample == "S001P003R001A004"
+    assert ntu.parse_name("notes.skeleton") is None
+
+
+def test_the_synthetic_data_set_has_the_ntu_layout(dataset):
+    samples = batch.find_samples(dataset)
+    assert [s.name for s in samples][:2] == ["S001P001R001A001", "S001P001R001A002"]
+    assert {s.setup for s in samples} == {"S001", "S002"} and len(samples) == 8
+    assert sorted(len(s.files) for s in samples) == [2] + [3] * 7  # one sample lacks a camera
+    with pytest.raises(ValueError, match=r"S002C003P002R001A002\.skeleton:\d+: "):
+        read_ntu_skeleton(dataset / "S002C003P002R001A002.skeleton")
+
+
+def test_a_batch_fuses_every_sample_and_records_the_failed_one(in_process, dataset):
+    out, table = in_process
+    assert len(table) == 8 and list(table["sample"]) == sorted(table["sample"])
+    failed = table[table["status"] == "failed"]
+    assert list(failed["sample"]) == ["S002P002R001A002"]
+    assert "S002C003P002R001A002.skeleton" in failed["reason"].iloc[0]
+    ok = table[table["status"] == "ok"]
+    assert (ok["frames"] == 60).all() and (ok["persons"] == 1).all()
+    assert sorted(ok["sensors_used"].tolist()) == [2] + [3] * 6  # the sample without a camera: fused from two
+    # The simulator's errors: on the whole, robust keeps the legs steadier than state.
+    assert ok["robust_leg_spread_mm"].median() < ok["state_leg_spread_mm"].median()
+    assert (ok["calibration_residual_mm"] < 80).all()
+    with np.load(out / "samples" / "S001" / "S001P001R001A001.npz") as z:
+        assert z["positions_physical"].shape == (60, 1, 25, 3) and z["states_robust"].shape == (60, 1, 25)
+        assert z["sensors"].tolist() == [1, 2, 3] and z["confidence_state"].dtype == np.float32
+    # The summary as written: Parquet partitioned by setup, the report and its plot beside it.
+    assert sorted(p.name for p in (out / "summary").iterdir()) == ["setup=S001", "setup=S002"]
+    back = batch.read_summary(out)
+    assert back["sample"].tolist() == table["sample"].tolist()
+    np.testing.assert_allclose(back["physical_leg_spread_mm"], table["physical_leg_spread_mm"])
+    report = (out / "report.md").read_text()
+    assert "8 (7 fused, 1 failed)" in report and "S002P002R001A002" in report
+    assert (out / "measures.png").stat().st_size > 1000
+    rig = mm.Rig.load(str(out / "rigs" / "S001.json"))
+    assert sorted(rig.poses) == [1, 2, 3]
+    fits = json.loads((out / "rigs" / "S001.calibration.json").read_text())
+    assert fits["reference"] == 1 and len(fits["samples"]) == 4 and fits["cameras"]["2"]["rms_m"] > 0
+
+
+def test_a_sample_equals_the_same_fusion_done_by_hand(in_process, dataset):
+    out, _ = in_process
+    tracks = {c: read_ntu_skeleton(dataset / f"S001C00{c}P002R001A002.skeleton", sensor_id=c) for c in (1, 2, 3)}
+    rig = mm.Rig.load(str(out / "rigs" / "S001.json"))
+    views = np.stack([rig.poses[c].apply(np.nan_to_num(tracks[c].positions[:, 0]).reshape(-1, 3)).reshape(-1, 25, 3)
+                      for c in (1, 2, 3)], axis=1)
+    states = np.stack([tracks[c].states[:, 0] for c in (1, 2, 3)], axis=1)
+    profile = mm.BodyProfile.measure(np.where(states[..., None] > 0, views, np.nan).reshape(-1, 25, 3), states.reshape(-1, 25),
+                                     mm.kinect_v2(), min_frames=10, allow_partial=True)
+    by_hand = mm.Fuser(mm.kinect_v2(), profile, "physical").fuse_batch(views, states)
+    with np.load(out / "samples" / "S001" / "S001P002R001A002.npz") as z:
+        np.testing.assert_allclose(z["positions_physical"][:, 0], by_hand.positions, atol=1e-6)
+        np.testing.assert_array_equal(z["states_physical"][:, 0], by_hand.states)
+
+
+def test_a_batch_resumes_where_it_stopped(in_process, dataset, tmp_path):
+    out, _ = in_process
+    copy = tmp_path / "out"
+    subprocess.run(["cp", "-a", str(out), str(copy)], check=True)
+    (copy / "samples" / "S001" / "S001P002R001A001.json").unlink()  # as if killed before it was written
+    npz = copy / "samples" / "S002" / "S002P001R001A002.npz"
+    npz.write_bytes(npz.read_bytes()[:100])  # damaged
+    kept = copy / "samples" / "S001" / "S001P001R001A001.json"
+    stamp = kept.stat().st_mtime_ns
+    lines = []
+    batch.run(dataset, copy, methods=METHODS, workers=0, log=lines.append)
+    assert lines[0] == "8 samples in 2 setups: 6 done before, 2 to fuse"
+    assert kept.stat().st_mtime_ns == stamp
+    assert_same_outputs(out, copy)
+    # Asking for a method the earlier run did not fuse fuses every sample again, but the failed one.
+    lines.clear()
+    batch.run(dataset, copy, methods=METHODS + ["average"], workers=0, log=lines.append)
+    assert lines[0] == "8 samples in 2 setups: 1 done before, 7 to fuse"
+    lines.clear()
+    batch.run(dataset, copy, methods=["state"], workers=0, retry_failed=True, log=lines.append)
+    assert lines[0] == "8 samples in 2 setups: 7 done before, 1 to fuse"
+
+
+def test_a_take_whose_views_share_no_body_fails_with_its_reason(dataset):
+    tracks = {c: read_ntu_skeleton(dataset / f"S001C00{c}P001R001A001.skeleton", sensor_id=c) for c in (1, 2)}
+    far = {1: mm.Transform(), 2: mm.Transform(np.eye(3), [5.0, 0.0, 0.0])}
+    with pytest.raises(ValueError, match="no body seen by two sensors at once"):
+        batch.fuse_sample(tracks, far, mm.kinect_v2(), ["state"])
+
+
+def test_two_people_are_fused_apart(dataset):
+    """Two bodies in every camera (the second 1 m to the side): two persons, each its own."""
+    tracks = {}
+    for c in (1, 2, 3):
+        t = read_ntu_skeleton(dataset / f"S001C00{c}P001R001A001.skeleton", sensor_id=c)
+        shifted = t.positions + [1.0, 0.0, 0.0]
+        tracks[c] = SkeletonTrack(t.times_us, np.concatenate([t.body_ids, t.body_ids + 1], axis=1),
+                                  np.concatenate([t.positions, shifted], axis=1), np.concatenate([t.states] * 2, axis=1), c)
+    poses = {c: mm.Transform() for c in (1, 2, 3)}  # every camera at the origin: the same views
+    result = batch.fuse_sample(tracks, poses, mm.kinect_v2(), ["state"])
+    assert result["measures"]["persons"] == 2 and result["arrays"]["person_sensors"].all()
+    p = result["arrays"]["positions_state"]
+    np.testing.assert_allclose(np.nanmean(p[:, 1] - p[:, 0], axis=(0, 1)), [1.0, 0.0, 0.0], atol=1e-3)
+
+
+def test_per_take_calibration_writes_a_rig_per_sample(dataset, tmp_path):
+    table = batch.run(dataset, tmp_path, methods=["state"], workers=0, calibrate_per="take", limit=2)
+    assert len(table) == 2 and (table["status"] == "ok").all()
+    assert sorted(p.name for p in (tmp_path / "rigs" / "S001").glob("*.json")) == [
+        "S001P001R001A001.calibration.json", "S001P001R001A001.json",
+        "S001P001R001A002.calibration.json", "S001P001R001A002.json"]
+
+
+def test_the_recordings_layout(tmp_path):
+    """Server recordings with their rig beside them; one without a rig is recorded as failed."""
+    from mvmocap import sim, synthetic
+
+    truth = synthetic.walking(40)
+    rig = sim.ring_of_sensors(2, seed=1)
+    for folder in ("lab/day1", "lab/day2"):
+        (tmp_path / folder).mkdir(parents=True)
+        with mm.RecordingWriter(str(tmp_path / folder / "take.rec")) as w:
+            for o in sim.simulate(truth, rig, seed=3):
+                for f in range(40):
+                    keep = o.states[f] > 0
+                    w.append(mm.encode_frame(o.sensor.sensor_id, f, int(o.timestamps_us[f]),
+                                             np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None]),
+                             int(o.timestamps_us[f] - o.sensor.clock_offset_us + 2000))
+    mm.Rig({s.sensor_id: s.pose for s in rig}).save(str(tmp_path / "lab/day1/rig.json"))
+    table = batch.run(tmp_path / "lab", tmp_path / "out", layout="recordings", methods=["state", "physical"],
+                      workers=0)
+    assert table["sample"].tolist() == ["day1-take", "day2-take"] and table["setup"].tolist() == ["day1", "day2"]
+    ok, failed = table.iloc[0], table.iloc[1]
+    assert ok["status"] == "ok" and ok["frames"] == 40 and ok["sensors"] == "0,1"
+    assert ok["view_disagreement_mm"] < 150  # the true rig: the views agree to the simulator's noise
+    assert failed["status"] == "failed" and "no rig beside it" in failed["reason"]
+
+
+def test_the_command_line(dataset, tmp_path, capsys):
+    assert cli.main(["batch", str(dataset), "--out", str(tmp_path), "--workers", "0", "--method", "state",
+                     "physical", "--limit", "3", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "3 samples: 3 fused, 0 failed" in out and re.search(r"physical\s+\d+\.\d+", out)
+    assert cli.main(["batch", str(tmp_path / "nowhere"), "--out", str(tmp_path)]) == 2
+    assert "input: not a folder" in capsys.readouterr().err
+    assert cli.main(["batch", str(dataset), "--out", str(tmp_path), "--method", "fastest"]) == 2
+    assert "unknown method 'fastest'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_local_cluster_of_two_workers_equals_the_batch_in_process(in_process, dataset, tmp_path):
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster, Client(cluster) as client:
+        table = mm.batch.run(dataset, tmp_path, methods=METHODS, client=client)
+    assert list(table["status"]) == list(in_process[1]["status"])
+    assert_same_outputs(in_process[0], tmp_path)
+
+
+@pytest.mark.skipif(not NTU_3VIEW.is_dir(), reason=f"needs the real NTU three-camera takes in {NTU_3VIEW}")
+def test_the_real_three_camera_takes(tmp_path):
+    folder = tmp_path / "ntu"
+    folder.mkdir()
+    for path in NTU_3VIEW.glob("*.skeleton"):
+        (folder / path.name).symlink_to(path)
+    table = batch.run(folder, tmp_path / "out", methods=METHODS, workers=0)
+    assert table["sample"].tolist() == ["S001P007R001A001", "S001P007R001A027"]
+    assert (table["status"] == "ok").all() and (table["sensors_used"] == 3).all() and (table["persons"] == 1).all()
+    assert table["frames"].tolist() == [90, 65]
+    # One rig for the setup, from both takes; its fits as the issue's measurements put them (3-4 cm).
+    fits = json.loads((tmp_path / "out" / "rigs" / "S001.calibration.json").read_text())
+    assert fits["samples"] == ["S001P007R001A001", "S001P007R001A027"]
+    assert all(10 < fits["cameras"][c]["rms_m"] * 1000 < 60 for c in ("2", "3"))
+    jump = table.iloc[1]
+    assert jump["robust_leg_spread_mm"] < jump["state_leg_spread_mm"] < jump["views_leg_spread_mm"] * 1.2
+
+
+def _dask(*args, **kwargs) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "dask", *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True, **kwargs)
+
+
+def _stop(process: subprocess.Popen) -> None:
+    if process.poll() is None:
+        os.killpg(process.pid, signal.SIGKILL)
+    process.wait(timeout=30)
+
+
+def _wait_for(condition, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+@pytest.mark.slow
+@pytest.mark.e2e
+def test_a_real_scheduler_and_two_workers_survive_a_lost_worker_and_a_killed_client(tmp_path):
+    """`dask scheduler` and two `dask worker`s on 127.0.0.1; `mvmocap batch --scheduler` runs through them.
+    One worker killed mid-batch: the batch still completes. The client killed mid-batch: the next
+    run fuses only what was left. Both equal the batch in process."""
+    data = tmp_path / "ntu"
+    ntu.write_synthetic(data, setups=2, performers=3, actions=4, frames=100, malformed=False)
+    reference = tmp_path / "reference"
+    batch.run(data, reference, methods=METHODS, workers=0)
+    total = len(batch.find_samples(data))
+    scheduler_file = tmp_path / "scheduler.json"
+    scheduler = _dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
+                      str(scheduler_file))
+    workers = []
+    try:
+        _wait_for(scheduler_file.exists, 60, "the scheduler")
+        address = json.loads(scheduler_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        workers = [_dask("worker", address, "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1",
+                         "--name", f"w{i}") for i in range(2)]
+        from distributed import Client
+
+        with Client(address) as client:
+            client.wait_for_workers(2, timeout=60)
+        command = [sys.executable, "-m", "mvmocap.cli", "batch", str(data), "--method", *METHODS, "--scheduler", address,
+                   "--quiet"]
+        lost = tmp_path / "lost-worker"
+
+        def done(out: Path) -> int:
+            return len(list((out / "samples").rglob("*.json"))) if (out / "samples").exists() else 0
+
+        run = subprocess.Popen(command + ["--out", str(lost)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _wait_for(lambda: done(lost) >= 4, 120, "the first samples")
+        _stop(workers[0])
+        out, err = run.communicate(timeout=300)
+        assert run.returncode == 0, err
+        assert f"{total} samples: {total} fused, 0 failed" in out
+        assert done(lost) == total
+        assert_same_outputs(reference, lost)
+
+        killed = tmp_path / "killed-client"
+        first = subprocess.Popen(command + ["--out", str(killed)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                 start_new_session=True)
+        _wait_for(lambda: done(killed) >= total // 3, 120, "a third of the samples")
+        _stop(first)
+        time.sleep(1.0)  # a task already running on the worker when its client died may still finish
+        finished = {p: p.stat().st_mtime_ns for p in (killed / "samples").rglob("*.json")}
+        assert 0 < len(finished) < total
+        again = subprocess.run(command + ["--out", str(killed)], capture_output=True, text=True, timeout=300)
+        assert again.returncode == 0, again.stderr
+        assert f"{total} samples in 2 setups: {len(finished)} done before, {total - len(finished)} to fuse" in again.stderr
+        assert all(p.stat().st_mtime_ns == t for p, t in finished.items())  # not fused again
+        assert_same_outputs(reference, killed)
+    finally:
+        for w in workers:
+            _stop(w)
+        _stop(scheduler)
