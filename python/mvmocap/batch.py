@@ -474,7 +474,7 @@ class _InProcess:
 
     workers = 1
 
-    def map_unordered(self, calls):
+    def map_unordered(self, calls, written=None):
         for fn, args in calls:
             try:
                 yield args, fn(*args), None
@@ -490,13 +490,14 @@ class _OnDask:
         self.client = client
         self.workers = max(1, len(client.scheduler_info().get("workers", {})))
 
-    def map_unordered(self, calls):
+    def map_unordered(self, calls, written=None):
+        """`written(args)`: the result as the task wrote it to disk, or None; read there rather than
+        fetched from the worker (a round trip a task less)."""
         from distributed import as_completed
 
         calls = iter(calls)
         args_of = {}
         done = as_completed()
-        window = 2 * self.workers + 2
 
         def submit():
             for fn, args in calls:
@@ -506,13 +507,14 @@ class _OnDask:
                 return True
             return False
 
-        for _ in range(window):
+        for _ in range(4 * self.workers + 4):
             if not submit():
                 break
         for fut in done:
             args = args_of.pop(fut.key)
             try:
-                yield args, fut.result(), None
+                result = written(args) if written and fut.status == "finished" else None
+                yield args, fut.result() if result is None else result, None
             except Exception as exc:  # noqa: BLE001 - a worker lost too often, or the task itself
                 yield args, None, exc
             fut.release()
@@ -528,9 +530,9 @@ def _executor(client=None, workers: int | None = None, scheduler: str | None = N
     distributed = require("distributed", "mvmocap batch on Dask")
     if scheduler is not None:
         try:
-            c = distributed.Client(scheduler, timeout="20s")
-        except OSError as exc:
-            raise ValueError(f"--scheduler: cannot reach {scheduler} ({exc})") from exc
+            c = distributed.Client(scheduler, timeout="10s")
+        except (OSError, ValueError, TypeError) as exc:
+            raise ValueError(f"scheduler: cannot use {scheduler!r} ({exc})") from exc
         return _OnDask(c), c.close
     cluster = distributed.LocalCluster(n_workers=workers or _cores(), threads_per_worker=1, processes=True,
                                        dashboard_address=None)
@@ -553,7 +555,9 @@ def run(input, out, layout: str = "ntu", methods=None, client=None, workers: int
     Where: `client` (a ``distributed.Client`` of your own), else `scheduler` (an address such as
     ``tcp://host:8786``), else a LocalCluster of `workers` processes (default: the cores);
     ``workers=0``: in this process, without Dask. Workers must see `input` and `out` at the same
-    paths and have this mvmocap installed. `limit`: the first N samples only."""
+    paths and have this mvmocap installed. `limit`: the first N samples only. The table's
+    ``attrs`` say how many samples were fused now and how long each phase took (``seconds``:
+    calibration, samples, summary)."""
     methods = list(_core.methods()) if methods is None else list(methods)
     for m in methods:
         if m not in _core.methods():
@@ -588,7 +592,9 @@ def run(input, out, layout: str = "ntu", methods=None, client=None, workers: int
     log(f"{len(samples)} samples in {len(by_setup)} setups: {before} done before, {len(todo)} to fuse")
     executor, close = _executor(client, workers, scheduler)
     lost: dict[str, str] = {}
+    seconds = {}
     try:
+        t0 = time.perf_counter()
         setups_failed: dict[str, str] = {}
         if layout == "ntu" and calibrate_per == "setup":
             setups = sorted({s.setup for s in todo if not s.problem and not _rig_is_whole(rig_path(out, s.setup))})
@@ -600,15 +606,23 @@ def run(input, out, layout: str = "ntu", methods=None, client=None, workers: int
                     fitted = [c for c, v in report["cameras"].items() if "rms_m" in v]
                     log(f"{args[0]}: rig from {len(report['samples'])} samples, cameras {', '.join(fitted) or 'none'} "
                         f"into {report['reference']}'s frame")
+        seconds["calibration"] = time.perf_counter() - t0
         calls = []
         for s in todo:
             rig = s.rig or (str(rig_path(out, s.setup)) if layout == "ntu" and calibrate_per == "setup" else None)
             if s.setup in setups_failed:
                 s.problem = setups_failed[s.setup]
             calls.append((process_sample, (s, str(out), methods, rig, calibrate_per)))
+
+        def written(args):
+            try:
+                return json.loads(args[0].output(out).with_suffix(".json").read_text())
+            except (OSError, ValueError):
+                return None
+
         done_now = failed = 0
         t0 = time.perf_counter()
-        for args, row, exc in executor.map_unordered(calls):
+        for args, row, exc in executor.map_unordered(calls, written):
             sample = args[0]
             if exc is not None:  # not the sample's fault (a worker lost too often): tried again next time
                 row = _row_base(sample) | {"status": "failed", "reason": f"{type(exc).__name__}: {exc}"}
@@ -619,12 +633,16 @@ def run(input, out, layout: str = "ntu", methods=None, client=None, workers: int
             if progress:
                 rate = done_now / max(time.perf_counter() - t0, 1e-9)
                 progress(done_now, len(calls), f"{failed} failed, {rate:.1f} samples/s")
+        seconds["samples"] = time.perf_counter() - t0
     finally:
         close()
+    t0 = time.perf_counter()
     table = _table([rows[s.name] for s in samples if s.name in rows], methods)
     _write_summary(table, out / "summary")
     _write_report(table, out, methods, {"samples": len(samples), "done_before": before, "fused_now": len(todo),
                                         "seconds": time.perf_counter() - started, "lost": lost})
+    seconds["summary"] = time.perf_counter() - t0
+    table.attrs.update(seconds=seconds, fused_now=len(todo), done_before=before)
     return table
 
 

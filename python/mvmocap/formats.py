@@ -44,6 +44,56 @@ def read_ntu_skeleton(path, fps: float = 30.0, sensor_id: int = 0) -> SkeletonTr
     ValueError naming the line where the file is not in that format."""
     path = Path(path)
     lines = path.read_text().split("\n")
+    frames = _ntu_frames_fast(lines)
+    if frames is None:  # not in the exact layout the fast reader expects: read it line by line
+        frames = _ntu_frames_checked(path, lines)
+    ids, pos, st = _pad(frames, 25)
+    times = np.round(np.arange(len(frames)) * 1e6 / fps).astype(np.int64)
+    return SkeletonTrack(times, ids, pos, st, sensor_id)
+
+
+def _ntu_body(p: np.ndarray, s: np.ndarray) -> str | None:
+    """What is wrong with bodies' joints (positions (..., 25, 3), states (..., 25)), or None."""
+    if np.any((s < 0) | (s > 2)):
+        return "tracking state outside 0..2"
+    if not np.all(np.isfinite(p[s > 0])):
+        return "NaN or inf coordinates for tracked joints"
+    return None
+
+
+def _ntu_frames_fast(lines: list[str]):
+    """The frames of a file written as NTU writes them (no blank lines but at the end, 12 fields to a
+    joint line), every joint line parsed at once; None for anything else, to be read (and its fault
+    named) line by line."""
+    while lines and not lines[-1].strip():
+        lines = lines[:-1]
+    try:
+        count, at, bodies, joint_lines = int(lines[0]), 1, [], []
+        for f in range(count):
+            at += 1
+            for _ in range(int(lines[at - 1])):
+                head, block = lines[at].split(), lines[at + 2:at + 27]
+                if len(head) < 10 or int(lines[at + 1]) != 25 or len(block) != 25:
+                    return None
+                bodies.append((f, int(head[0])))
+                joint_lines += block
+                at += 27
+        if at != len(lines) or any(line.count(" ") != 11 for line in joint_lines):
+            return None
+        tokens = " ".join(joint_lines).split()
+        p = np.array([tokens[0::12], tokens[1::12], tokens[2::12]], dtype=np.float64).T.reshape(-1, 25, 3)
+        s = np.array(tokens[11::12], dtype=np.int64).reshape(-1, 25)
+    except (ValueError, IndexError):
+        return None
+    if len(p) != len(bodies) or _ntu_body(p, s) is not None:
+        return None
+    frames: list[list] = [[] for _ in range(count)]
+    for (f, body_id), pb, sb in zip(bodies, p, s.astype(np.uint8)):
+        frames[f].append((body_id, pb, sb))
+    return frames
+
+
+def _ntu_frames_checked(path: Path, lines: list[str]):
     at = 0
 
     def take(count: int | None = None, what: str = "a value") -> list[str]:
@@ -59,9 +109,8 @@ def read_ntu_skeleton(path, fps: float = 30.0, sensor_id: int = 0) -> SkeletonTr
         return fields
 
     try:
-        frame_count = int(take(1, "the frame count")[0])
         frames = []
-        for _ in range(frame_count):
+        for _ in range(int(take(1, "the frame count")[0])):
             bodies = []
             for _ in range(int(take(1, "a body count")[0])):
                 body_id = int(take(10, "a body line")[0])
@@ -71,19 +120,16 @@ def read_ntu_skeleton(path, fps: float = 30.0, sensor_id: int = 0) -> SkeletonTr
                 rows = [take(12, "a joint line") for _ in range(joints)]
                 p = np.array([[float(r[0]), float(r[1]), float(r[2])] for r in rows])
                 s = np.array([int(r[11]) for r in rows])
-                if np.any((s < 0) | (s > 2)):
-                    raise ValueError(f"{path}:{at}: tracking state outside 0..2")
-                if not np.all(np.isfinite(p[s > 0])):
-                    raise ValueError(f"{path}:{at}: NaN or inf coordinates for tracked joints")
+                wrong = _ntu_body(p, s)
+                if wrong:
+                    raise ValueError(f"{path}:{at}: {wrong}")
                 bodies.append((body_id, p, s.astype(np.uint8)))
             frames.append(bodies)
     except ValueError as exc:
         if str(exc).startswith(str(path)):
             raise
         raise ValueError(f"{path}:{at}: not an NTU .skeleton file ({exc})") from exc
-    ids, pos, st = _pad(frames, 25)
-    times = np.round(np.arange(frame_count) * 1e6 / fps).astype(np.int64)
-    return SkeletonTrack(times, ids, pos, st, sensor_id)
+    return frames
 
 
 # Kinect v2's depth (512 x 424) and colour (1920 x 1080) projections of camera space, as NTU's

@@ -12,7 +12,7 @@ def bar(label: str, quiet: bool = False, unit: str = "") -> Callable[..., None]:
     when the bar grows or, for a changing note, at most 4 times a second; ended with a newline when
     done reaches total."""
     width = 30
-    last = [0.0]
+    last = [0.0, 0]  # when, and how long the line was
 
     def draw(done: int, total: int, note: str = "") -> None:
         filled = width * done // max(total, 1)
@@ -20,9 +20,10 @@ def bar(label: str, quiet: bool = False, unit: str = "") -> Callable[..., None]:
         due = bool(note) and time.monotonic() - last[0] >= 0.25
         if quiet or not (grew or due or done >= total):
             return
-        last[0] = time.monotonic()
-        print(f"\r{label:<28}[{'#' * filled}{'.' * (width - filled)}] {done}/{total}{' ' + unit if unit else ''}"
-              f"{'  ' + note if note else ''}\033[K", end="", file=sys.stderr, flush=True)
+        line = (f"{label:<28}[{'#' * filled}{'.' * (width - filled)}] {done}/{total}{' ' + unit if unit else ''}"
+                f"{'  ' + note if note else ''}")
+        print(f"\r{line:<{last[1]}}", end="", file=sys.stderr, flush=True)  # padded over a longer last line
+        last[:] = time.monotonic(), len(line)
         if done >= total:
             print(file=sys.stderr)
 

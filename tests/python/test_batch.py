@@ -234,20 +234,26 @@ def test_a_local_cluster_of_two_workers_equals_the_batch_in_process(in_process, 
 
 @pytest.mark.skipif(not NTU_3VIEW.is_dir(), reason=f"needs the real NTU three-camera takes in {NTU_3VIEW}")
 def test_the_real_three_camera_takes(tmp_path):
-    folder = tmp_path / "ntu"
-    folder.mkdir()
-    for path in NTU_3VIEW.glob("*.skeleton"):
-        (folder / path.name).symlink_to(path)
-    table = batch.run(folder, tmp_path / "out", methods=METHODS, workers=0)
-    assert table["sample"].tolist() == ["S001P007R001A001", "S001P007R001A027"]
-    assert (table["status"] == "ok").all() and (table["sensors_used"] == 3).all() and (table["persons"] == 1).all()
-    assert table["frames"].tolist() == [90, 65]
-    # One rig for the setup, from both takes; its fits as the issue's measurements put them (3-4 cm).
-    fits = json.loads((tmp_path / "out" / "rigs" / "S001.calibration.json").read_text())
-    assert fits["samples"] == ["S001P007R001A001", "S001P007R001A027"]
+    """The jump-up triple as a one-sample data set, then both takes of the setup (one rig from both)."""
+    one, both = tmp_path / "one", tmp_path / "both"
+    for folder, pattern in ((one, "*A027.skeleton"), (both, "*.skeleton")):
+        folder.mkdir()
+        for path in NTU_3VIEW.glob(pattern):
+            (folder / path.name).symlink_to(path)
+    jump = batch.run(one, tmp_path / "out-one", methods=METHODS, workers=0).iloc[0]
+    assert jump["sample"] == "S001P007R001A027" and jump["status"] == "ok" and jump["frames"] == 65
+    assert jump["sensors"] == "1,2,3" and jump["persons"] == 1
+    # Calibrated on its own frames, each camera's fit within Kinect noise (the cameras are 3-4 cm apart).
+    fits = json.loads((tmp_path / "out-one" / "rigs" / "S001.calibration.json").read_text())
+    assert fits["samples"] == ["S001P007R001A027"]
     assert all(10 < fits["cameras"][c]["rms_m"] * 1000 < 60 for c in ("2", "3"))
-    jump = table.iloc[1]
-    assert jump["robust_leg_spread_mm"] < jump["state_leg_spread_mm"] < jump["views_leg_spread_mm"] * 1.2
+    # What the fusion does on real Kinect data: robust steadies the legs, state less so.
+    assert jump["robust_leg_spread_mm"] < jump["state_leg_spread_mm"] < jump["views_leg_spread_mm"]
+    table = batch.run(both, tmp_path / "out-both", methods=METHODS, workers=0)
+    assert table["sample"].tolist() == ["S001P007R001A001", "S001P007R001A027"]
+    assert (table["status"] == "ok").all() and table["frames"].tolist() == [90, 65]
+    fits = json.loads((tmp_path / "out-both" / "rigs" / "S001.calibration.json").read_text())
+    assert fits["samples"] == ["S001P007R001A001", "S001P007R001A027"] and fits["cameras"]["2"]["takes"] == 2
 
 
 def _dask(*args, **kwargs) -> subprocess.Popen:

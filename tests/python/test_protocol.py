@@ -155,6 +155,23 @@ def test_ntu_reader_names_the_bad_line(tmp_path):
         formats.read_ntu_skeleton(tmp_path / "x.skeleton")
 
 
+def test_the_fast_ntu_reader_reads_what_the_line_by_line_one_does(tmp_path):
+    """A file as NTU writes it is parsed all at once; with blank lines it is read line by line. Both
+    give the same frames."""
+    rng = np.random.default_rng(1)
+    track = formats.SkeletonTrack(np.arange(6) * 33333, np.array([[5, 6]] * 3 + [[5, -1]] * 3),
+                                  rng.uniform(-1, 1, (6, 2, 25, 3)) + [0, 0, 3], rng.integers(0, 3, (6, 2, 25)).astype(np.uint8))
+    formats.write_ntu_skeleton(tmp_path / "a.skeleton", track)
+    lines = (tmp_path / "a.skeleton").read_text().split("\n")
+    assert formats._ntu_frames_fast(lines) is not None
+    (tmp_path / "b.skeleton").write_text("\n\n".join(lines))
+    assert formats._ntu_frames_fast((tmp_path / "b.skeleton").read_text().split("\n")) is None
+    a, b = (formats.read_ntu_skeleton(tmp_path / f"{n}.skeleton") for n in "ab")
+    np.testing.assert_array_equal(a.body_ids, b.body_ids)
+    np.testing.assert_array_equal(a.states, b.states)
+    np.testing.assert_array_equal(a.positions, b.positions)
+
+
 def test_replay_reads_the_sensor_frames_of_a_recording(tmp_path, standing):
     from mvmocap.replay import load_tracks
 
