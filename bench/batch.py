@@ -31,6 +31,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--frames", type=int, default=100, help="frames per sample")
     args = parser.parse_args()
+    import dask
     from distributed import Client, LocalCluster
 
     work = Path(tempfile.mkdtemp(prefix="mvmocap-bench-batch-"))
@@ -55,8 +56,9 @@ def main() -> None:
             shutil.copytree(work / "rigs-from" / "rigs", out / "rigs")
             warm = (found[0], str(work / "warm-up"), list(mm.methods()), str(rig_of(found[0])))
             if workers:  # one cluster at a time, started and warmed up (a sample fused in each worker) off the clock
-                with LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None) as cluster, \
-                        Client(cluster) as client:
+                with dask.config.set(batch.QUIET_WORKERS), \
+                        LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None) as cluster, \
+                        Client(cluster) as client:  # as mvmocap batch starts its cluster
                     client.run(batch.process_sample, *warm)
                     table = batch.run(work / "ntu", out, client=client)
             else:

@@ -54,6 +54,9 @@ CALIBRATE_PER = ("setup", "take")
 #: MIN_COMMON_FRAMES frames.
 ASSOCIATION_GATE_M = 0.35
 MIN_COMMON_FRAMES = 5
+#: The Dask settings of the local cluster the batch starts (see docs/batch.md for a cluster of your own).
+QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.interval": "5s",
+                 "distributed.admin.tick.interval": "1s"}
 
 
 @dataclass
@@ -534,8 +537,13 @@ def _executor(client=None, workers: int | None = None, scheduler: str | None = N
         except (OSError, ValueError, TypeError) as exc:
             raise ValueError(f"scheduler: cannot use {scheduler!r} ({exc})") from exc
         return _OnDask(c), c.close
-    cluster = distributed.LocalCluster(n_workers=workers or _cores(), threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
+    import dask
+
+    # No dashboard, so no use for the workers' statistical profiler, which samples the running task
+    # every 10 ms; coarser system monitoring. Together about 5 % more samples per second here.
+    with dask.config.set(QUIET_WORKERS):
+        cluster = distributed.LocalCluster(n_workers=workers or _cores(), threads_per_worker=1, processes=True,
+                                           dashboard_address=None)
     c = distributed.Client(cluster)
 
     def close():
