@@ -73,6 +73,10 @@ class Sample:
     profile: str | None = None   # recordings: the profile beside it, if any
     problem: str | None = None   # why it cannot be fused, found while listing
 
+    @property
+    def is_recording(self) -> bool:
+        return Path(self.files.get(0, "")).suffix == ".rec"
+
     def output(self, out) -> Path:
         """Its outputs without the suffix: ``out/samples/<setup>/<name>``."""
         return Path(out) / "samples" / self.setup / self.name
@@ -122,7 +126,7 @@ def _read_tracks(sample: Sample) -> tuple[dict[int, SkeletonTrack], "_core.Skele
     """The sample's sensors' tracks in their camera spaces, timestamps on one clock."""
     if sample.problem:
         raise ValueError(sample.problem)
-    if "rec" not in Path(sample.files.get(0, "")).suffix:
+    if not sample.is_recording:
         return {c: read_ntu_skeleton(p, sensor_id=c) for c, p in sorted(sample.files.items())}, _core.kinect_v2()
     from .net import FUSED_SENSOR_ID, read_recording
 
@@ -203,7 +207,8 @@ def _calibrate(pairs: dict[int, list], reference: int) -> tuple[dict, dict]:
 
 
 def _pairs_of(tracks: dict[int, SkeletonTrack], reference: int, into: dict[int, list]) -> None:
-    times, index = _timeline(tracks)
+    """Appends, for every other camera, the frames in which it and the reference each saw one body."""
+    _, index = _timeline(tracks)
     a, sa = _single_body(tracks[reference], index[reference])
     for camera, t in tracks.items():
         if camera != reference:
@@ -228,7 +233,6 @@ def calibrate_setup(setup: str, samples: list[Sample], out, max_samples: int = 2
     those with two cameras or more), into the frame of the camera most of them have; writes
     ``rigs/<setup>.json`` and its report ``rigs/<setup>.calibration.json``. Returns the report."""
     started = time.perf_counter()
-    usable = [s for s in samples if not s.problem and len(s.files) >= 2]
     counts: dict[int, int] = {}
     for s in samples:
         for c in s.files:
@@ -236,21 +240,20 @@ def calibrate_setup(setup: str, samples: list[Sample], out, max_samples: int = 2
     if not counts:
         raise ValueError(f"setup {setup}: no samples")
     reference = min(counts, key=lambda c: (-counts[c], c))
-    chosen = [usable[i] for i in np.unique(np.linspace(0, len(usable) - 1, min(max_samples, len(usable))).astype(int))] \
-        if usable else []
+    usable = [s for s in samples if not s.problem and len(s.files) >= 2 and reference in s.files]
+    spread = np.unique(np.linspace(0, len(usable) - 1, min(max_samples, len(usable))).astype(int)) if usable else []
     pairs: dict[int, list] = {c: [] for c in counts if c != reference}
-    skipped = {}
-    for s in chosen:
-        if reference not in s.files:
-            continue
+    used, skipped = [], {}
+    for s in (usable[i] for i in spread):
         try:
             tracks, _ = _read_tracks(s)
         except (ValueError, OSError) as exc:
             skipped[s.name] = str(exc)
             continue
         _pairs_of(tracks, reference, pairs)
+        used.append(s.name)
     poses, report = _calibrate(pairs, reference)
-    report.update(setup=setup, samples=[s.name for s in chosen], unreadable=skipped,
+    report.update(setup=setup, samples=used, unreadable=skipped,
                   seconds=round(time.perf_counter() - started, 3))
     _save_rig(rig_path(out, setup), poses, report)
     return report
@@ -396,8 +399,7 @@ def fuse_sample(tracks: dict[int, SkeletonTrack], poses: dict, model, methods, p
 def _row_base(sample: Sample) -> dict:
     return {"sample": sample.name, "setup": sample.setup, "performer": sample.performer,
             "replication": sample.replication, "action": sample.action,
-            "cameras": ",".join(str(c) for c in sorted(sample.files)) if "rec" not in
-            Path(sample.files.get(0, "")).suffix else None}
+            "cameras": None if sample.is_recording else ",".join(str(c) for c in sorted(sample.files))}
 
 
 def process_sample(sample: Sample, out, methods, rig: str | None = None, calibrate_per: str = "setup") -> dict:
