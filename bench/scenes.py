@@ -13,15 +13,20 @@ sensor, so no fusion that comes close to the truth can be expected to come close
 With --profile all, the profile is measured from every sensor's standing start, pooled (mvmocap demo
 --profile-from all), instead of from sensor 0's as the paper does.
 
+A second table sets each method's MPJPE with rigid=True (bone-consistent output) beside its MPJPE
+without.
+
 Run: .venv/bin/python bench/scenes.py [--seeds 10] [--profile one|all]
 Targets: physical MPJPE <= 0.75 x state; robust <= 0.5 x state; physical leg bone error <= 10 mm;
-bone_length and physical never worse than state by more than 2 %.
+bone_length and physical never worse than state by more than 2 %; rigid=True at most 5 mm MPJPE
+over the same method without it.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 import numpy as np
 
@@ -42,9 +47,10 @@ def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "on
     world, states, _ = demo.calibrated_inputs(outputs, poses)
     fused: dict = {}
     rows = evaluate.compare_methods(world, states, model, profile, truth_world, methods=METHODS,
-                                    single_sensors=False, fused=fused)
+                                    single_sensors=False, fused=fused, rigid=True)
     unmirrored = ~np.any([o.mirrored & o.sent for o in outputs], axis=0)
     return {"mpjpe": {m: rows[m]["mpjpe_mm"] for m in METHODS},
+            "rigid_mpjpe": {m: rows[f"{m} rigid"]["mpjpe_mm"] for m in METHODS},
             "leg": rows["physical"]["leg_bone_error_mm"],
             "leg_unmirrored": evaluate.bone_error_mm(fused["physical"][unmirrored], model, profile, evaluate.LEG_BONES),
             "truth_leg": evaluate.bone_error_mm(truth_world, model, profile, evaluate.LEG_BONES)}
@@ -63,15 +69,43 @@ def main() -> int:
           f" leg bone error against the profile (from {'sensor 0' if args.profile == 'one' else 'every sensor'}) in mm")
     print(f"{'scene':<17}" + "".join(f"{m:>12}" for m in METHODS) + f"{'bone/state':>15}{'phys/state':>15}"
           f"{'robust/state':>15}{'phys leg':>10}{'unmirrored':>12}{'truth leg':>11}")
+    rigid = {}
     for name, clip, k in SCENES:
         runs = [run_scene(clip, k, seed, model, args.profile) for seed in range(args.seeds)]
+        rigid[name] = {m: (np.mean([r["mpjpe"][m] for r in runs]), np.mean([r["rigid_mpjpe"][m] for r in runs]),
+                           np.max([r["rigid_mpjpe"][m] - r["mpjpe"][m] for r in runs])) for m in METHODS}
         mpjpe = {m: np.array([r["mpjpe"][m] for r in runs]) for m in METHODS}
         ratios = "".join(f"{mpjpe[m].mean() / mpjpe['state'].mean():>8.2f} ({np.max(mpjpe[m] / mpjpe['state']):.2f})"
                          for m in ("bone_length", "physical", "robust"))
         legs = [np.mean([r[key] for r in runs]) for key in ("leg", "leg_unmirrored", "truth_leg")]
         print(f"{name:<17}" + "".join(f"{mpjpe[m].mean():>12.1f}" for m in METHODS) + ratios +
               f"{legs[0]:>10.1f}{legs[1]:>12.1f}{legs[2]:>11.1f}")
+    print("\nrigid=True (the profile's bone lengths kept): MPJPE in mm without -> with, mean over the seeds "
+          "(the worst seed's change); target: at most +5 mm")
+    print(f"{'scene':<17}" + "".join(f"{m:>24}" for m in METHODS))
+    for name, row in rigid.items():
+        print(f"{name:<17}" + "".join(f"{a:>9.1f} -> {b:5.1f} ({w:+5.1f})" for a, b, w in row.values()))
+    print(f"rigid's own cost: {rigid_cost_us(model):.1f} us a frame (median of 7 interleaved runs of 'physical' with "
+          "and without it over the first scene's inputs, 20x repeated)")
     return 0
+
+
+def rigid_cost_us(model) -> float:
+    _, clip, k = SCENES[0]
+    truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), k, 0)
+    profile, poses, _, _ = demo.profile_and_calibration(truth, outputs, model)
+    world, states, _ = demo.calibrated_inputs(outputs, poses)
+    world, states = np.concatenate([world] * 20), np.concatenate([states] * 20)
+    costs = []
+    for _ in range(7):
+        times = []
+        for rigid in (False, True):
+            fuser = mm.Fuser(model, profile, "physical", rigid=rigid)
+            t = time.perf_counter()
+            fuser.fuse_batch(world, states)
+            times.append(time.perf_counter() - t)
+        costs.append((times[1] - times[0]) / len(world) * 1e6)
+    return float(np.median(costs))
 
 
 if __name__ == "__main__":

@@ -125,6 +125,9 @@ motion_scale : 'motion' only: metres per frame of the displacement kernel.
 sensor_positions : (K, 3) world-frame sensor positions; required by 'best_view'.
 outlier_distance : 'robust': with 3+ estimates of a joint, one that no other comes within this (m) of is rejected.
 filter_min_cutoff_hz, filter_beta, frame_rate_hz : 'robust': its causal One Euro filter.
+rigid : any method: every fused frame given the profile's bone lengths, the less confident joint of
+    a bone moved the more (needs a profile).
+rigid_iterations : 'rigid': passes of the weighted projection before the exact one.
 )doc")
       .def(py::init<>())
       .def_readwrite("confidence", &FuserOptions::confidence)
@@ -148,9 +151,11 @@ filter_min_cutoff_hz, filter_beta, frame_rate_hz : 'robust': its causal One Euro
       .def_readwrite("filter_min_cutoff_hz", &FuserOptions::filter_min_cutoff_hz)
       .def_readwrite("filter_beta", &FuserOptions::filter_beta)
       .def_readwrite("frame_rate_hz", &FuserOptions::frame_rate_hz)
+      .def_readwrite("rigid", &FuserOptions::rigid)
+      .def_readwrite("rigid_iterations", &FuserOptions::rigid_iterations)
       .def("__repr__", [](const py::object& o) {
         return repr_of(o, {"confidence", "motion_scale", "sensor_positions", "outlier_distance",
-                           "filter_min_cutoff_hz", "filter_beta", "frame_rate_hz"});
+                           "filter_min_cutoff_hz", "filter_beta", "frame_rate_hz", "rigid", "rigid_iterations"});
       });
 
   py::class_<FusionResult>(m, "FusionResult", "Fused skeleton(s): positions, states and the weights used.")

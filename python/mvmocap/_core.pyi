@@ -274,8 +274,12 @@ class FuserOptions:
     sensor_positions : (K, 3) world-frame sensor positions; required by 'best_view'.
     outlier_distance : 'robust': with 3+ estimates of a joint, one that no other comes within this (m) of is rejected.
     filter_min_cutoff_hz, filter_beta, frame_rate_hz : 'robust': its causal One Euro filter.
+    rigid : any method: every fused frame given the profile's bone lengths, the less confident joint of
+        a bone moved the more (needs a profile).
+    rigid_iterations : 'rigid': passes of the weighted projection before the exact one.
     """
     confidence: ConfidenceOptions
+    rigid: bool
     sensor_positions: typing.Any
     def __init__(self) -> None:
         ...
@@ -310,6 +314,12 @@ class FuserOptions:
         ...
     @outlier_distance.setter
     def outlier_distance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def rigid_iterations(self) -> int:
+        ...
+    @rigid_iterations.setter
+    def rigid_iterations(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
         ...
 class FusionResult:
     """

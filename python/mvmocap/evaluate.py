@@ -145,12 +145,13 @@ def recording_views(rec, rig, tolerance_ms: float | None = None):
 
 def compare_methods(positions, states, model, profile=None, truth=None, methods=None, fps: float = 30.0,
                     sensor_positions=None, single_sensors: bool = True, fused: dict | None = None,
-                    skipped: dict | None = None) -> dict:
+                    skipped: dict | None = None, rigid: bool = False) -> dict:
     """Fuses (F, K, N, 3) / (F, K, N) with each method and measures the result: a dict
     name -> {"mpjpe_mm", "leg_bone_error_mm", "bone_error_mm", "jitter_mm_s2", "tracked_fraction"}
     (the ones the inputs allow), plus "sensor k" rows for each sensor alone. Methods that need
     what is not given (a profile, sensor positions) are left out; `skipped`, if given, receives
-    why (method -> reason). `fused`, if given, receives each row's (F, N, 3) positions."""
+    why (method -> reason). `fused`, if given, receives each row's (F, N, 3) positions. With
+    `rigid` (and a profile), each method also fused with rigid=True, as "<method> rigid" rows."""
     methods = list(_core.methods()) if methods is None else list(methods)
     leg = LEG_BONES if model.name == "kinect_v2" else None
     rows = {}
@@ -183,6 +184,9 @@ def compare_methods(positions, states, model, profile=None, truth=None, methods=
         fuser = _core.Fuser(model, profile if _core.method_needs_profile(method) else None, method, **kwargs)
         out = fuser.fuse_batch(positions, states)
         rows[method] = measure(method, out.positions, out.states)
+        if rigid and profile is not None:
+            out = _core.Fuser(model, profile, method, rigid=True, **kwargs).fuse_batch(positions, states)
+            rows[f"{method} rigid"] = measure(f"{method} rigid", out.positions, out.states)
     if single_sensors:
         for k in range(positions.shape[1]):
             p = np.where(states[:, k, :, None] > 0, positions[:, k], np.nan)

@@ -326,3 +326,54 @@ TEST(Fusion, RobustTellsWhichOfTwoSensorsSeesTheBackByTheRangeOfMotion) {
           << m.joint_names()[j] << " in frame " << frame;
   }
 }
+
+namespace {
+double bone_length(const std::vector<double>& p, int a, int b) {
+  return std::sqrt(std::pow(p[3 * b] - p[3 * a], 2) + std::pow(p[3 * b + 1] - p[3 * a + 1], 2) +
+                   std::pow(p[3 * b + 2] - p[3 * a + 2], 2));
+}
+}  // namespace
+
+TEST(Fusion, RigidGivesEveryBoneTheProfilesLengthAndMovesTheLessConfidentJointMore) {
+  const SkeletonModel m = kinect_v2();
+  const BodyProfile profile = test::exact_profile(m);
+  FuserOptions o;
+  o.rigid = true;
+  // Consistent views: rigid changes nothing.
+  Views same;
+  same.add(test::standing(m));
+  same.add(test::standing(m));
+  const FusedSkeleton plain = Fuser(m, profile, FusionMethod::State).fuse(same.input());
+  const FusedSkeleton kept = Fuser(m, profile, FusionMethod::State, o).fuse(same.input());
+  for (int i = 0; i < 75; ++i) EXPECT_NEAR(kept.positions[i], plain.positions[i], 1e-12);
+  // Both sensors see the right shin 8 cm too long, one of them only Inferred at the ankle: every
+  // bone comes out at the profile's length, and the knee (Tracked) moves less than the ankle.
+  Views v;
+  for (int k = 0; k < 2; ++k) {
+    std::vector<double> p = test::standing(m);
+    for (const char* name : {"AnkleRight", "FootRight"}) p[3 * m.index(name) + 1] -= 0.08;
+    v.add(p);
+  }
+  const int knee = m.index("KneeRight"), ankle = m.index("AnkleRight");
+  v.states[ankle] = 1;
+  v.states[25 + ankle] = 1;
+  const FusedSkeleton loose = Fuser(m, profile, FusionMethod::State).fuse(v.input());
+  const FusedSkeleton fitted = Fuser(m, profile, FusionMethod::State, o).fuse(v.input());
+  for (int j = 0; j < m.num_joints(); ++j)
+    if (m.parents()[j] >= 0)
+      EXPECT_NEAR(bone_length(fitted.positions, m.parents()[j], j), profile.bone_lengths()[j], 1e-9) << m.joint_names()[j];
+  auto moved = [&](int j) { return std::sqrt(std::pow(fitted.positions[3 * j] - loose.positions[3 * j], 2) +
+                                             std::pow(fitted.positions[3 * j + 1] - loose.positions[3 * j + 1], 2) +
+                                             std::pow(fitted.positions[3 * j + 2] - loose.positions[3 * j + 2], 2)); };
+  EXPECT_GT(moved(ankle), 0.05);
+  EXPECT_LT(moved(knee), 0.5 * moved(ankle));
+  EXPECT_EQ(fitted.states, loose.states);
+  // A joint nobody sees stays NotTracked and unplaced; its bones are left free.
+  v.states[ankle] = 0;
+  v.states[25 + ankle] = 0;
+  const FusedSkeleton gap = Fuser(m, profile, FusionMethod::State, o).fuse(v.input());
+  EXPECT_TRUE(std::isnan(gap.positions[3 * ankle]));
+  EXPECT_EQ(gap.states[ankle], 0);
+  // Without a profile there are no lengths to keep.
+  EXPECT_THROW(Fuser(m, std::nullopt, FusionMethod::State, o), std::invalid_argument);
+}

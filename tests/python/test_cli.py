@@ -66,6 +66,17 @@ def test_fuse_table_and_save(tmp_path):
         assert data["fused_physical"].shape == (150, 25, 3)
 
 
+def test_fuse_with_rigid_output(tmp_path):
+    out = tmp_path / "fused.npz"
+    r = run("fuse", "--methods", "state,robust", "--rigid", "--json", "--save", str(out))
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)["methods"]
+    assert list(rows) == ["state", "state rigid", "robust", "robust rigid"]
+    assert rows["robust rigid"]["bone_error_mm"] < 1e-6 < rows["robust"]["bone_error_mm"]
+    with np.load(out) as data:
+        assert data["fused_state_rigid"].shape == (150, 25, 3)
+
+
 def test_profile_command(tmp_path):
     from mvmocap.cli.common import bundled_scene
     out = tmp_path / "me.json"

@@ -17,7 +17,7 @@ ALL_OUTPUTS = ["positions", "states", "weights", "confidence"]
 def fuser(model, profile, method, sensors=3, **kw):
     if method in ("best_view", "robust") and "sensor_positions" not in kw:
         kw["sensor_positions"] = sensor_ring(sensors)
-    return mm.Fuser(model, profile if mm.method_needs_profile(method) else None, method, **kw)
+    return mm.Fuser(model, profile if mm.method_needs_profile(method) or kw.get("rigid") else None, method, **kw)
 
 
 def sensor_ring(k, radius=2.5):
@@ -182,6 +182,8 @@ def test_fuse_batch_releases_the_gil(model, profile):
     (dict(method="state", bone_kernel="linear"), "unknown kernel"),
     (dict(method="state", state_weights=[0, 1]), "state_weights"),
     (dict(method="physical", profile="me.json"), "profile: expected a BodyProfile"),
+    (dict(method="state", profile=None, rigid=True), "rigid: needs a body profile"),
+    (dict(method="state", rigid_iterations=-1), "rigid_iterations"),
 ])
 def test_bad_fuser_arguments(model, kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -282,3 +284,23 @@ def test_options_are_the_cores_and_settings_override_them(model, profile):
     np.testing.assert_array_equal(terms["bone_length"], same["bone_length"])
     with pytest.raises(TypeError, match="confidence_terms: unknown option 'motion_scale'"):
         mm.confidence_terms(pos[0], states[0], model, profile, motion_scale=1.0)
+
+
+@pytest.mark.parametrize("method", ALL)
+def test_rigid_output_has_the_profile_s_bones_for_every_method(model, profile, method):
+    """rigid=True, any method: every bone of every fused frame at the profile's length, frame by frame
+    as in a batch, and near the unconstrained fusion (the views here are noisy copies of the body)."""
+    pos, states = scene(3, frames=8)
+    rigid = fuser(model, profile, method, rigid=True).fuse_batch(pos, states, outputs=ALL_OUTPUTS)
+    loose = fuser(model, profile, method).fuse_batch(pos, states, outputs=ALL_OUTPUTS)
+    for parent, child in model.bones:
+        both = (rigid.states[:, parent] > 0) & (rigid.states[:, child] > 0)
+        lengths = np.linalg.norm(rigid.positions[both, child] - rigid.positions[both, parent], axis=-1)
+        np.testing.assert_allclose(lengths, profile.bone_lengths[child], atol=1e-9)
+    np.testing.assert_array_equal(rigid.states, loose.states)
+    np.testing.assert_array_equal(rigid.weights, loose.weights)  # what is fused is unchanged; only where
+    ok = rigid.states > 0
+    assert np.mean(np.linalg.norm(rigid.positions - loose.positions, axis=-1)[ok]) < 0.05
+    single = fuser(model, profile, method, rigid=True)
+    for f in range(8):
+        np.testing.assert_array_equal(single.fuse(pos[f], states[f]).positions, rigid.positions[f])

@@ -93,7 +93,7 @@ def warm_up(server, camera, states):
     list(server.frames(timeout=0.4))
 
 
-def in_process(sent, poses, model, profile, method):
+def in_process(sent, poses, model, profile, method, **options):
     """The same decoded datagrams, moved by the same rig and fused by the in-process Fuser."""
     k = len(poses)
     positions = np.zeros((len(sent), k, 25, 3))
@@ -105,7 +105,7 @@ def in_process(sent, poses, model, profile, method):
             p = np.where(st[:, None] > 0, frame.positions[0], 0.0)
             positions[i, s] = np.where(st[:, None] > 0, poses[s].apply(p), 0.0)
             states[i, s] = st
-    return mm.Fuser(model, profile, method).fuse_batch(positions, states, outputs=["states", "confidence"])
+    return mm.Fuser(model, profile, method, **options).fuse_batch(positions, states, outputs=["states", "confidence"])
 
 
 @pytest.fixture
@@ -153,6 +153,26 @@ def test_fused_output_equals_the_in_process_fuser(rig_file, profile_file, model,
     assert rec.damage is None
     ids = rec.sensor_ids
     assert (ids == mm.FUSED_SENSOR_ID).sum() >= 60 and all((ids == s).sum() == 61 for s in range(3))
+
+
+def test_rigid_output_keeps_the_profile_s_bones(rig_file, profile_file, model, profile):
+    """mvmocap-server --rigid: the fused frames are the in-process rigid fusion's, every bone at the
+    profile's length."""
+    poses = sensor_poses()
+    _, camera, states = views(30, poses, seed=3)
+    with mm.Server(rig=rig_file, profile=profile_file, method="state", rigid=True, **PATIENT, binary=True) as srv:
+        warm_up(srv, camera, states)
+        sent = stream(srv, camera, states)
+        fused = list(srv.frames(timeout=0.5))
+    expected = in_process(sent, poses, model, profile, "state", rigid=True)
+    assert len(fused) == 30
+    for i, frame in enumerate(fused):
+        ok = expected.states[i] > 0
+        np.testing.assert_allclose(frame.positions[0][ok], expected.positions[i][ok], atol=1e-6)
+        for parent, child in model.bones:
+            if ok[parent] and ok[child]:
+                length = np.linalg.norm(frame.positions[0][child] - frame.positions[0][parent])
+                assert abs(length - profile.bone_lengths[child]) < 1e-5
 
 
 def test_two_people_three_sensors_two_bodies_with_stable_ids(rig_file):
@@ -290,6 +310,7 @@ def test_server_flags_and_files_are_checked(tmp_path):
     exe = mm.net.server_binary()
     for args, message in [
         (["--method", "physical"], "needs --profile"),
+        (["--rigid"], "rigid: needs a body profile"),
         (["--method", "median"], "unknown fusion method"),
         (["--rig", str(tmp_path / "none.json")], "cannot open rig"),
         (["--listen", "nowhere"], "expected HOST:PORT"),

@@ -44,6 +44,12 @@ struct FuserOptions {
   double filter_min_cutoff_hz = 1.0;
   double filter_beta = 20.0;  ///< per m/s
   double frame_rate_hz = 30.0;
+  /// Bone-consistent output, for any method: each fused frame's joints are moved until every bone
+  /// has the profile's length, the less confident joint of a bone the more (docs/method.md,
+  /// "Rigid output"). Causal, frame by frame. Needs a profile; bones it leaves unknown stay free.
+  bool rigid = false;
+  /// Rigid: passes of the confidence-weighted bone-length projection before the exact one.
+  int rigid_iterations = 2;
 };
 
 /// One frame of K sensors' skeletons (non-owning). positions: K x N x 3 world-frame metres,

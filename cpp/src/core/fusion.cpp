@@ -124,12 +124,14 @@ struct Fuser::Impl {
   SensorSkeletons robust_unmirror(const SensorSkeletons& input);
   void robust_reject_outliers(const SensorSkeletons& input, double* raw_weights) const;
   void robust_filter(const FusedSkeletonView& output);
+  void rigid_fit(const FusedSkeletonView& output, const double* confidence) const;
   FusionMethod method_;
   FuserOptions options_;
   ConfidenceModel confidence_;
   std::vector<double> raw_weights_, inv_total_;  // inv_total_: 1 / each joint's total weight
   std::vector<double> ones_;                       // state, average: eq. 2's terms, all 1
   std::vector<std::uint8_t> states_scratch_;       // a frame's states when the caller wants none
+  std::vector<double> confidence_scratch_;         // rigid: a frame's confidences when the caller wants none
   std::vector<double> block_terms_;                // fuse_batch: a block's terms, F x K x N
   std::vector<double> previous_positions_;   // Motion: K x N x 3 of the last frame
   std::vector<int> mirror_;                  // joint -> its left/right counterpart (itself on the midline)
@@ -160,6 +162,9 @@ Fuser::Impl::Impl(SkeletonModel model, std::optional<BodyProfile> profile, Fusio
   positive(options_.frame_rate_hz, "frame_rate_hz");
   if (!(std::isfinite(options_.filter_beta) && options_.filter_beta >= 0.0))
     throw std::invalid_argument("filter_beta must be finite and >= 0");
+  if (options_.rigid && !confidence_.profile())
+    throw std::invalid_argument("rigid: needs a body profile (the bone lengths to keep)");
+  if (options_.rigid_iterations < 0) throw std::invalid_argument("rigid_iterations must be >= 0");
   for (const auto& c : options_.sensor_positions)
     if (!c.allFinite()) throw std::invalid_argument("sensor_positions contains NaN or inf");
   const int n = confidence_.model().num_joints();
@@ -379,8 +384,13 @@ void Fuser::Impl::fuse_unchecked(const SensorSkeletons& given, const FusedSkelet
       double* __restrict ow = out.weights + static_cast<std::size_t>(s) * n;
       for (int j = 0; j < n; ++j) ow[j] = w[j] * inv_total[j];
     }
-  if (out.confidence) {  // sum_k w_kn c_kn = sum_k c_kn^2 / sum_k c_kn
-    double* __restrict oc = out.confidence;
+  double* conf = out.confidence;
+  if (!conf && options_.rigid) {
+    if (confidence_scratch_.size() < static_cast<std::size_t>(n)) confidence_scratch_.resize(n);
+    conf = confidence_scratch_.data();
+  }
+  if (conf) {  // sum_k w_kn c_kn = sum_k c_kn^2 / sum_k c_kn
+    double* __restrict oc = conf;
     for (int j = 0; j < n; ++j) oc[j] = 0.0;
     for (int s = 0; s < k; ++s) {
       const double* __restrict w = raw + static_cast<std::size_t>(s) * n;
@@ -388,6 +398,48 @@ void Fuser::Impl::fuse_unchecked(const SensorSkeletons& given, const FusedSkelet
     }
   }
   if (method_ == FusionMethod::Robust) robust_filter(out);
+  if (options_.rigid) rigid_fit(out, conf);
+}
+
+void Fuser::Impl::rigid_fit(const FusedSkeletonView& out, const double* confidence) const {
+  // Position-based projection on the tree of bones: each pass moves a bone's two joints along it
+  // until it has the profile's length, in inverse proportion to their confidences (a joint seen
+  // well moves little); a last pass from the root outwards makes every length exact, each child
+  // placed on the line from its (final) parent through where the passes left it.
+  const SkeletonModel& model = confidence_.model();
+  const std::vector<int>& parents = model.parents();
+  const std::vector<double>& lengths = confidence_.profile()->bone_lengths();
+  double* p = out.positions;
+  const std::uint8_t* s = out.states;
+  auto bone = [&](int j, double* d) {  // child - parent, its length; 0 when the bone is not there
+    const int a = parents[j];
+    if (a < 0 || !s[j] || !s[a] || !std::isfinite(lengths[j])) return 0.0;
+    double len2 = 0.0;
+    for (int c = 0; c < 3; ++c) {
+      d[c] = p[3 * j + c] - p[3 * a + c];
+      len2 += d[c] * d[c];
+    }
+    return len2 > 1e-18 ? std::sqrt(len2) : 0.0;
+  };
+  double d[3];
+  for (int pass = 0; pass < options_.rigid_iterations; ++pass)
+    for (int j : model.topological_order()) {
+      const double len = bone(j, d);
+      if (len == 0.0) continue;
+      const int a = parents[j];
+      const double wa = 1.0 / (confidence[a] + 1e-3), wb = 1.0 / (confidence[j] + 1e-3);
+      const double step = (len - lengths[j]) / (len * (wa + wb));
+      for (int c = 0; c < 3; ++c) {
+        p[3 * a + c] += wa * step * d[c];
+        p[3 * j + c] -= wb * step * d[c];
+      }
+    }
+  for (int j : model.topological_order()) {
+    const double len = bone(j, d);
+    if (len == 0.0) continue;
+    const int a = parents[j];
+    for (int c = 0; c < 3; ++c) p[3 * j + c] = p[3 * a + c] + d[c] * (lengths[j] / len);
+  }
 }
 
 SensorSkeletons Fuser::Impl::robust_unmirror(const SensorSkeletons& in) {

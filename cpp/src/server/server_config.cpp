@@ -61,6 +61,14 @@ const std::vector<Entry>& table() {
        [](S& s, K, K v) { s.profile = v; }, [](const S& s) { return s.profile; }},
       {option("method", "NAME", "the fusion method: " + joined(method_names())),
        [](S& s, K, K v) { s.method = v; }, [](const S& s) { return s.method; }},
+      {option("rigid", "",
+        "bone-consistent output: each fused frame given the profile's bone lengths, the less confident joint of a "
+        "bone moved the more (needs --profile)"),
+       [](S& s, K, K v) {
+         if (v != "true" && v != "false") throw std::invalid_argument("rigid: true or false");
+         s.options.fuser.rigid = v == "true";
+       },
+       [](const S& s) { return std::string(s.options.fuser.rigid ? "true" : ""); }},
       {option("model", "NAME|FILE", "skeleton model: " + joined(SkeletonModel::builtin_names()) + " or a JSON file"),
        [](S& s, K, K v) { s.options.model = v; }, [](const S& s) { return s.options.model; }},
       {option("output", "udp://HOST:PORT", "send fused frames there", true),
