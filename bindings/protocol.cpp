@@ -229,6 +229,10 @@ The sensors of a capture set-up and their poses: ``rig.poses[sensor_id]`` is T_w
                r.sources[id] = value.cast<std::string>();
              }
              for (const auto& [key, value] : poses) {
+               if (py::isinstance<PyTransform>(value)) {  // with the rms of the fit that made it
+                 r.sensors[key.cast<int>()] = value.cast<const PyTransform&>().transform;
+                 continue;
+               }
                const py::object matrix = py::hasattr(value, "matrix") ? value.attr("matrix") : py::reinterpret_borrow<py::object>(value);
                DoubleArray a = float_array(matrix, "poses", {{{4, 4}, "(4, 4)"}});
                r.sensors[key.cast<int>()] = Transform::from_matrix(Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(a.data()));
@@ -246,11 +250,10 @@ The sensors of a capture set-up and their poses: ``rig.poses[sensor_id]`` is T_w
       .def_property_readonly("poses",
                              [](const Rig& r) {
                                py::dict out;
-                               const py::object transform = py::module_::import("mvmocap._core").attr("Transform");
-                               for (const auto& [id, t] : r.sensors) out[py::int_(id)] = transform(t.matrix());
+                               for (const auto& [id, t] : r.sensors) out[py::int_(id)] = PyTransform{t};
                                return out;
                              },
-                             "{sensor id: Transform T_world_sensor}")
+                             "{sensor id: Transform T_world_sensor; its rms is the residual of the sensor's fit}")
       .def("save", &Rig::save, py::arg("path"))
       .def_static("load", &Rig::load, py::arg("path"))
       .def("to_json", &Rig::to_json);

@@ -500,7 +500,7 @@ class Rig:
     @property
     def poses(self) -> dict:
         """
-        {sensor id: Transform T_world_sensor}
+        {sensor id: Transform T_world_sensor; its rms is the residual of the sensor's fit}
         """
     @property
     def reference(self) -> int:

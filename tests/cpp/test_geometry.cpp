@@ -98,4 +98,9 @@ TEST(Transform, InverseComposeAndMatrix) {
   Eigen::Matrix4d scaled = a.matrix();
   scaled.topLeftCorner<3, 3>() *= 2.0;
   EXPECT_THROW(Transform::from_matrix(scaled), std::invalid_argument);
+  // A pose put together from two fits carries both residuals, added in quadrature.
+  const Transform fit_a(a.rotation(), a.translation(), 0.03), fit_b(b.rotation(), b.translation(), 0.04);
+  EXPECT_DOUBLE_EQ((fit_a * fit_b).rms(), 0.05);
+  EXPECT_DOUBLE_EQ((Transform() * fit_b).rms(), 0.04);
+  EXPECT_DOUBLE_EQ(fit_b.inverse().rms(), 0.04);
 }

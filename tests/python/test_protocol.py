@@ -1,5 +1,6 @@
 """The wire protocol, recordings, rigs and skeleton file formats from Python."""
 
+import json
 import struct
 import subprocess
 import zlib
@@ -217,6 +218,22 @@ def test_signed_datagrams_follow_the_spec_with_pythons_own_hmac(standing):
         mm.encode_frame(4, 9, 0, standing[None], np.full((1, 25), 2, np.uint8), key="00" * 32)
     with pytest.raises(ValueError, match="2\\*\\*60"):
         mm.encode_frame(4, 9, 2 ** 61, standing[None], np.full((1, 25), 2, np.uint8))
+
+
+def test_a_rig_keeps_each_sensor_s_fit_residual(tmp_path):
+    """The rms of the fit that put a sensor in the rig is written, read back and kept by
+    mvmocap.calibrate.update_rig (composed with the reference's pose)."""
+    from mvmocap import calibrate
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(30, 3))
+    fit = mm.rigid_transform(a, a + [1.0, 0.0, 0.0] + rng.normal(scale=0.01, size=(30, 3)))
+    assert fit.rms > 0.005
+    mm.Rig({0: mm.Transform(), 1: fit}).save(str(tmp_path / "a.json"))
+    assert mm.Rig.load(str(tmp_path / "a.json")).poses[1].rms == pytest.approx(fit.rms)
+    assert json.loads((tmp_path / "a.json").read_text())["sensors"][1]["rms"] == pytest.approx(fit.rms)
+    calibrate.update_rig(tmp_path / "b.json", 0, 2, fit)
+    assert mm.Rig.load(str(tmp_path / "b.json")).poses[2].rms == pytest.approx(fit.rms)
 
 
 def test_rig_sources_survive_save_load_and_recalibration(tmp_path):

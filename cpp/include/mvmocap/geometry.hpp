@@ -27,7 +27,8 @@ class Transform {
   Eigen::Vector3d apply(const Eigen::Vector3d& p) const { return rotation_ * p + translation_; }
   Points3 apply(const Points3& points) const;
   Transform inverse() const;
-  /// (a * b) applies b first, then a.
+  /// (a * b) applies b first, then a. Its rms is the two residuals added in quadrature (a pose
+  /// put together from independent fits, such as a rig's T_world_reference * T_reference_sensor).
   Transform operator*(const Transform& other) const;
 
  private:

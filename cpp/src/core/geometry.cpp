@@ -43,7 +43,8 @@ Transform Transform::inverse() const {
 }
 
 Transform Transform::operator*(const Transform& other) const {
-  return Transform(rotation_ * other.rotation_, rotation_ * other.translation_ + translation_);
+  return Transform(rotation_ * other.rotation_, rotation_ * other.translation_ + translation_,
+                   std::hypot(rms_, other.rms_));
 }
 
 namespace {
