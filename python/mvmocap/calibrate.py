@@ -12,8 +12,8 @@ import numpy as np
 
 from . import _core
 
-__all__ = ["Calibration", "calibrate_clouds", "calibrate_skeleton_recordings", "capture_cloud", "read_depth_image",
-           "read_pairs", "pair_frames", "update_rig"]
+__all__ = ["Calibration", "RigCalibration", "calibrate_clouds", "calibrate_skeleton_rig",
+           "capture_cloud", "read_depth_image", "read_pairs", "pair_frames", "update_rig"]
 
 
 def parse_intrinsics(text: str | None):
@@ -105,14 +105,21 @@ def read_pairs(path) -> tuple[np.ndarray, np.ndarray]:
     return a[:, :3], a[:, 3:]
 
 
+def _frame_pairs(a, b, tolerance_us: int = 16_000):
+    """Indices (ia, ib) of the frames of tracks a and b captured together (timestamps from each
+    track's first, nearest within `tolerance_us`) in which both have a first body."""
+    ta, tb = a.times_us - a.times_us[0], b.times_us - b.times_us[0]
+    j = np.clip(np.searchsorted(tb, ta), 1, max(1, len(tb) - 1))
+    j = np.minimum(j, len(tb) - 1)
+    nearest = np.where(np.abs(tb[j - 1] - ta) <= np.abs(tb[j] - ta), j - 1, j)
+    keep = (np.abs(tb[nearest] - ta) <= tolerance_us) & (a.body_ids[:, 0] >= 0) & (b.body_ids[nearest, 0] >= 0)
+    return np.nonzero(keep)[0], nearest[keep]
+
+
 def pair_frames(a, b, tolerance_us: int = 16_000):
     """Frames of two skeleton tracks captured together (nearest timestamps within `tolerance_us`),
     first body of each: (pos_a, states_a, pos_b, states_b)."""
-    ta, tb = a.times_us - a.times_us[0], b.times_us - b.times_us[0]
-    j = np.clip(np.searchsorted(tb, ta), 1, len(tb) - 1)
-    nearest = np.where(np.abs(tb[j - 1] - ta) <= np.abs(tb[j] - ta), j - 1, j)
-    keep = (np.abs(tb[nearest] - ta) <= tolerance_us) & (a.body_ids[:, 0] >= 0) & (b.body_ids[nearest, 0] >= 0)
-    ia, ib = np.nonzero(keep)[0], nearest[keep]
+    ia, ib = _frame_pairs(a, b, tolerance_us)
     return a.positions[ia, 0], a.states[ia, 0], b.positions[ib, 0], b.states[ib, 0]
 
 
@@ -158,25 +165,60 @@ class Calibration:
     floor_world: "_core.Transform | None" = None  # T_world_reference of a floor-aligned world
 
 
-def calibrate_skeleton_recordings(reference, sensor, inlier_threshold: float | None = None) -> Calibration:
-    """The sensor's pose from two skeleton recordings (.rec, .skeleton, .csv) of one person that the
-    reference sensor and it saw at the same time."""
+@dataclass
+class RigCalibration:
+    """Every sensor's pose in the first sensor's frame, from skeleton recordings."""
+
+    reference: int
+    poses: dict            # sensor id -> T_reference_sensor (.rms: its fit's)
+    report: dict
+    warnings: list = field(default_factory=list)
+
+
+def calibrate_skeleton_rig(paths, inlier_threshold: float | None = None, model=None) -> RigCalibration:
+    """Every sensor of skeleton recordings (.rec, .skeleton, .csv) put into the first one's frame.
+    Each sensor's id comes from its file, as `mvmocap replay` numbers them (an NTU camera number,
+    a recording's sensor ids, a CSV's sensor_id column; else the file's place in the list).
+
+    Each sensor is fitted to the reference on their simultaneous frames (`calibrate_from_skeletons`:
+    RANSAC on the joints both track, then least squares on the inliers). The report gives each
+    sensor's fit (frames, correspondences, inliers, RMS) and, over the frames, how far its Tracked
+    joints lie from the reference's: the median per sensor and, over the sensors, per joint."""
     from .replay import load_tracks
 
-    tracks = [load_tracks([path])[0] for path in (reference, sensor)]
-    pos_a, st_a, pos_b, st_b = pair_frames(*tracks)
-    if len(pos_a) == 0:
-        raise ValueError("the two skeleton recordings share no simultaneous frames with a body")
+    tracks = load_tracks(list(paths))
+    if len(tracks) < 2:
+        raise ValueError("--skeletons: the recordings hold one sensor; a rig needs two or more")
+    model = model or _core.kinect_v2()
     options = {} if inlier_threshold is None else {"inlier_threshold": inlier_threshold}
-    t = _core.calibrate_from_skeletons(pos_a, st_a, pos_b, st_b, **options)
-    report = {"method": "skeletons", "frames": int(len(pos_a)), "correspondences": int(len(t.inliers)),
-              "used": int(t.num_inliers), "rms_m": float(t.rms)}
+    ref = tracks[0]
+    n = ref.positions.shape[2]
+    names = model.joint_names if len(model.joint_names) == n else [str(j) for j in range(n)]
+    poses = {ref.sensor_id: _core.Transform()}
+    report: dict = {"method": "skeletons", "reference": ref.sensor_id, "sensors": {}}
+    per_joint: list[list] = [[] for _ in range(n)]
     warnings = []
-    if t.rms > MAX_SKELETON_RMS_M:
-        warnings.append(f"the residual ({t.rms * 100:.1f} cm) is larger than Kinect noise explains")
-    if t.num_inliers < MIN_SKELETON_INLIER_FRACTION * len(t.inliers):
-        warnings.append(f"only {t.num_inliers} of {len(t.inliers)} correspondences agree")
-    return Calibration(t, report, warnings)
+    for t in tracks[1:]:
+        pos_a, st_a, pos_b, st_b = pair_frames(ref, t)
+        if len(pos_a) == 0:
+            raise ValueError(f"sensor {t.sensor_id} shares no simultaneous frames with a body with sensor {ref.sensor_id}")
+        fit = _core.calibrate_from_skeletons(np.nan_to_num(pos_a), st_a, np.nan_to_num(pos_b), st_b, **options)
+        poses[t.sensor_id] = fit
+        both = (st_a == 2) & (st_b == 2)
+        d = np.linalg.norm(fit.apply(np.nan_to_num(pos_b).reshape(-1, 3)).reshape(pos_b.shape) - np.nan_to_num(pos_a),
+                           axis=-1)
+        for j in range(n):
+            per_joint[j] += d[both[:, j], j].tolist()
+        report["sensors"][str(t.sensor_id)] = {
+            "frames": int(len(pos_a)), "correspondences": int(len(fit.inliers)), "used": int(fit.num_inliers),
+            "rms_m": float(fit.rms), "median_distance_m": float(np.median(d[both])) if both.any() else float("nan")}
+        if fit.rms > MAX_SKELETON_RMS_M:
+            warnings.append(f"sensor {t.sensor_id}: the residual ({fit.rms * 100:.1f} cm) is larger than Kinect noise "
+                            "explains")
+        if fit.num_inliers < MIN_SKELETON_INLIER_FRACTION * len(fit.inliers):
+            warnings.append(f"sensor {t.sensor_id}: only {fit.num_inliers} of {len(fit.inliers)} correspondences agree")
+    report["per_joint_median_mm"] = {names[j]: float(np.median(v) * 1000) for j, v in enumerate(per_joint) if v}
+    return RigCalibration(ref.sensor_id, poses, report, warnings)
 
 
 def calibrate_clouds(reference_cloud, sensor_cloud, pairs=None, floor: bool = False, **icp_options) -> Calibration:

@@ -120,7 +120,42 @@ def test_calibrate_from_two_skeleton_recordings(tmp_path, model):
     out = run("calibrate", "--skeletons", str(tmp_path / "s0.csv"), str(tmp_path / "s1.csv"),
               "--out", str(tmp_path / "rig.json"), "--json")
     report = json.loads(out.stdout)
-    assert report["frames"] == 240 and report["rms_m"] < 0.05
+    assert report["reference"] == 0 and report["sensors"]["1"]["frames"] == 240
+    assert report["sensors"]["1"]["rms_m"] < 0.05
+    assert set(report["per_joint_median_mm"]) == set(model.joint_names)
     pose = mm.Rig.load(str(tmp_path / "rig.json")).poses[1]
     error = b_to_a.inverse() @ pose
     assert np.linalg.norm(error.translation) < 0.05
+    assert pose.rms == pytest.approx(report["sensors"]["1"]["rms_m"])  # the rig records the fit
+
+
+def test_a_whole_rig_from_ntu_files_numbered_as_replay_numbers_them(tmp_path, model):
+    """Three cameras' .skeleton files in one command: the rig's ids are the camera numbers, the ones
+    mvmocap replay sends, and each pose is the simulator's."""
+    from mvmocap import ntu, sim
+    from mvmocap.replay import load_tracks
+
+    truth = synthetic.walking(150) + [0.0, 0.0, 0.0]
+    rig = sim.ring_of_sensors(3, yaw_deg=0.0, arc_deg=90.0, seed=4)
+    files = []
+    for o, camera in zip(sim.simulate(truth, rig, seed=5), (2, 1, 3)):
+        track = formats.SkeletonTrack(np.arange(150) * 33333, np.where(o.sent, 7, -1)[:, None], o.positions[:, None],
+                                      np.where(o.sent[:, None], o.states, 0)[:, None].astype(np.uint8), camera)
+        files.append(tmp_path / ntu.NtuName(1, camera, 1, 1, 1).file_name())
+        formats.write_ntu_skeleton(files[-1], track)
+    files.sort()  # C001 (the middle camera) first: the reference
+    out = run("calibrate", "--skeletons", *map(str, files), "--out", str(tmp_path / "rig.json"))
+    assert "sensor 2 in sensor 1's frame" in out.stdout and "sensor 3 in sensor 1's frame" in out.stdout
+    calibrated = mm.Rig.load(str(tmp_path / "rig.json"))
+    assert sorted(calibrated.poses) == sorted(t.sensor_id for t in load_tracks(files)) == [1, 2, 3]
+    by_camera = {camera: s.pose for s, camera in zip(rig, (2, 1, 3))}
+    for camera in (2, 3):
+        truth_pose = by_camera[1].inverse() @ by_camera[camera]
+        error = truth_pose.inverse() @ calibrated.poses[camera]
+        assert np.linalg.norm(error.translation) < 0.05, camera
+        assert calibrated.poses[camera].rms > 0
+    err = run("calibrate", "--skeletons", *map(str, files), "--sensor-id", "2", "--out", str(tmp_path / "r.json"),
+              expect=2).stderr
+    assert "ids come from its file" in err or "id comes from its file" in err
+    err = run("calibrate", "--skeletons", str(files[0]), "--out", str(tmp_path / "r.json"), expect=2).stderr
+    assert "a rig needs two or more" in err

@@ -20,19 +20,22 @@ def add_to(sub) -> None:
     p = add_command(sub, "calibrate", help="a sensor's pose in the rig: point clouds (+ picked pairs) refined by ICP, or skeletons",
                     description="Puts a sensor into the rig file (created if missing): from its cloud and the "
                                 "reference sensor's, starting from hand-picked point pairs when given, refined by "
-                                "PCL ICP; or, with --skeletons, from two recordings of the same person seen by both. "
+                                "PCL ICP. Or, with --skeletons, every sensor of recordings of one person seen by "
+                                "them at once, into the first sensor's frame; each sensor's id is its file's (an NTU "
+                                "camera number, a recording's sensor ids), as mvmocap replay numbers them. "
                                 "Reports the residuals and the fitness and warns when the result looks wrong; "
                                 "refuses when ICP cannot be trusted.",
                     example="mvmocap calibrate --reference-cloud s0.pcd --sensor-cloud s1.pcd --pairs pairs.json "
                             "--sensor-id 1 --out rig.json\n"
-                            "mvmocap calibrate --skeletons s0.rec s1.rec --sensor-id 1 --out rig.json")
+                            "mvmocap calibrate --skeletons S001C001P001R001A001.skeleton "
+                            "S001C002P001R001A001.skeleton S001C003P001R001A001.skeleton --out rig.json")
     p.add_argument("--reference-cloud", help="the reference sensor's cloud (.pcd/.ply)")
     p.add_argument("--sensor-cloud", help="the other sensor's cloud")
     p.add_argument("--pairs", help="picked corresponding points (JSON or CSV, see docs/calibration.md)")
     p.add_argument("--skeletons", nargs="+", metavar="RECORDING",
-                   help="two skeleton recordings (.rec/.skeleton/.csv): the reference sensor's, then the other's")
-    p.add_argument("--reference-id", type=int, default=0, help="the reference sensor's id")
-    p.add_argument("--sensor-id", type=int, default=1, help="the calibrated sensor's id")
+                   help="skeleton recordings (.rec/.skeleton/.csv) of two sensors or more, the reference's first")
+    p.add_argument("--reference-id", type=int, help="clouds: the reference sensor's id (default 0)")
+    p.add_argument("--sensor-id", type=int, help="clouds: the calibrated sensor's id (default 1)")
     p.add_argument("--method", default="point_to_plane", choices=["point_to_plane", "point_to_point"])
     p.add_argument("--voxel-size", type=float, default=ICP.voxel_size, help="metres")
     p.add_argument("--max-distance", type=float, default=ICP.max_correspondence_distance,
@@ -48,29 +51,57 @@ def add_to(sub) -> None:
 
 def run(args) -> int:
     if args.skeletons:
-        if len(args.skeletons) != 2:
-            raise CliError("--skeletons takes two recordings: the reference sensor's and the other's")
-        result = calibrate.calibrate_skeleton_recordings(*args.skeletons, inlier_threshold=args.inlier_threshold)
-    else:
-        if not (args.reference_cloud and args.sensor_cloud):
-            raise CliError("give --reference-cloud and --sensor-cloud (point clouds), or --skeletons A B")
-        result = calibrate.calibrate_clouds(args.reference_cloud, args.sensor_cloud, args.pairs, args.floor,
-                                            method=args.method, voxel_size=args.voxel_size,
-                                            max_correspondence_distance=args.max_distance, min_fitness=args.min_fitness)
+        return run_skeletons(args)
+    if not (args.reference_cloud and args.sensor_cloud):
+        raise CliError("give --reference-cloud and --sensor-cloud (point clouds), or --skeletons A B [C ...]")
+    reference = 0 if args.reference_id is None else args.reference_id
+    sensor = 1 if args.sensor_id is None else args.sensor_id
+    result = calibrate.calibrate_clouds(args.reference_cloud, args.sensor_cloud, args.pairs, args.floor,
+                                        method=args.method, voxel_size=args.voxel_size,
+                                        max_correspondence_distance=args.max_distance, min_fitness=args.min_fitness)
     t = result.T_reference_sensor
-    rig = calibrate.update_rig(args.out, args.reference_id, args.sensor_id, t, result.floor_world)
+    rig = calibrate.update_rig(args.out, reference, sensor, t, result.floor_world)
     angle = float(np.degrees(np.arccos(np.clip((np.trace(t.rotation) - 1) / 2, -1, 1))))
-    report = {"reference": args.reference_id, "sensor": args.sensor_id, **result.report, "rig": args.out,
+    report = {"reference": reference, "sensor": sensor, **result.report, "rig": args.out,
               "world": rig.world, "rotation_deg": angle, "translation_m": t.translation.tolist(),
               "warnings": result.warnings}
     if args.json:
         print(json.dumps(report, indent=2))
         return 0
-    quality = (f"fitness {report['fitness']:.2f}, inlier RMSE {report['rmse_m'] * 1000:.1f} mm" if "fitness" in report
-               else f"{report['used']} of {report['correspondences']} joint correspondences, "
-                    f"RMS {report['rms_m'] * 100:.1f} cm")
-    print(f"sensor {args.sensor_id} in sensor {args.reference_id}'s frame: rotated {angle:.1f} deg, "
-          f"moved {np.linalg.norm(t.translation):.3f} m ({quality})")
+    print(f"sensor {sensor} in sensor {reference}'s frame: rotated {angle:.1f} deg, "
+          f"moved {np.linalg.norm(t.translation):.3f} m (fitness {report['fitness']:.2f}, inlier RMSE "
+          f"{report['rmse_m'] * 1000:.1f} mm)")
+    print(f"rig written to {args.out} (world: {rig.world})")
+    for w in result.warnings:
+        print(f"warning: the calibration looks wrong: {w}", file=sys.stderr)
+    return 0
+
+
+def run_skeletons(args) -> int:
+    if args.reference_id is not None or args.sensor_id is not None:
+        raise CliError("--skeletons: each sensor's id comes from its file (as mvmocap replay numbers them); "
+                       "--reference-id and --sensor-id are for clouds")
+    if args.floor or args.reference_cloud or args.sensor_cloud or args.pairs:
+        raise CliError("--skeletons: calibrates from skeletons alone (no clouds, pairs or --floor)")
+    result = calibrate.calibrate_skeleton_rig(args.skeletons, inlier_threshold=args.inlier_threshold)
+    for sensor, t in result.poses.items():
+        if sensor != result.reference:
+            rig = calibrate.update_rig(args.out, result.reference, sensor, t)
+    report = {**result.report, "rig": args.out, "world": rig.world, "warnings": result.warnings}
+    for sensor, row in report["sensors"].items():
+        t = result.poses[int(sensor)]
+        row.update(rotation_deg=float(np.degrees(np.arccos(np.clip((np.trace(t.rotation) - 1) / 2, -1, 1)))),
+                   translation_m=t.translation.tolist())
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    for sensor, row in report["sensors"].items():
+        print(f"sensor {sensor} in sensor {result.reference}'s frame: rotated {row['rotation_deg']:.1f} deg, moved "
+              f"{np.linalg.norm(row['translation_m']):.3f} m ({row['used']} of {row['correspondences']} joint "
+              f"correspondences, RMS {row['rms_m'] * 100:.1f} cm, its joints a median "
+              f"{row['median_distance_m'] * 100:.1f} cm from the reference's)")
+    worst = sorted(report["per_joint_median_mm"].items(), key=lambda kv: -kv[1])[:3]
+    print("joints farthest apart (median): " + ", ".join(f"{name} {mm:.0f} mm" for name, mm in worst))
     print(f"rig written to {args.out} (world: {rig.world})")
     for w in result.warnings:
         print(f"warning: the calibration looks wrong: {w}", file=sys.stderr)
