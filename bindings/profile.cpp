@@ -47,6 +47,34 @@ median over the frames in which both of its joints are Tracked; ``bone_spread`` 
 median absolute deviation and ``bone_frames`` the number of frames used. ValueError naming the
 bones with fewer than ``min_frames`` such frames (unless ``allow_partial``: those stay NaN).
 )doc")
+      .def_static(
+          "from_views",
+          [](const py::object& positions, const py::object& states, const SkeletonModel& model, int min_frames,
+             bool allow_partial, double still_speed, double frame_rate_hz) {
+            DoubleArray p = float_array(positions, "positions", {{{-1, -1, model.num_joints(), 3}, "(F, K, N, 3)"}});
+            auto s = state_array(states, "states", {p.shape(0), p.shape(1), p.shape(2)});
+            MeasureOptions opt;
+            opt.min_frames = min_frames;
+            opt.allow_partial = allow_partial;
+            opt.still_speed_m_s = still_speed;
+            opt.frame_rate_hz = frame_rate_hz;
+            const int f = static_cast<int>(p.shape(0)), k = static_cast<int>(p.shape(1));
+            py::gil_scoped_release release;
+            return BodyProfile::from_views(model, p.data(), s.data(), f, k, opt);
+          },
+          py::arg("positions"), py::arg("states"), py::arg("model"), py::kw_only(), py::arg("min_frames") = 10,
+          py::arg("allow_partial") = false, py::arg("still_speed") = MeasureOptions{}.still_speed_m_s,
+          py::arg("frame_rate_hz") = MeasureOptions{}.frame_rate_hz, R"doc(
+Measures bone lengths from F frames of K sensors' views of one person, from any take.
+
+positions: (F, K, N, 3) metres, each sensor in its own frame (bone lengths need no calibration);
+states: (F, K, N). Every sensor's frames are pooled. A bone is measured, as in ``measure``, over the
+frames in which the person stands still: a sensor's frame whose Tracked joints moved less than
+``still_speed`` m/s (median, at ``frame_rate_hz``) since its previous one. Where those are too few,
+it is measured over every frame. A bone still short of ``min_frames`` takes its left/right
+counterpart's length (its ``bone_frames`` 0). ValueError naming the bones left, unless
+``allow_partial``.
+)doc")
       .def_property_readonly("model", &BodyProfile::model)
       .def_property_readonly("bone_lengths", [](const BodyProfile& p) { return to_numpy(p.bone_lengths()); },
                              "(N,) metres: bone from parent to joint n; NaN at the root and where unmeasured")

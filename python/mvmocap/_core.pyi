@@ -172,6 +172,19 @@ class BodyProfile:
     def from_json(text: str, model: SkeletonModel = None) -> BodyProfile:
         ...
     @staticmethod
+    def from_views(positions: typing.Any, states: typing.Any, model: SkeletonModel, *, min_frames: typing.SupportsInt | typing.SupportsIndex = 10, allow_partial: bool = False, still_speed: typing.SupportsFloat | typing.SupportsIndex = 0.3, frame_rate_hz: typing.SupportsFloat | typing.SupportsIndex = 30.0) -> BodyProfile:
+        """
+        Measures bone lengths from F frames of K sensors' views of one person, from any take.
+        
+        positions: (F, K, N, 3) metres, each sensor in its own frame (bone lengths need no calibration);
+        states: (F, K, N). Every sensor's frames are pooled. A bone is measured, as in ``measure``, over the
+        frames in which the person stands still: a sensor's frame whose Tracked joints moved less than
+        ``still_speed`` m/s (median, at ``frame_rate_hz``) since its previous one. Where those are too few,
+        it is measured over every frame. A bone still short of ``min_frames`` takes its left/right
+        counterpart's length (its ``bone_frames`` 0). ValueError naming the bones left, unless
+        ``allow_partial``.
+        """
+    @staticmethod
     def load(path: str, model: SkeletonModel = None) -> BodyProfile:
         """
         Reads a profile; its model is the built-in one named in the file unless given. OSError if unreadable.

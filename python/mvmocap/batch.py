@@ -375,8 +375,7 @@ def fuse_sample(tracks: dict[int, SkeletonTrack], poses: dict, model, methods, p
                 add("views_leg_spread_mm", evaluate.bone_spread_mm(nan_views[:, k], model), weight)
         own = profile
         if own is None and any(_core.method_needs_profile(m) for m in methods):
-            own = _core.BodyProfile.measure(nan_views.reshape(-1, n, 3).copy(), states.reshape(-1, n), model,
-                                            min_frames=10, allow_partial=True)
+            own = _core.BodyProfile.from_views(views, states, model, allow_partial=True)
         for m in methods:
             kwargs = {"sensor_positions": sensor_positions} if m == "best_view" else {}
             fuser = _core.Fuser(model, own if _core.method_needs_profile(m) else None, m, **kwargs)

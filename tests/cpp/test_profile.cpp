@@ -102,3 +102,45 @@ TEST(Profile, BadFilesAreClearErrors) {
                                           "range_of_motion": {"knee_right_flexion": {"min_deg": 10, "max_deg": 0}}})"),
                std::invalid_argument);
 }
+
+TEST(Profile, FromViewsPoolsTheSensorsStillFramesAndFallsBackToTheMirrorBone) {
+  const SkeletonModel m = kinect_v2();
+  const BodyProfile exact = test::exact_profile(m);
+  const int n = m.num_joints(), frames = 40, sensors = 2;
+  const int ankle = m.index("AnkleRight"), knee = m.index("KneeRight");
+  // Two sensors, each in its own frame (sensor 1 shifted 2 m): the person stands still for the
+  // first 20 frames, then moves 10 cm a frame with the right shin stretched 10 cm.
+  std::vector<double> p;
+  std::vector<std::uint8_t> s(static_cast<std::size_t>(frames) * sensors * n, 2);
+  const std::vector<double> base = test::standing(m);
+  for (int f = 0; f < frames; ++f)
+    for (int k = 0; k < sensors; ++k)
+      for (int j = 0; j < n; ++j)
+        for (int c = 0; c < 3; ++c) {
+          double v = base[3 * j + c] + (c == 0 ? 2.0 * k : 0.0);
+          if (f >= 20 && c == 2) v += 0.1 * (f - 19);
+          if (f >= 20 && c == 1 && (j == ankle || j == m.index("FootRight"))) v -= 0.1;
+          p.push_back(v);
+        }
+  const BodyProfile still = BodyProfile::from_views(m, p.data(), s.data(), frames, sensors);
+  EXPECT_NEAR(still.bone_lengths()[ankle], exact.bone_lengths()[ankle], 1e-9);  // the moving frames left out
+  EXPECT_EQ(still.bone_frames()[ankle], 19 * sensors);                          // frames 1..19 of both sensors
+  // The right knee never Tracked: its bones take the left knee's lengths.
+  for (int f = 0; f < frames; ++f)
+    for (int k = 0; k < sensors; ++k) s[(static_cast<std::size_t>(f) * sensors + k) * n + knee] = 1;
+  const BodyProfile mirrored = BodyProfile::from_views(m, p.data(), s.data(), frames, sensors);
+  EXPECT_NEAR(mirrored.bone_lengths()[knee], exact.bone_lengths()[m.index("KneeLeft")], 1e-9);
+  EXPECT_EQ(mirrored.bone_frames()[knee], 0);
+  // The spine's bones have no counterpart: too few frames is an error naming the option.
+  for (std::size_t i = 0; i < s.size(); i += n) s[i + m.index("SpineMid")] = 1;
+  try {
+    BodyProfile::from_views(m, p.data(), s.data(), frames, sensors);
+    FAIL() << "expected an error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("SpineBase-SpineMid"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("allow_partial"), std::string::npos) << e.what();
+  }
+  MeasureOptions partial;
+  partial.allow_partial = true;
+  EXPECT_TRUE(std::isnan(BodyProfile::from_views(m, p.data(), s.data(), frames, sensors, partial).bone_lengths()[m.index("SpineMid")]));
+}

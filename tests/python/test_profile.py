@@ -64,3 +64,26 @@ def test_profile_from_walking_sequence(model):
     truth = synthetic.walking(90)
     profile = mm.BodyProfile.measure(truth, tracked(90, 25), model)
     assert abs(profile.bone_lengths[model.index("AnkleRight")] - 0.40) < 1e-9
+
+
+def test_a_profile_from_any_take_from_every_sensor_s_still_frames(model):
+    """BodyProfile.from_views on the simulator's sensors (each in its own frame) watching a walk that
+    starts and ends standing: the still frames are found and pooled; the lengths are near the truth."""
+    from mvmocap import demo, mocap
+
+    truth, _, _, outputs = demo.build_scene(mocap.bundled_clip("cmu_131_01"), 3, seed=0)
+    positions = np.stack([np.nan_to_num(o.positions) for o in outputs], axis=1)
+    states = np.stack([np.where(o.sent[:, None], o.states, 0) for o in outputs], axis=1).astype(np.uint8)
+    profile = mm.BodyProfile.from_views(positions, states, model)
+    true = np.array([np.median(np.linalg.norm(truth[:, c] - truth[:, p], axis=-1)) for p, c in model.bones])
+    got = np.array([profile.bone_lengths[c] for _, c in model.bones])
+    assert np.all(np.isfinite(got))
+    assert np.median(np.abs(got - true)) < 0.02
+    # Fewer frames than the walk has: they come from the standing start and end, not from all of them.
+    assert 0 < profile.bone_frames[model.index("KneeRight")] < states.shape[0] * states.shape[1]
+    with pytest.raises(ValueError, match="allow_partial"):
+        mm.BodyProfile.from_views(positions[:3], states[:3], model)  # 9 views: too few
+    partial = mm.BodyProfile.from_views(positions[:3], states[:3], model, allow_partial=True)
+    assert np.isnan(partial.bone_lengths[model.index("SpineMid")])
+    with pytest.raises(ValueError, match=r"\(F, K, N, 3\)"):
+        mm.BodyProfile.from_views(positions[:, 0], states[:, 0], model)

@@ -12,6 +12,10 @@ namespace mvmocap {
 struct MeasureOptions {
   int min_frames = 10;         ///< frames in which both joints of a bone are Tracked, per bone
   bool allow_partial = false;  ///< leave bones with too few frames unmeasured (NaN) instead of failing
+  /// from_views: a sensor's frame counts as still when its Tracked joints moved less than this
+  /// (median) since its previous frame, at frame_rate_hz.
+  double still_speed_m_s = 0.3;
+  double frame_rate_hz = 30.0;
 };
 
 class BodyProfile {
@@ -27,6 +31,14 @@ class BodyProfile {
   /// Throws std::invalid_argument naming the bones that have fewer than min_frames such frames.
   static BodyProfile measure(const SkeletonModel& model, const double* positions,
                              const std::uint8_t* states, int num_frames, const MeasureOptions& options = {});
+  /// Measures bone lengths from F frames of K sensors' views of one person, each in its own frame
+  /// (bone lengths need no calibration): positions F x K x N x 3, states F x K x N. Every sensor's
+  /// frames are pooled. A bone is measured over the frames in which the person stands still (detected
+  /// per sensor: see MeasureOptions::still_speed_m_s), or over every frame where those are too few;
+  /// one that is still short of min_frames takes its left/right counterpart's length (bone_frames
+  /// 0). Then as measure(): std::invalid_argument naming what is left unless allow_partial.
+  static BodyProfile from_views(const SkeletonModel& model, const double* positions, const std::uint8_t* states,
+                                int num_frames, int num_sensors, const MeasureOptions& options = {});
 
   /// JSON text (format "mvmocap-body-profile"); save() writes it atomically (temp file + rename).
   std::string to_json() const;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
@@ -108,7 +109,89 @@ BodyProfile BodyProfile::measure(const SkeletonModel& model, const double* posit
     std::string list;
     for (const auto& b : short_bones) list += (list.empty() ? "" : ", ") + b;
     bad_profile("too few frames with both joints Tracked (need " + std::to_string(options.min_frames) +
-                ") for bones: " + list);
+                ") for bones: " + list + "; allow_partial (mvmocap profile --partial) leaves them unknown");
+  }
+  return profile;
+}
+
+BodyProfile BodyProfile::from_views(const SkeletonModel& model, const double* positions, const std::uint8_t* states,
+                                    int num_frames, int num_sensors, const MeasureOptions& options) {
+  if (num_frames < 1 || num_sensors < 1) bad_profile("from_views needs at least one frame of one sensor");
+  if (!(std::isfinite(options.still_speed_m_s) && options.still_speed_m_s > 0.0 && std::isfinite(options.frame_rate_hz) &&
+        options.frame_rate_hz > 0.0))
+    bad_profile("still_speed_m_s and frame_rate_hz must be finite and > 0");
+  const int n = model.num_joints();
+  const std::size_t view = static_cast<std::size_t>(n);
+  const auto tracked = static_cast<std::uint8_t>(TrackingState::Tracked);
+  // Every (frame, sensor) view as one frame of measure(); the still ones apart.
+  std::vector<double> all_p, still_p;
+  std::vector<std::uint8_t> all_s, still_s;
+  const double still_step = options.still_speed_m_s / options.frame_rate_hz;
+  std::vector<double> moved;
+  for (int f = 0; f < num_frames; ++f)
+    for (int k = 0; k < num_sensors; ++k) {
+      const std::size_t at = (static_cast<std::size_t>(f) * num_sensors + k) * view;
+      const double* p = positions + 3 * at;
+      const std::uint8_t* s = states + at;
+      all_p.insert(all_p.end(), p, p + 3 * view);
+      all_s.insert(all_s.end(), s, s + view);
+      if (f == 0) continue;
+      const std::size_t before = at - static_cast<std::size_t>(num_sensors) * view;
+      moved.clear();
+      for (int j = 0; j < n; ++j)
+        if (s[j] == tracked && states[before + j] == tracked) {
+          const double* q = positions + 3 * (before + j);
+          moved.push_back(std::hypot(p[3 * j] - q[0], p[3 * j + 1] - q[1], p[3 * j + 2] - q[2]));
+        }
+      if (moved.size() >= 5 && median(moved) < still_step) {
+        still_p.insert(still_p.end(), p, p + 3 * view);
+        still_s.insert(still_s.end(), s, s + view);
+      }
+    }
+  MeasureOptions partial = options;
+  partial.allow_partial = true;
+  BodyProfile profile = still_s.empty() ? BodyProfile(model)
+                                        : measure(model, still_p.data(), still_s.data(),
+                                                  static_cast<int>(still_s.size() / view), partial);
+  const BodyProfile every = measure(model, all_p.data(), all_s.data(), static_cast<int>(all_s.size() / view), partial);
+  // The left/right counterpart of each joint, by name.
+  const auto& names = model.joint_names();
+  auto mirror = [&](int j) {
+    std::string other = names[j];
+    for (auto [a, b] : {std::pair<const char*, const char*>{"Left", "Right"}, {"Right", "Left"}, {"LEFT", "RIGHT"},
+                        {"RIGHT", "LEFT"}}) {
+      const auto pos = names[j].find(a);
+      if (pos == std::string::npos) continue;
+      other = names[j].substr(0, pos) + b + names[j].substr(pos + std::strlen(a));
+      break;
+    }
+    for (int m = 0; m < n; ++m)
+      if (names[m] == other) return m;
+    return j;
+  };
+  std::vector<std::string> short_bones;
+  for (const auto& [parent, child] : model.bones())
+    if (!std::isfinite(profile.bone_lengths_[child]) && std::isfinite(every.bone_lengths_[child])) {
+      profile.bone_lengths_[child] = every.bone_lengths_[child];
+      profile.bone_spread_[child] = every.bone_spread_[child];
+      profile.bone_frames_[child] = every.bone_frames_[child];
+    }
+  for (const auto& [parent, child] : model.bones()) {
+    if (std::isfinite(profile.bone_lengths_[child])) continue;
+    const int m = mirror(child);
+    if (m != child && profile.bone_frames_[m] > 0 && mirror(parent) == model.parents()[m]) {
+      profile.bone_lengths_[child] = profile.bone_lengths_[m];
+      profile.bone_spread_[child] = profile.bone_spread_[m];
+      continue;
+    }
+    short_bones.push_back(names[parent] + "-" + names[child]);
+  }
+  if (!short_bones.empty() && !options.allow_partial) {
+    std::string list;
+    for (const auto& b : short_bones) list += (list.empty() ? "" : ", ") + b;
+    bad_profile("too few frames with both joints Tracked (need " + std::to_string(options.min_frames) +
+                "), nor a measured left/right counterpart, for bones: " + list +
+                "; allow_partial (mvmocap profile --partial) leaves them unknown");
   }
   return profile;
 }

@@ -17,9 +17,12 @@ def add_to(sub) -> None:
                                 "are Tracked.",
                     example="mvmocap profile scene.npz --out me.profile.json --sensor all")
     p.add_argument("scene", help="scene .npz")
-    p.add_argument("--sensor", help="use this sensor's frames, or 'all': every sensor's, pooled (bone lengths "
-                                    "need no calibration); default: the standing phase")
+    p.add_argument("--sensor", help="use this sensor's frames; 'all': every sensor's, pooled (bone lengths need no "
+                                    "calibration); 'still': every sensor's frames in which the person stands still "
+                                    "(detected), a bone short of frames taking its left/right counterpart's length; "
+                                    "default: the scene's standing phase")
     p.add_argument("--min-frames", type=int, default=10, help="Tracked frames required per bone")
+    p.add_argument("--partial", action="store_true", help="leave bones with too few frames unknown instead of failing")
     p.add_argument("--out", required=True, help="profile JSON to write")
     p.set_defaults(run=run)
 
@@ -47,12 +50,19 @@ def frames_of(scene: dict, sensor: str | None):
 def run(args) -> int:
     scene = load_scene(Path(args.scene))
     model = model_of(scene)
-    positions, states = frames_of(scene, args.sensor)
-    profile = mm.BodyProfile.measure(positions.astype(np.float64), states, model, min_frames=args.min_frames)
+    if args.sensor == "still":
+        positions, states = scene["positions"], scene["states"]
+        profile = mm.BodyProfile.from_views(positions.astype(np.float64), states, model, min_frames=args.min_frames,
+                                            allow_partial=args.partial)
+    else:
+        positions, states = frames_of(scene, args.sensor)
+        profile = mm.BodyProfile.measure(positions.astype(np.float64), states, model, min_frames=args.min_frames,
+                                         allow_partial=args.partial)
     profile.save(args.out)
     print(f"measured {sum(f > 0 for f in profile.bone_frames)} bones from {positions.shape[0]} frames -> {args.out}")
     for parent, child in model.bones:
+        length, frames = profile.bone_lengths[child], profile.bone_frames[child]
+        how = (f"{frames} frames" if frames else "its left/right counterpart's" if np.isfinite(length) else "unknown")
         print(f"  {model.joint_names[parent]:>14} - {model.joint_names[child]:<14} "
-              f"{profile.bone_lengths[child] * 1000:7.1f} mm  (spread {profile.bone_spread[child] * 1000:.1f} mm, "
-              f"{profile.bone_frames[child]} frames)")
+              f"{length * 1000:7.1f} mm  (spread {profile.bone_spread[child] * 1000:.1f} mm, {how})")
     return 0
