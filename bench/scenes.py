@@ -2,21 +2,22 @@
 
 Each scene is mvmocap.demo's pipeline without the server: a bundled CMU clip (walking or hopping),
 K virtual Kinect v2 sensors on an arc in front of the person, a table hiding the legs from the
-middle one, the profile from the standing start, calibration from skeletons. A scene is run with
+middle one, the profile from every sensor's frames in which the person stands still (mvmocap
+demo's default), calibration from skeletons. A scene is run with
 several seeds (the sensors' noise, biases, dropped frames and clocks); the table shows per scene the
 mean MPJPE of state / bone_length / physical / robust over the seeds, the ratio of their means to
 state's and, in brackets, the worst seed's ratio; physical's leg bone error against the profile, in
 all frames and in the frames in which no sensor tracks the person mirrored; and, beside it, the
-ground truth's own leg bone error against the same profile: the profile is measured by one (biased)
-sensor, so no fusion that comes close to the truth can be expected to come closer to it than that.
+ground truth's own leg bone error against the same profile: the profile is measured by biased
+sensors, so no fusion that comes close to the truth can be expected to come closer to it than that.
 
-With --profile all, the profile is measured from every sensor's standing start, pooled (mvmocap demo
---profile-from all), instead of from sensor 0's as the paper does.
+With --profile one, the profile is measured from sensor 0's standing start as the paper does; with
+--profile all, from every sensor's standing start, pooled (mvmocap demo --profile-from).
 
 A second table sets each method's MPJPE with rigid=True (bone-consistent output) beside its MPJPE
 without.
 
-Run: .venv/bin/python bench/scenes.py [--seeds 10] [--profile one|all]
+Run: .venv/bin/python bench/scenes.py [--seeds 10] [--profile still|one|all]
 Targets: physical MPJPE <= 0.75 x state; robust <= 0.5 x state; physical leg bone error <= 10 mm;
 bone_length and physical never worse than state by more than 2 %; rigid=True at most 5 mm MPJPE
 over the same method without it.
@@ -37,9 +38,11 @@ SCENES = [("walk, 3 sensors", "cmu_131_01", 3), ("hop, 3 sensors", "cmu_131_03",
           ("walk, 2 sensors", "cmu_131_01", 2), ("walk, 4 sensors", "cmu_131_01", 4),
           ("hop, 4 sensors", "cmu_131_03", 4)]
 METHODS = ["state", "bone_length", "physical", "robust"]
+PROFILES = {"still": "every sensor's still frames", "one": "sensor 0's standing start",
+            "all": "every sensor's standing start"}
 
 
-def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "one") -> dict:
+def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "still") -> dict:
     """MPJPE per method, physical's leg bone error (all frames, frames without a mirrored sensor) and
     the truth's, for one scene and seed."""
     truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), sensors, seed)
@@ -59,14 +62,15 @@ def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "on
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="Example: .venv/bin/python bench/scenes.py --seeds 4")
     parser.add_argument("--seeds", type=int, default=10, help="run each scene with seeds 0 .. N-1 (default 10)")
-    parser.add_argument("--profile", choices=["one", "all"], default="one",
-                        help="measure the profile from sensor 0 (default) or from every sensor, pooled")
+    parser.add_argument("--profile", choices=list(demo.PROFILE_FROM), default="still",
+                        help="the profile: every sensor's still frames (default), sensor 0's standing start, or "
+                             "every sensor's standing start")
     args = parser.parse_args()
     if args.seeds < 1:
         parser.error("--seeds: at least 1")
     model = mm.kinect_v2()
     print(f"MPJPE in mm, mean over seeds 0-{args.seeds - 1}; ratio of the means to state (worst seed's ratio);"
-          f" leg bone error against the profile (from {'sensor 0' if args.profile == 'one' else 'every sensor'}) in mm")
+          f" leg bone error against the profile (from {PROFILES[args.profile]}) in mm")
     print(f"{'scene':<17}" + "".join(f"{m:>12}" for m in METHODS) + f"{'bone/state':>15}{'phys/state':>15}"
           f"{'robust/state':>15}{'phys leg':>10}{'unmirrored':>12}{'truth leg':>11}")
     rigid = {}

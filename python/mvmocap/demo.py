@@ -1,8 +1,8 @@
 """`mvmocap demo`: the whole system on real optical motion capture, without a single Kinect.
 
 A CMU clip (ground truth) is seen by K virtual Kinect v2 sensors around the walk, a table hiding
-the legs from one of them; the body profile is measured from the standing start as one sensor sees
-it; the sensors are calibrated from their skeletons; the native server is started and the sensors
+the legs from one of them; the body profile is measured from every sensor's frames in which the
+person stands still, pooled; the sensors are calibrated from their skeletons; the native server is started and the sensors
 stream to it over UDP on 127.0.0.1; the fused frames come back; every fusion method (in process, on
 the same calibrated inputs) and each sensor alone are compared against the truth.
 """
@@ -22,6 +22,7 @@ from .fileio import atomic_path, write_text_atomic
 from .net import SensorClient, Server
 
 FPS = 30.0
+PROFILE_FROM = ("one", "all", "still")
 
 
 def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None):
@@ -40,19 +41,26 @@ def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None):
     return truth, rig, table, outputs
 
 
-def profile_and_calibration(truth, outputs, model, profile_from: str = "one"):
-    """The body profile from the standing start (the first second) as sensor 0 sees it (profile_from
-    "one", the paper's way) or as every sensor does (its frames pooled: "all"; bone lengths need no
-    calibration), and every sensor calibrated from skeletons into sensor 0's frame (the world).
-    Returns the profile, the poses {sensor id: T_world_sensor}, each pose's error against the truth,
-    and the truth in that world."""
-    if profile_from not in ("one", "all"):
-        raise ValueError(f"profile_from: 'one' or 'all', not {profile_from!r}")
+def profile_and_calibration(truth, outputs, model, profile_from: str = "still"):
+    """The body profile and every sensor calibrated from skeletons into sensor 0's frame (the world).
+    profile_from: "one", the paper's way: from the standing start (the first second) as sensor 0
+    sees it; "all": that second as every sensor sees it, pooled (bone lengths need no calibration);
+    "still": every sensor's frames in which the person stands still, over the whole take
+    (BodyProfile.from_views). Returns the profile, the poses {sensor id: T_world_sensor}, each pose's
+    error against the truth, and the truth in that world."""
+    if profile_from not in PROFILE_FROM:
+        raise ValueError(f"profile_from: one of {', '.join(PROFILE_FROM)}, not {profile_from!r}")
     first = outputs[0]
-    seen = outputs if profile_from == "all" else outputs[:1]
-    profile = _core.BodyProfile.measure(np.concatenate([np.nan_to_num(o.positions[:30]) for o in seen]),
-                                        np.concatenate([o.states[:30] for o in seen]), model,
-                                        min_frames=10, allow_partial=True)
+    if profile_from == "still":
+        profile = _core.BodyProfile.from_views(
+            np.stack([np.nan_to_num(o.positions) for o in outputs], axis=1),
+            np.stack([np.where(o.sent[:, None], o.states, 0) for o in outputs], axis=1).astype(np.uint8), model,
+            allow_partial=True)
+    else:
+        seen = outputs if profile_from == "all" else outputs[:1]
+        profile = _core.BodyProfile.measure(np.concatenate([np.nan_to_num(o.positions[:30]) for o in seen]),
+                                            np.concatenate([o.states[:30] for o in seen]), model,
+                                            min_frames=10, allow_partial=True)
     poses = {first.sensor.sensor_id: _core.Transform()}
     calibration = {}
     for o in outputs[1:]:
@@ -83,7 +91,7 @@ def calibrated_inputs(outputs, poses):
 
 
 def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | None = None, quiet: bool = False,
-        speed: float = 1.0, method: str = "physical", frames: int | None = None, profile_from: str = "one") -> dict:
+        speed: float = 1.0, method: str = "physical", frames: int | None = None, profile_from: str = "still") -> dict:
     started = time.monotonic()
     clip = Path(clip) if clip else mocap.bundled_clip("cmu_131_01")
     out = Path(out) if out else Path("mvmocap-demo")

@@ -62,12 +62,16 @@ def test_the_scene_is_determined_by_the_seed():
 
 
 def test_a_profile_from_every_sensor_is_closer_to_the_truth():
-    """Each sensor's per-joint bias puts its bone lengths off; pooled over the sensors they average."""
+    """Each sensor's per-joint bias puts its bone lengths off; pooled over the sensors they average,
+    and pooled over every still frame of the take (the default) more still."""
     model = mm.kinect_v2()
-    errors = {"one": [], "all": []}
+    errors = {"one": [], "all": [], "still": []}
     for seed in range(4):
-        truth, _, _, outputs = demo.build_scene(mm.mocap.bundled_clip("cmu_131_01"), 3, seed, frames=60)
+        truth, _, _, outputs = demo.build_scene(mm.mocap.bundled_clip("cmu_131_01"), 3, seed)
         for how in errors:
             profile, _, _, truth_world = demo.profile_and_calibration(truth, outputs, model, profile_from=how)
             errors[how].append(evaluate.bone_error_mm(truth_world, model, profile))
-    assert np.mean(errors["all"]) < 0.9 * np.mean(errors["one"])  # 0.78 here
+    assert np.mean(errors["all"]) < 0.9 * np.mean(errors["one"])
+    assert np.mean(errors["still"]) < np.mean(errors["all"])
+    with pytest.raises(ValueError, match="profile_from: one of still, one, all|profile_from: one of one, all, still"):
+        demo.profile_and_calibration(truth, outputs, model, profile_from="first")

@@ -23,9 +23,10 @@ def add_to(sub) -> None:
     p.add_argument("--out", default="mvmocap-demo", help="output folder")
     p.add_argument("--speed", type=float, default=1.0, help="streaming speed, x real time")
     p.add_argument("--frames", type=int, help="use only the clip's first N frames (30 Hz)")
-    p.add_argument("--profile-from", choices=["one", "all"], default="one",
-                   help="measure the profile from the standing start as sensor 0 sees it (the paper's way) or as "
-                        "every sensor does, their frames pooled")
+    p.add_argument("--profile-from", choices=["still", "one", "all"], default="still",
+                   help="measure the profile from every sensor's frames in which the person stands still, pooled; "
+                        "'one': from the standing start as sensor 0 sees it (the paper's way); 'all': from the "
+                        "standing start as every sensor sees it, pooled")
     p.add_argument("--json", action="store_true", help="print one JSON object (the table goes to stderr)")
     p.set_defaults(run=run)
 
