@@ -15,10 +15,12 @@ With --profile one, the profile is measured from sensor 0's standing start as th
 --profile all, from every sensor's standing start, pooled (mvmocap demo --profile-from).
 
 A second table sets each method's MPJPE with rigid=True (bone-consistent output) beside its MPJPE
-without.
+without; a third measures the leg bones against the truth's own lengths (not the profile's), with
+the truth's own error against them beside.
 
 Run: .venv/bin/python bench/scenes.py [--seeds 10] [--profile still|one|all]
-Targets: physical MPJPE <= 0.75 x state; robust <= 0.5 x state; physical leg bone error <= 10 mm;
+Targets: physical MPJPE <= 0.75 x state; robust <= 0.5 x state; robust's leg bone error against the
+true lengths <= 15 mm;
 bone_length and physical never worse than state by more than 2 %; rigid=True at most 5 mm MPJPE
 over the same method without it.
 """
@@ -52,11 +54,25 @@ def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "st
     rows = evaluate.compare_methods(world, states, model, profile, truth_world, methods=METHODS,
                                     single_sensors=False, fused=fused, rigid=True)
     unmirrored = ~np.any([o.mirrored & o.sent for o in outputs], axis=0)
+    true = true_bones(truth_world, model)
     return {"mpjpe": {m: rows[m]["mpjpe_mm"] for m in METHODS},
             "rigid_mpjpe": {m: rows[f"{m} rigid"]["mpjpe_mm"] for m in METHODS},
             "leg": rows["physical"]["leg_bone_error_mm"],
             "leg_unmirrored": evaluate.bone_error_mm(fused["physical"][unmirrored], model, profile, evaluate.LEG_BONES),
-            "truth_leg": evaluate.bone_error_mm(truth_world, model, profile, evaluate.LEG_BONES)}
+            "truth_leg": evaluate.bone_error_mm(truth_world, model, profile, evaluate.LEG_BONES),
+            "true_leg": {m: evaluate.bone_error_mm(fused[m], model, true, evaluate.LEG_BONES)
+                         for m in METHODS + ["robust rigid"]},
+            "truth_own_leg": evaluate.bone_error_mm(truth_world, model, true, evaluate.LEG_BONES)}
+
+
+def true_bones(truth, model) -> "mm.BodyProfile":
+    """The truth's bone lengths: each bone's median over the clip (the mocap skeleton's joints are
+    not exactly rigid either: its own error against these is shown beside the fusions')."""
+    lengths = np.full(model.num_joints, np.nan)
+    for parent, child in model.bones:
+        length = np.median(np.linalg.norm(truth[:, child] - truth[:, parent], axis=-1))
+        lengths[child] = length if length > 1e-3 else np.nan  # the mapping puts some hand joints together
+    return mm.BodyProfile(model, lengths)
 
 
 def main() -> int:
@@ -73,9 +89,11 @@ def main() -> int:
           f" leg bone error against the profile (from {PROFILES[args.profile]}) in mm")
     print(f"{'scene':<17}" + "".join(f"{m:>12}" for m in METHODS) + f"{'bone/state':>15}{'phys/state':>15}"
           f"{'robust/state':>15}{'phys leg':>10}{'unmirrored':>12}{'truth leg':>11}")
-    rigid = {}
+    rigid, true_legs = {}, {}
     for name, clip, k in SCENES:
         runs = [run_scene(clip, k, seed, model, args.profile) for seed in range(args.seeds)]
+        true_legs[name] = [np.mean([r["true_leg"][m] for r in runs]) for m in METHODS + ["robust rigid"]] + \
+            [np.max([r["true_leg"]["robust"] for r in runs]), np.mean([r["truth_own_leg"] for r in runs])]
         rigid[name] = {m: (np.mean([r["mpjpe"][m] for r in runs]), np.mean([r["rigid_mpjpe"][m] for r in runs]),
                            np.max([r["rigid_mpjpe"][m] - r["mpjpe"][m] for r in runs])) for m in METHODS}
         mpjpe = {m: np.array([r["mpjpe"][m] for r in runs]) for m in METHODS}
@@ -89,6 +107,12 @@ def main() -> int:
     print(f"{'scene':<17}" + "".join(f"{m:>24}" for m in METHODS))
     for name, row in rigid.items():
         print(f"{name:<17}" + "".join(f"{a:>9.1f} -> {b:5.1f} ({w:+5.1f})" for a, b, w in row.values()))
+    print("\nleg bones (HipRight-KneeRight, KneeRight-AnkleRight) against the truth's own lengths: mean |length - true| "
+          "in mm, mean over the seeds; target: robust <= 15 mm")
+    print(f"{'scene':<17}" + "".join(f"{m:>13}" for m in METHODS + ["robust rigid"]) +
+          f"{'robust worst':>14}{'truth own':>11}")
+    for name, row in true_legs.items():
+        print(f"{name:<17}" + "".join(f"{v:>13.1f}" for v in row[:-2]) + f"{row[-2]:>14.1f}{row[-1]:>11.1f}")
     print(f"rigid's own cost: {rigid_cost_us(model):.1f} us a frame (median of 7 interleaved runs of 'physical' with "
           "and without it over the first scene's inputs, 20x repeated)")
     return 0
