@@ -326,10 +326,11 @@ def _associate(bodies: list) -> list[list[int]]:
     return [p for _, p in sorted(zip(coverage, persons), key=lambda x: (-x[0], x[1]))]
 
 
-def fuse_sample(tracks: dict[int, SkeletonTrack], poses: dict, model, methods, profile=None) -> dict:
+def fuse_sample(tracks: dict[int, SkeletonTrack], poses: dict, model, methods, profile=None,
+                rigid: bool = False) -> dict:
     """Fuses one sample: `tracks` (sensor id -> its frames in camera space) into the world with
     `poses` (sensor id -> T_world_sensor; sensors without a pose are left out), bodies associated
-    into persons, each fused with every method. Returns the arrays (per method positions, states,
+    into persons, each fused with every method (with `rigid`, bone-consistent output). Returns the arrays (per method positions, states,
     confidence; times_us, sensors, person_sensors) and the measures (a summary row's fields)."""
     tracks = {s: t for s, t in tracks.items() if s in poses}
     if not tracks:
@@ -374,11 +375,11 @@ def fuse_sample(tracks: dict[int, SkeletonTrack], poses: dict, model, methods, p
             if (states[:, k] > 0).any():
                 add("views_leg_spread_mm", evaluate.bone_spread_mm(nan_views[:, k], model), weight)
         own = profile
-        if own is None and any(_core.method_needs_profile(m) for m in methods):
+        if own is None and (rigid or any(_core.method_needs_profile(m) for m in methods)):
             own = _core.BodyProfile.from_views(views, states, model, allow_partial=True)
         for m in methods:
             kwargs = {"sensor_positions": sensor_positions} if m == "best_view" else {}
-            fuser = _core.Fuser(model, own if _core.method_needs_profile(m) else None, m, **kwargs)
+            fuser = _core.Fuser(model, own if rigid or _core.method_needs_profile(m) else None, m, rigid=rigid, **kwargs)
             t0 = time.perf_counter()
             r = fuser.fuse_batch(views, states, outputs=["positions", "states", "confidence"])
             fusion_seconds += time.perf_counter() - t0
