@@ -42,11 +42,13 @@ std::vector<std::uint8_t> datagram(int sensor, std::uint32_t seq, std::int64_t t
 struct Harness {
   Engine server;
   std::vector<Frame> fused;
+  std::vector<std::string> log;
   std::size_t accepted = 0;
   explicit Harness(ServerOptions o = make_options()) : server(std::move(o)) {}
   static ServerOptions make_options() { return ServerOptions(); }
   void take(const EngineOutput& out) {
     accepted += out.accepted;
+    log.insert(log.end(), out.log.begin(), out.log.end());
     for (const auto& f : out.fused) {
       EXPECT_EQ(decode_frame(f.datagram.data(), f.datagram.size()).bodies(), f.frame.bodies());
       fused.push_back(f.frame);
@@ -198,6 +200,33 @@ TEST(Engine, RigMovesSensorsIntoTheWorldAndRejectsUnknownSensors) {
   EXPECT_EQ(h.server.stats().sensors.size(), 2u);  // no state is kept for sensor 5
   EXPECT_NEAR(h.fused.back().positions[0], 0.0, 1e-6);
   EXPECT_EQ(h.fused.back().bodies(), 1);
+}
+
+TEST(Engine, SaysSoWhenOnePersonsViewsStayApart) {
+  // The rig puts sensor 1 a metre off where it is: each sensor sees one body, 1 m apart in the world.
+  ServerOptions o = Harness::make_options();
+  Rig rig;
+  rig.sensors[0] = Transform();
+  rig.sensors[1] = Transform(Eigen::Matrix3d::Identity(), Eigen::Vector3d(1.0, 0.0, 0.0));
+  o.rig = rig;
+  Harness h(o);
+  for (int i = 0; i < 5; ++i) {
+    h.deliver(datagram(0, i, i * kPeriod, 0.0), i * kPeriod + 100);
+    h.deliver(datagram(1, i, i * kPeriod, 0.0), i * kPeriod + 200);
+  }
+  EXPECT_EQ(h.fused.back().bodies(), 2);
+  int said = 0;
+  for (const auto& line : h.log)
+    if (line.find("sensors 0, 1 each see one body, but 1.00 m apart") != std::string::npos) ++said;
+  EXPECT_EQ(said, 1) << "said once, not every frame";
+  // Two people, one of them seen by both sensors: nothing to say.
+  Harness two;
+  for (int i = 0; i < 5; ++i) {
+    two.deliver(datagram(0, i, i * kPeriod, 0.0, 2), i * kPeriod + 100);
+    two.deliver(datagram(1, i, i * kPeriod, 0.0, 1), i * kPeriod + 200);
+  }
+  EXPECT_EQ(two.fused.back().bodies(), 2);
+  for (const auto& line : two.log) EXPECT_EQ(line.find("each see one body"), std::string::npos) << line;
 }
 
 TEST(Engine, OptionsAreChecked) {

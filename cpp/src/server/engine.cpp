@@ -4,7 +4,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <limits>
+#include <map>
 #include <stdexcept>
 
 #include "server/admission.hpp"
@@ -40,6 +43,7 @@ struct Engine::Impl {
   std::uint64_t fused_frames = 0, fused_bodies = 0;
   EngineOutput out;
   std::vector<std::string> warnings;  // from the options, before any datagram
+  std::int64_t unassociated_said = 0;   // when the server last said that one person's views stayed apart
   Frame scratch;
   std::vector<Slot> ready;
 
@@ -136,7 +140,9 @@ struct Engine::Impl {
     EngineOutput::Fused& fused = out.fused.emplace_back();
     builder.start(fused.frame, fused_sequence++, slot.ref + wall_minus_server);
     std::vector<bool> taken(tracks.all().size(), false);
-    for (const auto& [root, members] : associate(bodies, opt.association_distance_m)) {
+    const auto people = associate(bodies, opt.association_distance_m);
+    say_if_unassociated(bodies, people, now);
+    for (const auto& [root, members] : people) {
       Eigen::Vector3d centre = Eigen::Vector3d::Zero();
       for (int i : members) centre += bodies[i].centre;
       centre /= static_cast<double>(members.size());
@@ -150,6 +156,29 @@ struct Engine::Impl {
     fused.last_arrival_us = slot.last_arrival;
     ++fused_frames;
     fused_bodies += fused.frame.bodies();
+  }
+
+  // Every sensor of the group sees one body, yet they are not one person: most likely a rig whose
+  // poses or sensor ids are not these sensors'. Said at once, then at most every 10 s.
+  void say_if_unassociated(const std::vector<Body>& bodies, const std::map<int, std::vector<int>>& people,
+                           std::int64_t now) {
+    if (people.size() < 2 || bodies.size() != people.size() ||
+        (unassociated_said != 0 && now - unassociated_said < 10'000'000))
+      return;
+    for (std::size_t i = 0; i < bodies.size(); ++i)
+      for (std::size_t j = 0; j < i; ++j)
+        if (bodies[i].sensor == bodies[j].sensor) return;  // one sensor sees two: perhaps two people
+    double nearest = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < bodies.size(); ++i)
+      for (std::size_t j = 0; j < i; ++j) nearest = std::min(nearest, (bodies[i].centre - bodies[j].centre).norm());
+    std::string ids;
+    for (const Body& b : bodies) ids += (ids.empty() ? "" : ", ") + std::to_string(b.sensor_id);
+    char metres[64];
+    std::snprintf(metres, sizeof metres, "%.2f m apart at the nearest (--association-distance %.2f m)", nearest,
+                  opt.association_distance_m);
+    out.log.push_back("sensors " + ids + " each see one body, but " + metres +
+                      ": fused as separate people; check that the rig's poses and sensor ids are these sensors'");
+    unassociated_said = now;
   }
 };
 
