@@ -84,6 +84,9 @@ void define_server(py::module_& m) {
       .def_readonly("latency_p50_us", &ServerStats::latency_p50_us, "last datagram in -> fused frame out")
       .def_readonly("latency_p99_us", &ServerStats::latency_p99_us)
       .def_readonly("latency_max_us", &ServerStats::latency_max_us)
+      .def_readonly("profile", &ServerStats::profile,
+                    "'given' (--profile), 'learning' (online, not steady yet) or 'learned'")
+      .def_readonly("profile_bones_steady", &ServerStats::profile_bones_steady)
       .def("sensor", [](const ServerStats& st, int id) {
              for (const auto& s : st.sensors)
                if (s.sensor_id == id) return s;

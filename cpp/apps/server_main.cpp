@@ -118,8 +118,9 @@ int main(int argc, char** argv) {
                                 ? "no --keys: datagrams are accepted from anyone who can reach it"
                                 : "authentication on: signed datagrams of " + std::to_string(options.keys.size()) +
                                       " keyed sensors only";
-    std::fprintf(stderr, "mvmocap-server: listening on %s (method %s%s%s; %s)\n", server.address().c_str(),
-                 s.method.c_str(), options.rig ? ", rig " : "", s.rig.c_str(), who.c_str());
+    std::fprintf(stderr, "mvmocap-server: listening on %s (method %s%s%s%s; %s)\n", server.address().c_str(),
+                 s.method.c_str(), options.rig ? ", rig " : "", s.rig.c_str(),
+                 options.profile ? "" : ", learning the profile from the fused frames", who.c_str());
     std::fflush(stderr);
     server.run(g_stop);
     const mvmocap::ServerStats st = server.stats();

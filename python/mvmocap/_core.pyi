@@ -767,6 +767,14 @@ class ServerStats:
     def over_sensor_limit(self) -> int:
         ...
     @property
+    def profile(self) -> str:
+        """
+        'given' (--profile), 'learning' (online, not steady yet) or 'learned'
+        """
+    @property
+    def profile_bones_steady(self) -> int:
+        ...
+    @property
     def recorded_bytes(self) -> int:
         """
         whole records in the recording file

@@ -231,11 +231,65 @@ TEST(Engine, SaysSoWhenOnePersonsViewsStayApart) {
 
 TEST(Engine, OptionsAreChecked) {
   ServerOptions o = Harness::make_options();
-  o.method = FusionMethod::Physical;
-  EXPECT_THROW(Engine e(o), std::invalid_argument);
-  o = Harness::make_options();
   o.max_wait_ms = -1;
   EXPECT_THROW(Engine e(o), std::invalid_argument);
+  o = Harness::make_options();
+  o.profile = test::exact_profile(kinect_v2());
+  o.save_profile = "learned.json";  // only a learned profile is saved
+  EXPECT_THROW(Engine e(o), std::invalid_argument);
+}
+
+TEST(Engine, WithoutAProfileItLearnsOneAndThenFusesWithTheMethodAskedFor) {
+  ServerOptions o = Harness::make_options();
+  o.method = FusionMethod::Physical;
+  o.fuser.rigid = true;
+  const std::string path = ::testing::TempDir() + "learned_profile.json";
+  std::remove(path.c_str());
+  o.save_profile = path;
+  Harness h(o);
+  EXPECT_EQ(h.server.stats().profile, "learning");
+  for (int i = 0; i < 120 && h.server.stats().profile == "learning"; ++i) {
+    h.deliver(datagram(0, i, clock_of(0, i * kPeriod), 0.0), i * kPeriod + 100);
+    h.deliver(datagram(1, i, clock_of(1, i * kPeriod), 0.0), i * kPeriod + 200);
+  }
+  const ServerStats st = h.server.stats();
+  ASSERT_EQ(st.profile, "learned");
+  EXPECT_EQ(st.profile_bones_steady, static_cast<int>(kinect_v2().bones().size()));
+  bool said = false;
+  for (const auto& line : h.log) said |= line.find("profile learned from") != std::string::npos;
+  EXPECT_TRUE(said);
+  // The profile written is the standing body's bones.
+  const BodyProfile learned = BodyProfile::load(path);
+  const BodyProfile exact = test::exact_profile(kinect_v2());
+  for (const auto& [parent, child] : kinect_v2().bones())
+    EXPECT_NEAR(learned.bone_lengths()[child], exact.bone_lengths()[child], 1e-5) << child;  // the wire's float32
+  std::remove(path.c_str());
+  EXPECT_EQ(ServerStats::from_json(st.to_json()).profile, "learned");
+  // From now on physical, rigid: views with a stretched shin come out with the learned bones.
+  const std::size_t before = h.fused.size();
+  const SkeletonModel model = kinect_v2();
+  for (int i = 200; i < 203; ++i)
+    for (int sensor = 0; sensor < 2; ++sensor) {
+      Frame f;
+      f.sensor_id = static_cast<std::uint16_t>(sensor);
+      f.sequence = static_cast<std::uint32_t>(i);
+      f.timestamp_us = clock_of(sensor, i * kPeriod);
+      f.joints = 25;
+      f.positions = test::standing(model);
+      for (const char* name : {"AnkleRight", "FootRight"}) f.positions[3 * model.index(name) + 1] -= 0.08;
+      f.body_ids = {static_cast<std::uint64_t>(100 * sensor)};
+      f.states.assign(25, 2);
+      h.deliver(encode_frame(f), i * kPeriod + 100 + 100 * sensor);
+    }
+  ASSERT_GT(h.fused.size(), before);
+  const Frame& last = h.fused.back();
+  const SkeletonModel m = kinect_v2();
+  for (const auto& [parent, child] : m.bones()) {
+    const double* p = last.positions.data();
+    const double l = std::hypot(p[3 * child] - p[3 * parent], p[3 * child + 1] - p[3 * parent + 1],
+                                p[3 * child + 2] - p[3 * parent + 2]);
+    EXPECT_NEAR(l, learned.bone_lengths()[child], 1e-5) << child;
+  }
 }
 
 // The transport's own options, checked before any socket is opened.

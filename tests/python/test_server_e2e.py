@@ -175,6 +175,32 @@ def test_rigid_output_keeps_the_profile_s_bones(rig_file, profile_file, model, p
                 assert abs(length - profile.bone_lengths[child]) < 1e-5
 
 
+def test_without_a_profile_the_server_learns_one_and_saves_it(rig_file, model, profile, tmp_path):
+    """mvmocap-server --method physical --rigid --save-profile FILE, no --profile: it fuses as state
+    while it learns the bones from the fused frames, then with physical and rigid, and writes them."""
+    poses = sensor_poses()
+    _, camera, states = views(150, poses, seed=4)
+    saved = tmp_path / "learned.json"
+    with mm.Server(rig=rig_file, method="physical", rigid=True, save_profile=saved, stats_format="json",
+                   **PATIENT, binary=True) as srv:
+        assert any("learning the profile" in line for line in srv.log)
+        warm_up(srv, camera, states)
+        stream(srv, camera, states)
+        fused = list(srv.frames(timeout=0.5))
+    assert any("profile learned from" in line for line in srv.log), srv.log
+    assert srv.stats.profile == "learned" and srv.stats.profile_bones_steady >= 22
+    learned = mm.BodyProfile.load(str(saved))
+    for parent, child in model.bones:
+        if np.isfinite(learned.bone_lengths[child]):
+            assert abs(learned.bone_lengths[child] - profile.bone_lengths[child]) < 0.01, model.joint_names[child]
+    # The last frames are rigid: the learned bones exactly.
+    last = fused[-1]
+    for parent, child in model.bones:
+        if last.states[0][parent] and last.states[0][child] and np.isfinite(learned.bone_lengths[child]):
+            length = np.linalg.norm(last.positions[0][child] - last.positions[0][parent])
+            assert abs(length - learned.bone_lengths[child]) < 1e-4
+
+
 def test_two_people_three_sensors_two_bodies_with_stable_ids(rig_file):
     poses = sensor_poses()
     world, camera, states = views(50, poses, seed=1, people=2)
@@ -306,11 +332,10 @@ def test_cli_serve_and_replay_a_csv(tmp_path, model):
     np.testing.assert_allclose(positions[-1, 0, 0], walk[-1, 0] + 0.01, atol=1e-5)
 
 
-def test_server_flags_and_files_are_checked(tmp_path):
+def test_server_flags_and_files_are_checked(tmp_path, profile_file):
     exe = mm.net.server_binary()
     for args, message in [
-        (["--method", "physical"], "needs --profile"),
-        (["--rigid"], "rigid: needs a body profile"),
+        (["--profile", profile_file, "--save-profile", str(tmp_path / "x.json")], "only a profile learned online"),
         (["--method", "median"], "unknown fusion method"),
         (["--rig", str(tmp_path / "none.json")], "cannot open rig"),
         (["--listen", "nowhere"], "expected HOST:PORT"),

@@ -22,7 +22,10 @@ struct ServerOptions {
   /// Per-sensor keys (load_key_file). Non-empty: only sensors with a key are accepted, every
   /// datagram must carry a valid tag, and replays are dropped (docs/protocol.md). Empty: anyone.
   std::map<int, AuthKey> keys;
+  /// None: a profile is learned online from the fused frames in which one person is seen (methods
+  /// that need one fuse as 'state' until it is), and written to save_profile when one is given.
   std::optional<BodyProfile> profile;
+  std::string save_profile;
   std::string model = "kinect_v2";      ///< built-in model name or a model JSON file
   FusionMethod method = FusionMethod::State;
   FuserOptions fuser;                   ///< sensor_positions are taken from the rig
@@ -68,6 +71,9 @@ struct ServerStats {
   std::string recording_error;               ///< why recording stopped (fusion goes on), or empty
   std::uint64_t fused_frames = 0, fused_bodies = 0;
   double latency_p50_us = 0.0, latency_p99_us = 0.0, latency_max_us = 0.0;  ///< last contributing datagram in -> fused out
+  /// The body profile: "given" (--profile), "learning" (learned online, not steady yet) or "learned".
+  std::string profile = "given";
+  int profile_bones_steady = 0;  ///< learning: the bones whose estimate is steady
   std::string to_json() const;
   /// The statistics back from to_json()'s text (a child process's "stats {...}" lines);
   /// std::invalid_argument for anything else.

@@ -14,6 +14,7 @@
 #include "server/association.hpp"
 #include "server/fusion_output.hpp"
 #include "server/grouping.hpp"
+#include "server/profile_learner.hpp"
 #include "server/sensors.hpp"
 
 namespace mvmocap {
@@ -30,6 +31,9 @@ ServerOptions validated(ServerOptions o) {
 struct Engine::Impl {
   ServerOptions opt;
   SkeletonModel model;
+  ServerOptions fusing;  // what the people's fusers are made with: opt, or 'state' while a profile is learned
+  std::optional<ProfileLearner> learner;  // without --profile, until the profile is learned
+  int learned_bones = 0;
   std::int64_t wall_minus_server;
   std::int64_t timeout = 0, offset_window = 0;
   SensorTable sensors;
@@ -60,7 +64,13 @@ struct Engine::Impl {
     if (opt.profile && opt.profile->model().name() != model.name())
       throw std::invalid_argument("profile: it is for skeleton model '" + opt.profile->model().name() +
                                   "', the server uses '" + model.name() + "'");
-    make_person_fuser(opt, model, {0});  // checks the method's requirements now rather than at the first frame
+    fusing = opt;
+    if (!opt.profile) {
+      learner.emplace(model);
+      fusing.method = FusionMethod::State;
+      fusing.fuser.rigid = false;
+    }
+    make_person_fuser(fusing, model, {0});  // checks the method's requirements now rather than at the first frame
     if (opt.rig && admission.strict())
       for (const auto& [id, pose] : opt.rig->sensors)
         if (!opt.keys.count(id))
@@ -91,7 +101,7 @@ struct Engine::Impl {
       if (std::llabs(now - scratch.timestamp_us - s.offset.offset()) > kClockResetUs) s.offset.clear();
       if (std::find(known.begin(), known.end(), id) == known.end()) {
         known.insert(std::upper_bound(known.begin(), known.end(), id), id);
-        for (Track& t : tracks.all()) t.fuser = make_person_fuser(opt, model, known);  // the sensor count changed; ids stay
+        for (Track& t : tracks.all()) t.fuser = make_person_fuser(fusing, model, known);  // the sensor count changed; ids stay
       }
     }
     if (!admission.in_sequence(s, scratch, out.log)) return;
@@ -146,7 +156,7 @@ struct Engine::Impl {
       Eigen::Vector3d centre = Eigen::Vector3d::Zero();
       for (int i : members) centre += bodies[i].centre;
       centre /= static_cast<double>(members.size());
-      Track& track = tracks.match(members, bodies, centre, taken, [&] { return make_person_fuser(opt, model, known); });
+      Track& track = tracks.match(members, bodies, centre, taken, [&] { return make_person_fuser(fusing, model, known); });
       const bool room = builder.add(track, members, bodies, k, fused.frame);
       track.centre = centre;
       track.last_seen = now;
@@ -156,6 +166,31 @@ struct Engine::Impl {
     fused.last_arrival_us = slot.last_arrival;
     ++fused_frames;
     fused_bodies += fused.frame.bodies();
+    if (learner && fused.frame.bodies() == 1) {
+      learner->add(fused.frame.positions.data(), fused.frame.states.data());
+      if (learner->ready()) use_learned_profile();
+    }
+  }
+
+  // The profile learned: from now on the people are fused with the method asked for, and with it.
+  void use_learned_profile() {
+    const BodyProfile learned = learner->profile();
+    learned_bones = learner->steady_bones();
+    const std::uint64_t frames = learner->frames();
+    learner.reset();
+    fusing = opt;
+    fusing.profile = learned;
+    for (Track& t : tracks.all()) t.fuser = make_person_fuser(fusing, model, known);
+    out.log.push_back("profile learned from " + std::to_string(frames) + " fused frames (" +
+                      std::to_string(learned_bones) + " of " + std::to_string(model.bones().size()) +
+                      " bones); fusing with " + method_name(opt.method) + (opt.fuser.rigid ? ", rigid" : "") + " now");
+    if (opt.save_profile.empty()) return;
+    try {
+      learned.save(opt.save_profile);
+      out.log.push_back("profile written to " + opt.save_profile);
+    } catch (const std::exception& e) {
+      out.log.push_back(std::string("could not write the profile: ") + e.what());
+    }
   }
 
   // Every sensor of the group sees one body, yet they are not one person: most likely a rig whose
@@ -222,6 +257,8 @@ ServerStats Engine::stats() const {
   st.unknown_sensor = impl_->counters.unknown_sensor;
   st.fused_frames = impl_->fused_frames;
   st.fused_bodies = impl_->fused_bodies;
+  st.profile = impl_->opt.profile ? "given" : impl_->learner ? "learning" : "learned";
+  st.profile_bones_steady = impl_->learner ? impl_->learner->steady_bones() : impl_->learned_bones;
   return st;
 }
 

@@ -57,13 +57,17 @@ const std::vector<Entry>& table() {
         "per-sensor HMAC-SHA256 keys, one line \"<sensor id> <key hex>\" (mvmocap keys makes one): only "
         "signed, fresh datagrams of sensors with a key are fused. Without it anyone may send"),
        [](S& s, K, K v) { s.keys = v; }, [](const S& s) { return s.keys; }},
-      {option("profile", "FILE", "the person's body profile (mvmocap profile); bone_length and physical need it"),
+      {option("profile", "FILE",
+        "the person's body profile (mvmocap profile). Without it one is learned from the fused frames in which one "
+        "person is seen; bone_length, physical, robust and --rigid fuse as state until it is steady"),
        [](S& s, K, K v) { s.profile = v; }, [](const S& s) { return s.profile; }},
+      {option("save-profile", "FILE", "write the profile learned online here once it is steady"),
+       [](S& s, K, K v) { s.options.save_profile = v; }, [](const S& s) { return s.options.save_profile; }},
       {option("method", "NAME", "the fusion method: " + joined(method_names())),
        [](S& s, K, K v) { s.method = v; }, [](const S& s) { return s.method; }},
       {option("rigid", "",
         "bone-consistent output: each fused frame given the profile's bone lengths, the less confident joint of a "
-        "bone moved the more (needs --profile)"),
+        "bone moved the more (with the profile given or learned)"),
        [](S& s, K, K v) {
          if (v != "true" && v != "false") throw std::invalid_argument("rigid: true or false");
          s.options.fuser.rigid = v == "true";
@@ -232,8 +236,6 @@ ServerOptions ServerSettings::resolve() const {
     o.keys = load_key_file(keys);
     if (o.keys.empty()) throw std::invalid_argument("--keys '" + keys + "': no keys in the file");
   }
-  if (method_needs_profile(o.method) && !o.profile)
-    throw std::invalid_argument("--method " + method + " needs --profile FILE (pre-measured bone lengths)");
   return o;
 }
 

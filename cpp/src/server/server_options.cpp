@@ -20,9 +20,8 @@ void ServerOptions::validate() const {
   if (max_sensors < 1 || max_sensors > 65535) throw std::invalid_argument("max_sensors must be 1..65535");
   if (!(std::isfinite(stats_interval_s) && stats_interval_s >= 0.0))
     throw std::invalid_argument("stats_interval must be finite and >= 0");
-  if (method_needs_profile(method) && !profile)
-    throw std::invalid_argument(std::string("method '") + method_name(method) +
-                                "' needs a body profile (--profile FILE); without one use state, average, best_view or motion");
+  if (profile && !save_profile.empty())
+    throw std::invalid_argument("save_profile: only a profile learned online is saved; the server has --profile");
 }
 
 std::string ServerStats::to_json() const {
@@ -34,6 +33,7 @@ std::string ServerStats::to_json() const {
   doc["unknown_sensor"] = unknown_sensor;
   doc["recording"] = {{"bytes", recorded_bytes}, {"error", recording_error}};
   doc["latency_us"] = {{"p50", latency_p50_us}, {"p99", latency_p99_us}, {"max", latency_max_us}};
+  doc["profile"] = {{"state", profile}, {"bones_steady", profile_bones_steady}};
   nlohmann::json list = nlohmann::json::array();
   for (const auto& s : sensors)
     list.push_back({{"id", s.sensor_id}, {"live", s.live}, {"received", s.received}, {"malformed", s.malformed},
@@ -59,6 +59,8 @@ ServerStats ServerStats::from_json(const std::string& text) {
     st.latency_p50_us = doc.at("latency_us").at("p50").get<double>();
     st.latency_p99_us = doc.at("latency_us").at("p99").get<double>();
     st.latency_max_us = doc.at("latency_us").at("max").get<double>();
+    st.profile = doc.at("profile").at("state").get<std::string>();
+    st.profile_bones_steady = doc.at("profile").at("bones_steady").get<int>();
     for (const auto& s : doc.at("sensors")) {
       SensorStats x;
       x.sensor_id = s.at("id").get<int>();
@@ -87,6 +89,7 @@ std::string ServerStats::to_text() const {
                 latency_p50_us, latency_p99_us, static_cast<unsigned long long>(malformed_unattributed),
                 static_cast<unsigned long long>(unknown_sensor), static_cast<unsigned long long>(over_sensor_limit));
   std::string out = line;
+  if (profile != "given") out += "  profile: " + profile + " (" + std::to_string(profile_bones_steady) + " bones steady)\n";
   if (!recording_error.empty()) out += "  recording stopped: " + recording_error + "\n";
   for (const auto& s : sensors) {
     std::snprintf(line, sizeof line,
