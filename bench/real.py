@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import batch
+from mvmocap import batch, evaluate
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "kinect" / "ntu-3view"
 METHODS = ["state", "physical", "robust"]
@@ -67,7 +67,7 @@ def main() -> int:
         tracks, _ = batch._read_tracks(sample)
         plain = batch.fuse_sample(tracks, rig.poses, model, METHODS)["measures"]
         rigid = batch.fuse_sample(tracks, rig.poses, model, ["robust"], rigid=True)["measures"]
-        views = [batch.evaluate.bone_spread_mm(np.where(t.states[:, 0, :, None] > 0, t.positions[:, 0], np.nan), model)
+        views = [evaluate.bone_spread_mm(np.where(t.states[:, 0, :, None] > 0, t.positions[:, 0], np.nan), model)
                  for _, t in sorted(tracks.items())]
         transfer = transfer_mm(tracks, rig.poses, report["reference"])
         s = {m: plain[f"{m}_leg_spread_mm"] for m in METHODS}

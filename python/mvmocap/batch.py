@@ -41,7 +41,7 @@ import numpy as np
 from . import _core, evaluate
 from .extras import require
 from .fileio import atomic_path, write_text_atomic
-from .formats import SkeletonTrack, read_ntu_skeleton
+from .formats import SkeletonTrack, nearest_frames, read_ntu_skeleton
 from .ntu import parse_name
 
 __all__ = ["LAYOUTS", "Sample", "find_samples", "calibrate_setup", "fuse_sample", "process_sample", "run",
@@ -153,16 +153,7 @@ def _timeline(tracks: dict[int, SkeletonTrack]) -> tuple[np.ndarray, dict[int, n
     ref = max(tracks.values(), key=lambda t: (len(t.times_us), -t.sensor_id))
     times = ref.times_us
     interval = float(np.median(np.diff(times))) if len(times) > 1 else 33333.0
-    half = 0.45 * interval
-    index = {}
-    for sensor, t in tracks.items():
-        if len(t.times_us) == 0:
-            index[sensor] = np.full(len(times), -1)
-            continue
-        j = np.searchsorted(t.times_us, times)
-        lo, hi = np.clip(j - 1, 0, len(t.times_us) - 1), np.clip(j, 0, len(t.times_us) - 1)
-        near = np.where(np.abs(t.times_us[lo] - times) <= np.abs(t.times_us[hi] - times), lo, hi)
-        index[sensor] = np.where(np.abs(t.times_us[near] - times) <= half, near, -1)
+    index = {sensor: nearest_frames(t.times_us, times, 0.45 * interval) for sensor, t in tracks.items()}
     return times, index
 
 

@@ -108,11 +108,11 @@ def read_pairs(path) -> tuple[np.ndarray, np.ndarray]:
 def _frame_pairs(a, b, tolerance_us: int = 16_000):
     """Indices (ia, ib) of the frames of tracks a and b captured together (timestamps from each
     track's first, nearest within `tolerance_us`) in which both have a first body."""
-    ta, tb = a.times_us - a.times_us[0], b.times_us - b.times_us[0]
-    j = np.clip(np.searchsorted(tb, ta), 1, max(1, len(tb) - 1))
-    j = np.minimum(j, len(tb) - 1)
-    nearest = np.where(np.abs(tb[j - 1] - ta) <= np.abs(tb[j] - ta), j - 1, j)
-    keep = (np.abs(tb[nearest] - ta) <= tolerance_us) & (a.body_ids[:, 0] >= 0) & (b.body_ids[nearest, 0] >= 0)
+    from .formats import nearest_frames
+
+    nearest = nearest_frames(b.times_us - b.times_us[0], a.times_us - a.times_us[0], tolerance_us)
+    keep = (nearest >= 0) & (a.body_ids[:, 0] >= 0)
+    keep[keep] &= b.body_ids[nearest[keep], 0] >= 0
     return np.nonzero(keep)[0], nearest[keep]
 
 

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SkeletonTrack", "read_ntu_skeleton", "write_ntu_skeleton", "read_skeleton_csv", "write_skeleton_csv"]
+__all__ = ["SkeletonTrack", "nearest_frames", "read_ntu_skeleton", "write_ntu_skeleton", "read_skeleton_csv",
+           "write_skeleton_csv"]
 
 
 @dataclass
@@ -26,6 +27,17 @@ class SkeletonTrack:
     positions: np.ndarray
     states: np.ndarray
     sensor_id: int = 0
+
+
+def nearest_frames(times_us: np.ndarray, at_us: np.ndarray, tolerance_us: float) -> np.ndarray:
+    """For each time in `at_us`, the index of the nearest of the sorted `times_us` within
+    `tolerance_us`, or -1."""
+    if len(times_us) == 0:
+        return np.full(len(at_us), -1)
+    j = np.searchsorted(times_us, at_us)
+    lo, hi = np.clip(j - 1, 0, len(times_us) - 1), np.clip(j, 0, len(times_us) - 1)
+    near = np.where(np.abs(times_us[lo] - at_us) <= np.abs(times_us[hi] - at_us), lo, hi)
+    return np.where(np.abs(times_us[near] - at_us) <= tolerance_us, near, -1)
 
 
 def _pad(frames: list[list[tuple[int, np.ndarray, np.ndarray]]], joints: int):

@@ -69,6 +69,14 @@ struct Harness {
   }
 };
 
+// A rig of sensors 0 and 1, sensor 1 one metre along x from sensor 0.
+Rig sensor_1_a_metre_along_x() {
+  Rig rig;
+  rig.sensors[0] = Transform();
+  rig.sensors[1] = Transform(Eigen::Matrix3d::Identity(), Eigen::Vector3d(1.0, 0.0, 0.0));
+  return rig;
+}
+
 // Sensor clocks: sensor k reads server time + k x 2.7 s (seconds apart, as unsynchronised PCs are).
 std::int64_t clock_of(int sensor, std::int64_t server_time) { return server_time + sensor * 2700000; }
 
@@ -186,10 +194,7 @@ TEST(Engine, TwoPeopleSeenByThreeSensorsKeepTheirIds) {
 
 TEST(Engine, RigMovesSensorsIntoTheWorldAndRejectsUnknownSensors) {
   ServerOptions o = Harness::make_options();
-  Rig rig;
-  rig.sensors[0] = Transform();
-  rig.sensors[1] = Transform(Eigen::Matrix3d::Identity(), Eigen::Vector3d(1.0, 0.0, 0.0));
-  o.rig = rig;
+  o.rig = sensor_1_a_metre_along_x();
   Harness h(o);
   for (int i = 0; i < 5; ++i) {
     h.deliver(datagram(0, i, i * kPeriod, 0.0), i * kPeriod + 100);
@@ -205,10 +210,7 @@ TEST(Engine, RigMovesSensorsIntoTheWorldAndRejectsUnknownSensors) {
 TEST(Engine, SaysSoWhenOnePersonsViewsStayApart) {
   // The rig puts sensor 1 a metre off where it is: each sensor sees one body, 1 m apart in the world.
   ServerOptions o = Harness::make_options();
-  Rig rig;
-  rig.sensors[0] = Transform();
-  rig.sensors[1] = Transform(Eigen::Matrix3d::Identity(), Eigen::Vector3d(1.0, 0.0, 0.0));
-  o.rig = rig;
+  o.rig = sensor_1_a_metre_along_x();
   Harness h(o);
   for (int i = 0; i < 5; ++i) {
     h.deliver(datagram(0, i, i * kPeriod, 0.0), i * kPeriod + 100);

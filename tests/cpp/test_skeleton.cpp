@@ -83,3 +83,14 @@ TEST(Skeleton, BadModelsAreRejectedWithReasons) {
   EXPECT_NE(message(R"({"format": "other", "version": 1})").find("format"), std::string::npos);
   EXPECT_EQ(message(head + R"([{"name": "a", "parent": null}, {"name": "b", "parent": "a"}]})"), "accepted");
 }
+
+TEST(Skeleton, MirrorJointsPairLeftAndRightByName) {
+  const SkeletonModel m = kinect_v2();
+  const std::vector<int> mirror = m.mirror_joints();
+  EXPECT_EQ(mirror[m.index("HipLeft")], m.index("HipRight"));
+  EXPECT_EQ(mirror[m.index("HandTipRight")], m.index("HandTipLeft"));
+  EXPECT_EQ(mirror[m.index("SpineBase")], m.index("SpineBase"));
+  for (int j = 0; j < m.num_joints(); ++j) EXPECT_EQ(mirror[mirror[j]], j);
+  const std::vector<int> az = azure_kinect().mirror_joints();
+  EXPECT_EQ(az[azure_kinect().index("KNEE_LEFT")], azure_kinect().index("KNEE_RIGHT"));
+}

@@ -156,6 +156,6 @@ def test_a_whole_rig_from_ntu_files_numbered_as_replay_numbers_them(tmp_path, mo
         assert calibrated.poses[camera].rms > 0
     err = run("calibrate", "--skeletons", *map(str, files), "--sensor-id", "2", "--out", str(tmp_path / "r.json"),
               expect=2).stderr
-    assert "ids come from its file" in err or "id comes from its file" in err
+    assert "id comes from its file" in err
     err = run("calibrate", "--skeletons", str(files[0]), "--out", str(tmp_path / "r.json"), expect=2).stderr
     assert "a rig needs two or more" in err

@@ -66,6 +66,9 @@ class SkeletonModel {
   const std::vector<int>& topological_order() const { return order_; }
   /// (parent, child) for every non-root joint, in joint order.
   std::vector<std::pair<int, int>> bones() const;
+  /// Each joint's left/right counterpart by name ("HipLeft" <-> "HipRight", "SHOULDER_LEFT" <->
+  /// "SHOULDER_RIGHT"); a joint on the midline is its own.
+  std::vector<int> mirror_joints() const;
   const std::vector<BodyFrameDef>& frames() const { return frames_; }
   const std::vector<JointAngleDef>& angles() const { return angles_; }
 

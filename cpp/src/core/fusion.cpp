@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -168,22 +167,7 @@ Fuser::Impl::Impl(SkeletonModel model, std::optional<BodyProfile> profile, Fusio
   for (const auto& c : options_.sensor_positions)
     if (!c.allFinite()) throw std::invalid_argument("sensor_positions contains NaN or inf");
   const int n = confidence_.model().num_joints();
-  // Left/right counterparts by name ("HipLeft" <-> "HipRight", "SHOULDER_LEFT" <-> ...).
-  const auto& names = confidence_.model().joint_names();
-  mirror_.resize(n);
-  for (int j = 0; j < n; ++j) {
-    mirror_[j] = j;
-    std::string other = names[j];
-    for (auto [a, b] : {std::pair<const char*, const char*>{"Left", "Right"}, {"Right", "Left"}, {"LEFT", "RIGHT"},
-                        {"RIGHT", "LEFT"}}) {
-      const auto at = names[j].find(a);
-      if (at == std::string::npos) continue;
-      other = names[j].substr(0, at) + b + names[j].substr(at + std::strlen(a));
-      break;
-    }
-    for (int k = 0; k < n; ++k)
-      if (names[k] == other) mirror_[j] = k;
-  }
+  mirror_ = confidence_.model().mirror_joints();
   inv_total_.resize(n);
   filter_x_.assign(static_cast<std::size_t>(3) * n, 0.0);
   filter_dx_.assign(static_cast<std::size_t>(3) * n, 0.0);

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
@@ -154,21 +153,8 @@ BodyProfile BodyProfile::from_views(const SkeletonModel& model, const double* po
                                         : measure(model, still_p.data(), still_s.data(),
                                                   static_cast<int>(still_s.size() / view), partial);
   const BodyProfile every = measure(model, all_p.data(), all_s.data(), static_cast<int>(all_s.size() / view), partial);
-  // The left/right counterpart of each joint, by name.
+  const std::vector<int> mirror = model.mirror_joints();
   const auto& names = model.joint_names();
-  auto mirror = [&](int j) {
-    std::string other = names[j];
-    for (auto [a, b] : {std::pair<const char*, const char*>{"Left", "Right"}, {"Right", "Left"}, {"LEFT", "RIGHT"},
-                        {"RIGHT", "LEFT"}}) {
-      const auto pos = names[j].find(a);
-      if (pos == std::string::npos) continue;
-      other = names[j].substr(0, pos) + b + names[j].substr(pos + std::strlen(a));
-      break;
-    }
-    for (int m = 0; m < n; ++m)
-      if (names[m] == other) return m;
-    return j;
-  };
   std::vector<std::string> short_bones;
   for (const auto& [parent, child] : model.bones())
     if (!std::isfinite(profile.bone_lengths_[child]) && std::isfinite(every.bone_lengths_[child])) {
@@ -178,8 +164,8 @@ BodyProfile BodyProfile::from_views(const SkeletonModel& model, const double* po
     }
   for (const auto& [parent, child] : model.bones()) {
     if (std::isfinite(profile.bone_lengths_[child])) continue;
-    const int m = mirror(child);
-    if (m != child && profile.bone_frames_[m] > 0 && mirror(parent) == model.parents()[m]) {
+    const int m = mirror[child];
+    if (m != child && profile.bone_frames_[m] > 0 && mirror[parent] == model.parents()[m]) {
       profile.bone_lengths_[child] = profile.bone_lengths_[m];
       profile.bone_spread_[child] = profile.bone_spread_[m];
       continue;

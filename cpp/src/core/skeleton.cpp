@@ -280,6 +280,26 @@ std::vector<std::pair<int, int>> SkeletonModel::bones() const {
   return out;
 }
 
+std::vector<int> SkeletonModel::mirror_joints() const {
+  const int n = num_joints();
+  std::vector<int> out(n);
+  for (int j = 0; j < n; ++j) {
+    out[j] = j;
+    const std::string& name = joint_names_[j];
+    std::string other = name;
+    for (auto [a, b] : {std::pair<std::string_view, std::string_view>{"Left", "Right"}, {"Right", "Left"},
+                        {"LEFT", "RIGHT"}, {"RIGHT", "LEFT"}}) {
+      const auto at = name.find(a);
+      if (at == std::string::npos) continue;
+      other = name.substr(0, at) + std::string(b) + name.substr(at + a.size());
+      break;
+    }
+    for (int k = 0; k < n; ++k)
+      if (joint_names_[k] == other) out[j] = k;
+  }
+  return out;
+}
+
 int SkeletonModel::index(std::string_view joint_name) const {
   const std::string key = normalised(joint_name);
   for (int j = 0; j < num_joints(); ++j)
