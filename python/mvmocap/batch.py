@@ -581,6 +581,9 @@ def run(input, out, layout: str = "ntu", methods=None, client=None, workers: int
         by_setup.setdefault(s.setup, []).append(s)
     samples = samples[:limit] if limit else samples
     out.mkdir(parents=True, exist_ok=True)
+    for tmp in (out / "samples").glob("*/.*"):  # what a task killed mid-write left (fileio.atomic_path's)
+        if tmp.name.count(".") >= 3:
+            tmp.unlink(missing_ok=True)
     started = time.perf_counter()
     rows, todo = {}, []
     for s in samples:

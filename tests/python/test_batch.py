@@ -169,7 +169,8 @@ def test_two_people_are_fused_apart(dataset):
     for c in (1, 2, 3):
         t = read_ntu_skeleton(dataset / f"S001C00{c}P001R001A001.skeleton", sensor_id=c)
         shifted = t.positions + [1.0, 0.0, 0.0]
-        tracks[c] = SkeletonTrack(t.times_us, np.concatenate([t.body_ids, t.body_ids + 1], axis=1),
+        second = np.where(t.body_ids >= 0, t.body_ids + 1, -1)  # no second body where the frame was dropped
+        tracks[c] = SkeletonTrack(t.times_us, np.concatenate([t.body_ids, second], axis=1),
                                   np.concatenate([t.positions, shifted], axis=1), np.concatenate([t.states] * 2, axis=1), c)
     poses = {c: mm.Transform() for c in (1, 2, 3)}  # every camera at the origin: the same views
     result = batch.fuse_sample(tracks, poses, mm.kinect_v2(), ["state"])
@@ -305,7 +306,9 @@ def test_a_real_scheduler_and_two_workers_survive_a_lost_worker_and_a_killed_cli
         lost = tmp_path / "lost-worker"
 
         def done(out: Path) -> int:
-            return len(list((out / "samples").rglob("*.json"))) if (out / "samples").exists() else 0
+            # A worker killed mid-write may leave a hidden temporary file: not a row.
+            return len([p for p in (out / "samples").rglob("*.json") if not p.name.startswith(".")]) \
+                if (out / "samples").exists() else 0
 
         run = subprocess.Popen(command + ["--out", str(lost)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         _wait_for(lambda: done(lost) >= 4, 120, "the first samples")
