@@ -10,7 +10,9 @@ profile from every camera's still frames (the default), as `mvmocap batch` does.
   camera alone and of each fusion;
 - the fused joints' mean distance to the cameras' Tracked views;
 - the calibration's transfer, the median distance of each camera's Tracked joints from the
-  reference camera's on this take.
+  reference camera's on this take: all of them, the upper body's (head, neck, spine, shoulders),
+  and, as the floor no calibration from skeletons gets under, all of them with the take calibrated
+  on itself.
 
 Run: .venv/bin/python bench/real.py [FOLDER]   (default: ../shared/data/kinect/ntu-3view; read there,
 never shipped)
@@ -29,14 +31,17 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import batch, evaluate
+from mvmocap import batch, calibrate, evaluate
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "kinect" / "ntu-3view"
 METHODS = ["state", "physical", "robust"]
+#: The upper body's joints (head, neck, spine, shoulders): what a seated take's cameras still agree on.
+UPPER = [mm.kinect_v2().index(j) for j in ("Head", "Neck", "SpineShoulder", "SpineMid", "ShoulderLeft", "ShoulderRight")]
 
 
-def transfer_mm(tracks, poses, reference) -> dict:
-    """Each camera's median distance from the reference camera's Tracked joints, this take, mm."""
+def transfer_mm(tracks, poses, reference, joints=None) -> dict:
+    """Each camera's median distance from the reference camera's Tracked joints (`joints`: only
+    those), this take, mm."""
     out = {}
     frames = min(len(t.times_us) for t in tracks.values())
     ref = poses[reference].apply(np.nan_to_num(tracks[reference].positions[:frames, 0]).reshape(-1, 3)).reshape(frames, -1, 3)
@@ -45,7 +50,10 @@ def transfer_mm(tracks, poses, reference) -> dict:
             continue
         world = poses[camera].apply(np.nan_to_num(t.positions[:frames, 0]).reshape(-1, 3)).reshape(frames, -1, 3)
         both = (t.states[:frames, 0] == 2) & (tracks[reference].states[:frames, 0] == 2)
-        out[camera] = float(np.median(np.linalg.norm(world - ref, axis=-1)[both]) * 1000)
+        d = np.linalg.norm(world - ref, axis=-1)
+        if joints is not None:
+            d, both = d[:, joints], both[:, joints]
+        out[camera] = float(np.median(d[both]) * 1000)
     return out
 
 
@@ -70,25 +78,32 @@ def main() -> int:
         views = [evaluate.bone_spread_mm(np.where(t.states[:, 0, :, None] > 0, t.positions[:, 0], np.nan), model)
                  for _, t in sorted(tracks.items())]
         transfer = transfer_mm(tracks, rig.poses, report["reference"])
+        upper = transfer_mm(tracks, rig.poses, report["reference"], UPPER)
+        itself = calibrate.fit_skeleton_rig([tracks], reference=report["reference"]).poses
+        floor = (transfer_mm(tracks, itself, report["reference"]), transfer_mm(tracks, itself, report["reference"], UPPER))
         s = {m: plain[f"{m}_leg_spread_mm"] for m in METHODS}
         d = {m: plain[f"{m}_distance_to_views_mm"] for m in METHODS}
         rows.append((sample.name, "other takes" if others else "itself", views, s, rigid["robust_leg_spread_mm"], d,
-                     transfer))
+                     transfer, upper, floor))
         met["physical"] &= s["physical"] <= 0.85 * s["state"]
         met["robust"] &= s["robust"] <= 0.7 * s["state"]
         met["rigid"] &= rigid["robust_leg_spread_mm"] <= 2.0
         met["distance"] &= max(d["physical"], d["robust"]) <= 1.05 * d["state"]
         met["transfer"] &= all(v <= 20.0 for v in transfer.values())
-    print("leg bones' spread over time, mm (single views; fused); the fused joints' distance to the Tracked views, mm;"
-          " calibration transfer, mm")
+    print("leg bones' spread over time, mm (single views; fused); the fused joints' distance to the Tracked views, mm")
     print(f"{'take':<18}{'calibrated on':<14}{'single views':<22}{'state':>7}{'physical':>14}{'robust':>14}"
-          f"{'robust rigid':>13}   {'to views: state/phys/robust':<28}transfer")
-    for name, on, views, s, rigid_spread, d, transfer in rows:
+          f"{'robust rigid':>13}   to views: state/phys/robust")
+    for name, on, views, s, rigid_spread, d, transfer, upper, floor in rows:
         print(f"{name:<18}{on:<14}{' / '.join(f'{v:.1f}' for v in views):<22}{s['state']:>7.1f}"
               f"{s['physical']:>8.1f} ({s['physical'] / s['state']:.2f})"
               f"{s['robust']:>8.1f} ({s['robust'] / s['state']:.2f}){rigid_spread:>13.2f}   "
-              f"{d['state']:.0f} / {d['physical']:.0f} / {d['robust']:.0f}{'':<14}"
-              + ", ".join(f"C{c:03d} {v:.0f}" for c, v in transfer.items()))
+              f"{d['state']:.0f} / {d['physical']:.0f} / {d['robust']:.0f}")
+    print("\ncalibration transfer: each camera's Tracked joints' median distance from the reference camera's on the "
+          "take, mm,\nwith the rig from the other takes, and with the take calibrated on itself (the floor)")
+    print(f"{'take':<18}{'camera':<8}{'all joints':>11}{'upper body':>12}{'itself: all':>13}{'upper body':>12}")
+    for name, *_, transfer, upper, floor in rows:
+        for c, v in transfer.items():
+            print(f"{name:<18}{f'C{c:03d}':<8}{v:>11.0f}{upper[c]:>12.0f}{floor[0][c]:>13.0f}{floor[1][c]:>12.0f}")
     print("targets: " + "; ".join(f"{k} {'met' if v else 'not met'}" for k, v in met.items()))
     return 0
 

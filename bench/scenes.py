@@ -18,7 +18,11 @@ A second table sets each method's MPJPE with rigid=True (bone-consistent output)
 without; a third measures the leg bones against the truth's own lengths (not the profile's), with
 the truth's own error against them beside.
 
-Run: .venv/bin/python bench/scenes.py [--seeds 10] [--profile still|one|all]
+The sensors' errors are the simulator's model fitted to real Kinect v2 takes (mvmocap.sim.KINECT_V2,
+bench/errors.py); --errors literature runs the earlier white-noise model instead.
+
+Run: .venv/bin/python bench/scenes.py [--seeds 10] [--profile still|one|all] [--errors fitted|literature]
+[--true-rig]
 Targets: physical MPJPE <= 0.75 x state; robust <= 0.5 x state; robust's leg bone error against the
 true lengths <= 15 mm;
 bone_length and physical never worse than state by more than 2 %; rigid=True at most 5 mm MPJPE
@@ -34,21 +38,26 @@ import time
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import demo, evaluate, mocap
+from mvmocap import demo, evaluate, mocap, sim
 
 SCENES = [("walk, 3 sensors", "cmu_131_01", 3), ("hop, 3 sensors", "cmu_131_03", 3),
           ("walk, 2 sensors", "cmu_131_01", 2), ("walk, 4 sensors", "cmu_131_01", 4),
           ("hop, 4 sensors", "cmu_131_03", 4)]
 METHODS = ["state", "bone_length", "physical", "robust"]
+ERRORS = {"fitted": sim.KINECT_V2, "literature": sim.LITERATURE}
 PROFILES = {"still": "every sensor's still frames", "one": "sensor 0's standing start",
             "all": "every sensor's standing start"}
 
 
-def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "still") -> dict:
+def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "still", errors=None,
+              true_rig: bool = False) -> dict:
     """MPJPE per method, physical's leg bone error (all frames, frames without a mirrored sensor) and
-    the truth's, for one scene and seed."""
-    truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), sensors, seed)
+    the truth's, for one scene and seed; `true_rig`: the sensors' true poses instead of the
+    calibration from skeletons."""
+    truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), sensors, seed, errors=errors)
     profile, poses, _, truth_world = demo.profile_and_calibration(truth, outputs, model, profile_from)
+    if true_rig:
+        poses = {o.sensor.sensor_id: outputs[0].sensor.pose.inverse() @ o.sensor.pose for o in outputs}
     world, states, _ = demo.calibrated_inputs(outputs, poses)
     fused: dict = {}
     rows = evaluate.compare_methods(world, states, model, profile, truth_world, methods=METHODS,
@@ -81,17 +90,23 @@ def main() -> int:
     parser.add_argument("--profile", choices=list(demo.PROFILE_FROM), default="still",
                         help="the profile: every sensor's still frames (default), sensor 0's standing start, or "
                              "every sensor's standing start")
+    parser.add_argument("--errors", choices=list(ERRORS), default="fitted",
+                        help="the sensors' errors: fitted to real Kinect v2 takes (default), or the earlier model from "
+                             "the literature (white noise)")
+    parser.add_argument("--true-rig", action="store_true",
+                        help="the sensors' true poses instead of the calibration from skeletons: the fusion alone")
     args = parser.parse_args()
     if args.seeds < 1:
         parser.error("--seeds: at least 1")
     model = mm.kinect_v2()
-    print(f"MPJPE in mm, mean over seeds 0-{args.seeds - 1}; ratio of the means to state (worst seed's ratio);"
-          f" leg bone error against the profile (from {PROFILES[args.profile]}) in mm")
+    print(f"sensors' errors: {args.errors}; {'the true rig' if args.true_rig else 'calibrated from skeletons'}; MPJPE in mm, mean over seeds 0-{args.seeds - 1}; ratio of the means to "
+          f"state (worst seed's ratio); leg bone error against the profile (from {PROFILES[args.profile]}) in mm")
     print(f"{'scene':<17}" + "".join(f"{m:>12}" for m in METHODS) + f"{'bone/state':>15}{'phys/state':>15}"
           f"{'robust/state':>15}{'phys leg':>10}{'unmirrored':>12}{'truth leg':>11}")
     rigid, true_legs = {}, {}
     for name, clip, k in SCENES:
-        runs = [run_scene(clip, k, seed, model, args.profile) for seed in range(args.seeds)]
+        runs = [run_scene(clip, k, seed, model, args.profile, ERRORS[args.errors], args.true_rig)
+                for seed in range(args.seeds)]
         true_legs[name] = [np.mean([r["true_leg"][m] for r in runs]) for m in METHODS + ["robust rigid"]] + \
             [np.max([r["true_leg"]["robust"] for r in runs]), np.mean([r["truth_own_leg"] for r in runs])]
         rigid[name] = {m: (np.mean([r["mpjpe"][m] for r in runs]), np.mean([r["rigid_mpjpe"][m] for r in runs]),

@@ -40,6 +40,8 @@ JSON file with ``SkeletonModel.load(path)``.
           "(N,) int64 array: the parent of each joint, -1 for the root")
       .def_property_readonly("root", &SkeletonModel::root)
       .def_property_readonly("bones", &SkeletonModel::bones, "list of (parent, child) joint indices")
+      .def("mirror_joints", &SkeletonModel::mirror_joints,
+           "Each joint's left/right counterpart's index (a joint on the midline: its own).")
       .def_property_readonly("angle_names",
                              [](const SkeletonModel& s) {
                                std::vector<std::string> names;

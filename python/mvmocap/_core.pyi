@@ -66,6 +66,10 @@ class SkeletonModel:
         """
         Index of a joint by name; case, '_' and '-' are ignored. ValueError when unknown.
         """
+    def mirror_joints(self) -> list[int]:
+        """
+        Each joint's left/right counterpart's index (a joint on the midline: its own).
+        """
     def to_json(self) -> str:
         ...
     @property

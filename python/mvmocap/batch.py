@@ -176,37 +176,24 @@ def _single_body(track: SkeletonTrack, rows: np.ndarray):
 # Calibration
 
 
-def _calibrate(pairs: dict[int, list], reference: int) -> tuple[dict, dict]:
-    """Each camera's pose in the reference's frame from its pooled simultaneous single-body frames:
-    (poses, report)."""
-    poses, report = {reference: _core.Transform()}, {"reference": reference, "cameras": {}}
-    for camera, chunks in sorted(pairs.items()):
-        if not chunks:
-            report["cameras"][str(camera)] = {"error": "never seen together with the reference camera"}
-            continue
-        a, sa, b, sb = (np.concatenate([c[i] for c in chunks]) for i in range(4))
-        try:
-            t = _core.calibrate_from_skeletons(a, sa, b, sb)
-        except ValueError as exc:
-            report["cameras"][str(camera)] = {"error": str(exc), "frames": int(len(a))}
-            continue
-        poses[camera] = t
-        report["cameras"][str(camera)] = {"frames": int(len(a)), "takes": len(chunks),
-                                          "correspondences": int(len(t.inliers)), "used": int(t.num_inliers),
-                                          "rms_m": float(t.rms)}
-    return poses, report
+def _calibrate(takes: list[dict], reference: int) -> tuple[dict, dict]:
+    """Every camera's pose in the reference's frame from the takes' skeletons, jointly
+    (`calibrate.fit_skeleton_rig`): (poses, report); a camera that cannot be fitted has its reason
+    in the report instead of a pose."""
+    from .calibrate import fit_skeleton_rig
 
-
-def _pairs_of(tracks: dict[int, SkeletonTrack], reference: int, into: dict[int, list]) -> None:
-    """Appends, for every other camera, the frames in which it and the reference each saw one body."""
-    _, index = _timeline(tracks)
-    a, sa = _single_body(tracks[reference], index[reference])
-    for camera, t in tracks.items():
-        if camera != reference:
-            b, sb = _single_body(t, index[camera])
-            both = (sa > 0).any(axis=1) & (sb > 0).any(axis=1)
-            if both.any():
-                into.setdefault(camera, []).append((a[both], sa[both], b[both], sb[both]))
+    cameras = {c for t in takes for c in t} - {reference}
+    usable = [t for t in takes if reference in t and len(t) >= 2]
+    if not usable:
+        return {reference: _core.Transform()}, {
+            "reference": reference, "cameras": {str(c): {"error": "never seen together with the reference camera"}
+                                                for c in sorted(cameras)}}
+    fit = fit_skeleton_rig(usable, reference=reference, skip_failed=True)
+    report = {"reference": reference, "cameras": fit.report["sensors"],
+              "per_joint_median_mm": fit.report["per_joint_median_mm"], "warnings": fit.warnings}
+    for c in sorted(cameras - set(fit.poses)):
+        report["cameras"].setdefault(str(c), {"error": "never seen together with the reference camera"})
+    return fit.poses, report
 
 
 def _save_rig(path: Path, poses: dict, report: dict) -> None:
@@ -233,17 +220,16 @@ def calibrate_setup(setup: str, samples: list[Sample], out, max_samples: int = 2
     reference = min(counts, key=lambda c: (-counts[c], c))
     usable = [s for s in samples if not s.problem and len(s.files) >= 2 and reference in s.files]
     spread = np.unique(np.linspace(0, len(usable) - 1, min(max_samples, len(usable))).astype(int)) if usable else []
-    pairs: dict[int, list] = {c: [] for c in counts if c != reference}
-    used, skipped = [], {}
+    takes, used, skipped = [], [], {}
     for s in (usable[i] for i in spread):
         try:
             tracks, _ = _read_tracks(s)
         except (ValueError, OSError) as exc:
             skipped[s.name] = str(exc)
             continue
-        _pairs_of(tracks, reference, pairs)
+        takes.append(tracks)
         used.append(s.name)
-    poses, report = _calibrate(pairs, reference)
+    poses, report = _calibrate(takes, reference)
     report.update(setup=setup, samples=used, unreadable=skipped,
                   seconds=round(time.perf_counter() - started, 3))
     _save_rig(rig_path(out, setup), poses, report)
@@ -405,10 +391,7 @@ def process_sample(sample: Sample, out, methods, rig: str | None = None, calibra
         tracks, model = _read_tracks(sample)
         profile = _core.BodyProfile.load(sample.profile, model) if sample.profile else None
         if calibrate_per == "take" and sample.rig is None:
-            reference = min(tracks)
-            pairs: dict[int, list] = {c: [] for c in tracks if c != reference}
-            _pairs_of(tracks, reference, pairs)
-            poses, report = _calibrate(pairs, reference)
+            poses, report = _calibrate([tracks], min(tracks))
             report.update(setup=sample.setup, samples=[sample.name])
             rig = str(Path(out) / "rigs" / sample.setup / f"{sample.name}.json")
             _save_rig(Path(rig), poses, report)

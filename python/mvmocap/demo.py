@@ -17,16 +17,19 @@ from pathlib import Path
 import numpy as np
 
 from . import _core, evaluate, mocap, progress, sim
+from .calibrate import fit_skeleton_rig
 from .extras import require
 from .fileio import atomic_path, write_text_atomic
+from .formats import SkeletonTrack
 from .net import SensorClient, Server
 
 FPS = 30.0
 PROFILE_FROM = ("one", "all", "still")
 
 
-def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None):
-    """Truth (F, 25, 3) at 30 Hz centred on the walk, the virtual sensors, the table, their outputs."""
+def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None, errors=None):
+    """Truth (F, 25, 3) at 30 Hz centred on the walk, the virtual sensors, the table, their outputs.
+    `errors`: the sensors' `mvmocap.sim.ErrorModel` (default: the one fitted to real Kinect v2s)."""
     bvh = mocap.read_bvh(clip)
     step = max(1, int(round(1.0 / (bvh.frame_time * FPS))))
     truth = mocap.cmu_to_kinect(bvh)[::step][:frames]
@@ -34,6 +37,8 @@ def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None):
     truth = truth - [centre[0], 0.0, centre[2]]
     # The CMU subject walks and faces along +Z: the sensors stand on that side, on a 150 degree arc.
     rig = sim.ring_of_sensors(sensors, radius=2.8, yaw_deg=180.0, arc_deg=150.0 if sensors > 1 else 0.0, seed=seed)
+    for sensor in rig:
+        sensor.errors = errors or sensor.errors
     target = rig[len(rig) // 2].pose.translation
     c = target * 0.55  # a table between the middle sensor and the person
     table = sim.Occluder((c[0] - 0.6, 0.0, c[2] - 0.3), (c[0] + 0.6, 0.75, c[2] + 0.3))
@@ -61,15 +66,20 @@ def profile_and_calibration(truth, outputs, model, profile_from: str = "still"):
         profile = _core.BodyProfile.measure(np.concatenate([np.nan_to_num(o.positions[:30]) for o in seen]),
                                             np.concatenate([o.states[:30] for o in seen]), model,
                                             min_frames=10, allow_partial=True)
-    poses = {first.sensor.sensor_id: _core.Transform()}
+    # The sensors' frames are simultaneous: their tracks on the frame clock, dropped frames empty.
+    frames = len(first.states)
+    take = {o.sensor.sensor_id: SkeletonTrack(np.round(np.arange(frames) * 1e6 / FPS).astype(np.int64),
+                                              np.where(o.sent, 0, -1)[:, None], o.positions[:, None],
+                                              np.where(o.sent[:, None], o.states, 0)[:, None].astype(np.uint8),
+                                              o.sensor.sensor_id) for o in outputs}
+    poses = fit_skeleton_rig([take], reference=first.sensor.sensor_id, model=model).poses if len(outputs) > 1 \
+        else {first.sensor.sensor_id: _core.Transform()}
     calibration = {}
     for o in outputs[1:]:
-        t = _core.calibrate_from_skeletons(np.nan_to_num(first.positions), first.states,
-                                           np.nan_to_num(o.positions), o.states)
-        poses[o.sensor.sensor_id] = t
+        t = poses[o.sensor.sensor_id]
         error = (first.sensor.pose.inverse() @ o.sensor.pose).inverse() @ t
         calibration[o.sensor.sensor_id] = {
-            "rms_m": float(t.rms), "used": int(t.num_inliers),
+            "rms_m": float(t.rms),
             "error_deg": float(np.degrees(np.arccos(np.clip((np.trace(error.rotation) - 1) / 2, -1, 1)))),
             "error_m": float(np.linalg.norm(error.translation))}
     truth_world = first.sensor.pose.inverse().apply(truth.reshape(-1, 3)).reshape(truth.shape)

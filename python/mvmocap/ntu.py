@@ -16,7 +16,7 @@ import numpy as np
 from . import mocap, sim
 from .formats import SkeletonTrack, write_ntu_skeleton
 
-__all__ = ["NtuName", "parse_name", "write_synthetic"]
+__all__ = ["NtuName", "parse_name", "synthetic_rig", "synthetic_take", "write_synthetic"]
 
 _NAME = re.compile(r"^S(\d{3})C(\d{3})P(\d{3})R(\d{3})A(\d{3})$")
 
@@ -49,8 +49,9 @@ def parse_name(path) -> NtuName | None:
 _ACTIONS = (("cmu_131_01", 40), ("cmu_131_03", 60), ("cmu_131_01", 120), ("cmu_131_03", 150))
 
 
-def _truth(action: int, performer: int, frames: int) -> np.ndarray:
-    clip, start = _ACTIONS[(action - 1) % len(_ACTIONS)]
+def _truth(action: int, performer: int, frames: int, start: int | None = None) -> np.ndarray:
+    clip, first = _ACTIONS[(action - 1) % len(_ACTIONS)]
+    start = first if start is None else start
     bvh = mocap.read_bvh(mocap.bundled_clip(clip))
     step = max(1, int(round(1.0 / (bvh.frame_time * 30.0))))
     truth = mocap.cmu_to_kinect(bvh)[::step]
@@ -63,38 +64,52 @@ def _truth(action: int, performer: int, frames: int) -> np.ndarray:
     return (truth - [root[0], 0.0, root[2]]) * scale
 
 
+def synthetic_rig(setup: int, seed: int = 0) -> list:
+    """A setup's three virtual cameras (C002, C001, C003 from left to right on a 90 degree arc, the
+    person facing C001), at the setup's own distance and height."""
+    rng = np.random.default_rng([seed, setup])
+    return sim.ring_of_sensors(3, radius=2.6 + 0.4 * rng.random(), height=0.8 + 0.5 * rng.random(),
+                               yaw_deg=180.0, arc_deg=90.0, seed=seed + setup)
+
+
+def synthetic_take(rig, action: int, performer: int, frames: int = 100, seed: int = 0,
+                   body_id: int = 72057594037927936, start: int | None = None) -> dict:
+    """One performance (a bundled CMU clip, scaled to the performer; `start`: from this frame at
+    30 Hz instead of the action's own) as the rig's cameras report it: {camera: SkeletonTrack} on
+    NTU's 30 Hz frame clock, dropped frames without a body."""
+    outputs = sim.simulate(_truth(action, performer, frames, start), rig, seed=seed)
+    tracks = {}
+    for o, camera in zip(outputs, (2, 1, 3)):
+        kept = o.sent
+        ids = np.where(kept, body_id + camera, -1)[:, None]
+        states = np.where(kept[:, None], o.states, 0).astype(np.uint8)
+        tracks[camera] = SkeletonTrack(np.arange(frames) * 33333, ids, o.positions[:, None], states[:, None], camera)
+    return tracks
+
+
 def write_synthetic(out, setups: int = 2, performers: int = 2, actions: int = 2, replications: int = 1,
                     frames: int = 100, missing_every: int = 5, malformed: bool = True, seed: int = 0) -> list[Path]:
     """Writes a data set in the NTU layout from the simulator's virtual Kinect v2 sensors: every
-    combination of setup, performer, replication and action, three cameras each (C002, C001, C003
-    from left to right on a 90 degree arc, the person facing C001; each setup its own distance and
-    height), the bundled CMU clips as the performances. Every `missing_every`-th sample lacks one
-    camera's file (0: none); with `malformed`, the last file written is cut off mid-frame.
-    Returns the files written, in order."""
+    combination of setup, performer, replication and action, three cameras each (`synthetic_rig`),
+    the bundled CMU clips as the performances. Every `missing_every`-th sample lacks one camera's
+    file (0: none); with `malformed`, the last file written is cut off mid-frame. Returns the files
+    written, in order."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     index = 0
     for s in range(1, setups + 1):
-        rng = np.random.default_rng([seed, s])
-        rig = sim.ring_of_sensors(3, radius=2.6 + 0.4 * rng.random(), height=0.8 + 0.5 * rng.random(),
-                                  yaw_deg=180.0, arc_deg=90.0, seed=seed + s)
+        rig = synthetic_rig(s, seed)
         for p in range(1, performers + 1):
             for r in range(1, replications + 1):
                 for a in range(1, actions + 1):
-                    truth = _truth(a, p, frames)
-                    outputs = sim.simulate(truth, rig, seed=seed * 7919 + index)
+                    tracks = synthetic_take(rig, a, p, frames, seed=seed * 7919 + index,
+                                            body_id=72057594037927936 + 1000 * (index + 1))
                     index += 1
                     skip = (index % missing_every == 0) if missing_every else False
-                    for k, camera in enumerate((2, 1, 3)):  # left to right
+                    for camera, track in tracks.items():
                         if skip and camera == 1 + index % 3:
                             continue
-                        o = outputs[k]
-                        kept = o.sent
-                        ids = np.where(kept, 72057594037927936 + 1000 * index + camera, -1)[:, None]
-                        states = np.where(kept[:, None], o.states, 0).astype(np.uint8)
-                        track = SkeletonTrack(np.arange(frames) * 33333, ids, o.positions[:, None],
-                                              states[:, None], camera)
                         path = out / NtuName(s, camera, p, r, a).file_name()
                         write_ntu_skeleton(path, track)
                         written.append(path)

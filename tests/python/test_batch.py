@@ -193,6 +193,8 @@ def test_the_recordings_layout(tmp_path):
 
     truth = synthetic.walking(40)
     rig = sim.ring_of_sensors(2, seed=1)
+    for sensor in rig:
+        sensor.errors = sim.LITERATURE  # small errors: the views agree to within 15 cm
     for folder in ("lab/day1", "lab/day2"):
         (tmp_path / folder).mkdir(parents=True)
         with mm.RecordingWriter(str(tmp_path / folder / "take.rec")) as w:

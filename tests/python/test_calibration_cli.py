@@ -131,12 +131,15 @@ def test_calibrate_from_two_skeleton_recordings(tmp_path, model):
 
 def test_a_whole_rig_from_ntu_files_numbered_as_replay_numbers_them(tmp_path, model):
     """Three cameras' .skeleton files in one command: the rig's ids are the camera numbers, the ones
-    mvmocap replay sends, and each pose is the simulator's."""
+    mvmocap replay sends, and each pose is the simulator's (with the literature's small errors: a
+    real Kinect's views of the body differ by degrees, which a skeleton fit keeps; bench/real.py)."""
     from mvmocap import ntu, sim
     from mvmocap.replay import load_tracks
 
     truth = synthetic.walking(150) + [0.0, 0.0, 0.0]
     rig = sim.ring_of_sensors(3, yaw_deg=0.0, arc_deg=90.0, seed=4)
+    for sensor in rig:
+        sensor.errors = sim.LITERATURE
     files = []
     for o, camera in zip(sim.simulate(truth, rig, seed=5), (2, 1, 3)):
         track = formats.SkeletonTrack(np.arange(150) * 33333, np.where(o.sent, 7, -1)[:, None], o.positions[:, None],

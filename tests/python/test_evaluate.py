@@ -51,11 +51,16 @@ def test_compare_methods_on_a_simulated_scene(model, profile):
     assert rows["physical"]["leg_bone_error_mm"] < rows["sensor 1"]["leg_bone_error_mm"]
 
 
-def test_robust_fixes_what_confidence_cannot_see(model, profile):
-    # Four sensors, one of them behind the person: it reports a mirrored skeleton all along.
+@pytest.mark.parametrize("errors, gain", [("LITERATURE", 0.75), ("KINECT_V2", 0.95)])
+def test_robust_fixes_what_confidence_cannot_see(model, profile, errors, gain):
+    """Four sensors, one of them behind the person: it reports a mirrored skeleton all along. With
+    the literature's white noise robust cuts the error by a quarter or more; with the errors of real
+    Kinects (slow, a constant error per view that no weighting removes) by 5 % or more."""
     walk = synthetic.walking(90)
     sensors = sim.ring_of_sensors(3, radius=2.5) + sim.ring_of_sensors(1, radius=2.5, yaw_deg=180.0)
     sensors[-1].sensor_id = 3
+    for s in sensors:
+        s.errors = getattr(sim, errors)
     out = sim.simulate(walk, sensors, seed=2)
     assert out[-1].mirrored.all()
     world = np.stack([o.sensor.pose.apply(np.nan_to_num(o.positions).reshape(-1, 3)).reshape(o.positions.shape)
@@ -63,9 +68,11 @@ def test_robust_fixes_what_confidence_cannot_see(model, profile):
     states = np.stack([o.states for o in out], axis=1)
     rows = evaluate.compare_methods(world, states, model, profile, truth=walk,
                                     methods=["state", "physical", "robust"], single_sensors=False)
-    assert rows["robust"]["mpjpe_mm"] < 0.75 * rows["physical"]["mpjpe_mm"]
-    assert rows["robust"]["mpjpe_mm"] < 0.75 * rows["state"]["mpjpe_mm"]
-    assert rows["robust"]["jitter_mm_s2"] < rows["state"]["jitter_mm_s2"]
+    assert rows["robust"]["mpjpe_mm"] < gain * rows["physical"]["mpjpe_mm"]
+    assert rows["robust"]["mpjpe_mm"] < gain * rows["state"]["mpjpe_mm"]
+    if errors == "LITERATURE":  # with a real Kinect's errors robust's view switching makes it jumpier here
+        # than state (not so in the demo's walk: half of state's jitter)
+        assert rows["robust"]["jitter_mm_s2"] < rows["state"]["jitter_mm_s2"]
     # It needs no sensor positions; given, they change nothing.
     positions = np.array([o.sensor.pose.translation for o in out])
     given = evaluate.compare_methods(world, states, model, profile, truth=walk, sensor_positions=positions,

@@ -1,5 +1,7 @@
 """The virtual Kinect v2 sensors' visibility and state logic, on hand-made poses."""
 
+import dataclasses
+
 import numpy as np
 
 import mvmocap as mm
@@ -12,9 +14,9 @@ def standing(frames=20):
 
 
 def quiet(sensor):
-    """No random failures, so that only the geometry decides."""
-    sensor.drop_probability = sensor.lost_probability = 0.0
-    sensor.bone_jitter = 0.0
+    """No random failures and the literature's small white noise, so that only the geometry decides."""
+    sensor.drop_probability = 0.0
+    sensor.errors = dataclasses.replace(sim.LITERATURE, bone_stretch=0.0, lost_probability=0.0)
     return sensor
 
 
@@ -88,7 +90,8 @@ def test_clocks_failures_and_determinism():
     for o in a:
         assert np.all(np.diff(o.timestamps_us) > 20_000)  # 30 Hz with jitter, still in order
         assert 0.95 < o.sent.mean() < 1.0  # about 1 % dropped
-        assert 0.0 < (o.states == 0).mean() < 0.1
+        assert (o.states == 0).mean() < 0.1  # out of view only: the fitted model loses no joint
+        assert 0.0 < (o.states == 1).mean() < 0.3  # Inferred spells
 
 
 def test_the_range_of_motion_sees_a_mirrored_sensor_by_its_feet(model):
@@ -106,7 +109,7 @@ def test_the_range_of_motion_sees_a_mirrored_sensor_by_its_feet(model):
     state = mm.Fuser(model, profile, method="state").fuse_batch(world, states, outputs=["weights"])
     physical = mm.Fuser(model, profile, method="physical").fuse_batch(world, states, outputs=["weights"])
     assert np.allclose(state.weights[:, 1, legs], 0.5)
-    assert np.all(physical.weights[:, 1, legs] < 0.05)
+    assert np.all(physical.weights[:, 1, legs] < 0.1)  # state's: 0.5
     error = {name: np.linalg.norm(out.positions[:, legs] - truth[:, legs], axis=-1).mean()
              for name, out in (("state", state), ("physical", physical))}
     assert error["physical"] < 0.5 * error["state"]

@@ -10,10 +10,11 @@ import mvmocap as mm
 from mvmocap.extras import MissingExtra
 
 from . import (batch, calibrate, capture, demo, evaluate, export, fuse, keys, picture, profile, replay, serve,
-               view)
+               stats, view)
 from .common import CliError
 
-COMMANDS = (demo, fuse, profile, calibrate, capture, serve, replay, keys, evaluate, export, view, picture, batch)
+COMMANDS = (demo, fuse, profile, calibrate, capture, serve, replay, keys, evaluate, export, view, picture, batch,
+            stats)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -21,8 +21,11 @@ def add_to(sub) -> None:
                     description="Puts a sensor into the rig file (created if missing): from its cloud and the "
                                 "reference sensor's, starting from hand-picked point pairs when given, refined by "
                                 "PCL ICP. Or, with --skeletons, every sensor of recordings of one person seen by "
-                                "them at once, into the first sensor's frame; each sensor's id is its file's (an NTU "
-                                "camera number, a recording's sensor ids), as mvmocap replay numbers them. "
+                                "them at once, into the first sensor's frame, jointly, with each sensor's time "
+                                "offset found and removed; each sensor's id is its file's (an NTU camera number, a "
+                                "recording's sensor ids), as mvmocap replay numbers them. Several takes of one rig "
+                                "are pooled: NTU files by their sample name, other files a take until a sensor "
+                                "repeats. "
                                 "Reports the residuals and the fitness and warns when the result looks wrong; "
                                 "refuses when ICP cannot be trusted.",
                     example="mvmocap calibrate --reference-cloud s0.pcd --sensor-cloud s1.pcd --pairs pairs.json "
@@ -33,7 +36,8 @@ def add_to(sub) -> None:
     p.add_argument("--sensor-cloud", help="the other sensor's cloud")
     p.add_argument("--pairs", help="picked corresponding points (JSON or CSV, see docs/calibration.md)")
     p.add_argument("--skeletons", nargs="+", metavar="RECORDING",
-                   help="skeleton recordings (.rec/.skeleton/.csv) of two sensors or more, the reference's first")
+                   help="skeleton recordings (.rec/.skeleton/.csv) of two sensors or more, one take or several, "
+                        "the reference's first")
     p.add_argument("--reference-id", type=int, help="clouds: the reference sensor's id (default 0)")
     p.add_argument("--sensor-id", type=int, help="clouds: the calibrated sensor's id (default 1)")
     p.add_argument("--method", default="point_to_plane", choices=["point_to_plane", "point_to_point"])
@@ -96,10 +100,12 @@ def run_skeletons(args) -> int:
         print(json.dumps(report, indent=2))
         return 0
     for sensor, row in report["sensors"].items():
+        offsets = ", ".join(f"{o:+.1f}" for o in row["time_offset_ms"])
         print(f"sensor {sensor} in sensor {result.reference}'s frame: rotated {row['rotation_deg']:.1f} deg, moved "
-              f"{np.linalg.norm(row['translation_m']):.3f} m ({row['used']} of {row['correspondences']} joint "
-              f"correspondences, RMS {row['rms_m'] * 100:.1f} cm, its joints a median "
-              f"{row['median_distance_m'] * 100:.1f} cm from the reference's)")
+              f"{np.linalg.norm(row['translation_m']):.3f} m ({row['takes']} take{'s' if row['takes'] > 1 else ''}, "
+              f"{row['used']} of {row['correspondences']} joint correspondences agreeing, RMS "
+              f"{row['rms_m'] * 100:.1f} cm, its joints a median {row['median_distance_m'] * 100:.1f} cm from the "
+              f"reference's; time offset {offsets} ms)")
     worst = sorted(report["per_joint_median_mm"].items(), key=lambda kv: -kv[1])[:3]
     print("joints farthest apart (median): " + ", ".join(f"{name} {mm:.0f} mm" for name, mm in worst))
     print(f"rig written to {args.out} (world: {rig.world})")
