@@ -41,7 +41,7 @@ import numpy as np
 from . import _core, evaluate
 from .extras import require
 from .fileio import atomic_path, write_text_atomic
-from .formats import SkeletonTrack, nearest_frames, read_ntu_skeleton
+from .formats import SkeletonTrack, read_ntu_skeleton, timeline
 from .ntu import parse_name
 
 __all__ = ["LAYOUTS", "Sample", "find_samples", "calibrate_setup", "fuse_sample", "process_sample", "run",
@@ -145,31 +145,6 @@ def _read_tracks(sample: Sample) -> tuple[dict[int, SkeletonTrack], "_core.Skele
     if model is None:
         raise ValueError(f"{sample.files[0]}: {joints} joints per body, neither Kinect v2 (25) nor Azure Kinect (32)")
     return tracks, model
-
-
-def _timeline(tracks: dict[int, SkeletonTrack]) -> tuple[np.ndarray, dict[int, np.ndarray]]:
-    """The longest track's timestamps as the sample's frames, and for every track the index of its
-    frame at each of them (-1: none within 0.45 of the frame interval)."""
-    ref = max(tracks.values(), key=lambda t: (len(t.times_us), -t.sensor_id))
-    times = ref.times_us
-    interval = float(np.median(np.diff(times))) if len(times) > 1 else 33333.0
-    index = {sensor: nearest_frames(t.times_us, times, 0.45 * interval) for sensor, t in tracks.items()}
-    return times, index
-
-
-def _single_body(track: SkeletonTrack, rows: np.ndarray):
-    """At the given frame indices (-1: none): the body's positions and states where the sensor saw
-    exactly one body (NotTracked elsewhere)."""
-    n = track.positions.shape[2]
-    pos = np.zeros((len(rows), n, 3))
-    st = np.zeros((len(rows), n), dtype=np.uint8)
-    ok = rows >= 0
-    one = np.zeros(len(rows), dtype=bool)
-    one[ok] = (track.body_ids[rows[ok]] >= 0).sum(axis=1) == 1
-    for i in np.nonzero(one)[0]:
-        k = int(np.argmax(track.body_ids[rows[i]] >= 0))
-        pos[i], st[i] = np.nan_to_num(track.positions[rows[i], k]), track.states[rows[i], k]
-    return pos, st
 
 
 # ---------------------------------------------------------------------------------------------
@@ -312,7 +287,7 @@ def fuse_sample(tracks: dict[int, SkeletonTrack], poses: dict, model, methods, p
     tracks = {s: t for s, t in tracks.items() if s in poses}
     if not tracks:
         raise ValueError("none of the sample's sensors is in the rig")
-    times, index = _timeline(tracks)
+    times, index = timeline(tracks)
     frames, sensors = len(times), sorted(tracks)
     bodies = _bodies(tracks, index, poses, frames)
     if not bodies:

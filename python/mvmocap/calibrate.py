@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
+from .formats import single_body
 
 __all__ = ["Calibration", "RigCalibration", "calibrate_clouds", "calibrate_skeleton_rig", "fit_skeleton_rig",
            "takes_of_files",
@@ -159,9 +160,11 @@ class RigCalibration:
 
 
 #: How much a Tracked joint counts in the skeleton fit, by group (mvmocap.stats.GROUPS): 1/spread
-#: of the real spread between calibrated Kinect v2 views (`mvmocap stats`, NTU RGB+D S001: torso 36,
-#: arms 35, knees 77, ankles 73, hands 98, feet 131 mm), the torso's 1. (1/spread^2, the inverse
-#: variance, fitted the simulator's rigs worse: limbs also give the fit its leverage.)
+#: of the real spread between calibrated Kinect v2 views (`mvmocap stats`, NTU RGB+D S001, with the
+#: earlier camera-by-camera fit: torso 36, arms 35, knees 77, ankles 73, hands 98, feet 131 mm), the
+#: torso's 1. (With this fit the feet come out at 74 mm; weights from those figures move the real
+#: takes' transfer by under 2 mm. 1/spread^2, the inverse variance, fitted the simulator's rigs
+#: worse: limbs also give the fit its leverage.)
 RELIABILITY = {"torso": 1.0, "arms": 1.0, "knees": 0.47, "ankles": 0.49, "hands": 0.37, "feet": 0.27}
 #: The residual (metres) at which a correspondence's weight halves (Cauchy): Kinect's views of
 #: one joint lie a few centimetres apart; a mistracked or swapped limb, decimetres.
@@ -171,11 +174,8 @@ NOISE_PER_M = 0.15
 
 
 def _single_body_views(track):
-    """A track's first body where it sees exactly one: times (F,), positions (F, N, 3), states (F, N)."""
-    from .batch import _single_body
-
-    pos, st = _single_body(track, np.arange(len(track.times_us)))
-    return track.times_us.astype(np.float64), pos, st
+    """A track's body where it sees exactly one: times (F,), positions (F, N, 3), states (F, N)."""
+    return (track.times_us.astype(np.float64),) + single_body(track)
 
 
 def _interpolated(times, pos, st, at):
@@ -197,12 +197,11 @@ def _interpolated(times, pos, st, at):
 
 
 def _reliability(model, n: int) -> np.ndarray:
-    from .stats import GROUPS
+    from .stats import groups_of
 
     if len(model.joint_names) != n:
         return np.ones(n)
-    of = {j: g for g, members in GROUPS.items() for j in members}
-    return np.array([RELIABILITY[of.get(name, "torso")] for name in model.joint_names])
+    return np.array([RELIABILITY[g] for g in groups_of(model)])
 
 
 def _distance_weight(cam: np.ndarray) -> np.ndarray:
@@ -266,9 +265,9 @@ def _refit(t, a, b, w, rounds: int = 4):
 
 def _offset_cost(t, pairing, offset, reliability, span) -> float:
     """The robust cost of the sensor's joints shifted by `offset` against the reference's, both
-    low-passed and interpolated at four phases of every frame interval within `span` (the same times for every
-    offset: comparing at the reference's own frames would favour half-frame shifts, whose
-    interpolation averages away part of the noise)."""
+    low-passed and interpolated at four phases of every frame interval within `span` (the same
+    times for every offset: comparing at the reference's own frames would favour half-frame
+    shifts, whose interpolation averages away part of the noise)."""
     times = pairing.times
     interval = float(np.median(np.diff(times)))
     at = (times[:, None] + interval * np.arange(4)[None, :] / 4).ravel()
@@ -324,9 +323,10 @@ def fit_skeleton_rig(takes, reference: int | None = None, model=None, inlier_thr
 
     1. each sensor against the reference on their pooled simultaneous frames: RANSAC on the joints
        both track (`calibrate_from_skeletons`), then weighted least squares;
-    2. per take, the sensor's time offset against the reference, sub-frame, from the joints'
-       trajectories (its frames interpolated at the reference's times shifted; kept at 0 where
-       shifting lowers the cost by less than `min_offset_gain`, e.g. a person standing still);
+    2. per take, the sensor's time offset against the reference, sub-frame, within
+       +-`max_offset_ms`, from the joints' trajectories (its frames interpolated at the reference's
+       times shifted); kept at 0 unless the cost has a clear minimum at least `min_offset_gain`
+       below no shift (a person standing still leaves it unobservable);
     3. weights: Tracked joints only, by reliability (torso over limbs, `RELIABILITY`), by distance
        from the sensors, and down-weighted by their residual (Cauchy, `ROBUST_SCALE_M`);
     4. with three sensors or more, each sensor refitted to the others' consensus (every other

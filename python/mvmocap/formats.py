@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SkeletonTrack", "nearest_frames", "read_ntu_skeleton", "write_ntu_skeleton", "read_skeleton_csv",
-           "write_skeleton_csv"]
+__all__ = ["SkeletonTrack", "nearest_frames", "timeline", "single_body", "read_ntu_skeleton", "write_ntu_skeleton",
+           "read_skeleton_csv", "write_skeleton_csv"]
 
 
 @dataclass
@@ -38,6 +38,33 @@ def nearest_frames(times_us: np.ndarray, at_us: np.ndarray, tolerance_us: float)
     lo, hi = np.clip(j - 1, 0, len(times_us) - 1), np.clip(j, 0, len(times_us) - 1)
     near = np.where(np.abs(times_us[lo] - at_us) <= np.abs(times_us[hi] - at_us), lo, hi)
     return np.where(np.abs(times_us[near] - at_us) <= tolerance_us, near, -1)
+
+
+def timeline(tracks: dict) -> tuple[np.ndarray, dict]:
+    """Several sensors' tracks ({sensor id: SkeletonTrack}, timestamps on one clock) on one
+    timeline: the longest track's timestamps, and for every track the index of its frame at each
+    of them (-1: none within 0.45 of the frame interval)."""
+    ref = max(tracks.values(), key=lambda t: (len(t.times_us), -t.sensor_id))
+    times = ref.times_us
+    interval = float(np.median(np.diff(times))) if len(times) > 1 else 33333.0
+    return times, {sensor: nearest_frames(t.times_us, times, 0.45 * interval) for sensor, t in tracks.items()}
+
+
+def single_body(track: SkeletonTrack, rows: np.ndarray | None = None):
+    """At the given frame indices (default: every frame; -1: none), the body where the sensor saw
+    exactly one: positions (len(rows), N, 3) and states (len(rows), N), NotTracked (zeros)
+    elsewhere."""
+    rows = np.arange(len(track.times_us)) if rows is None else rows
+    n = track.positions.shape[2]
+    pos = np.zeros((len(rows), n, 3))
+    st = np.zeros((len(rows), n), dtype=np.uint8)
+    ok = rows >= 0
+    one = np.zeros(len(rows), dtype=bool)
+    one[ok] = (track.body_ids[rows[ok]] >= 0).sum(axis=1) == 1
+    for i in np.nonzero(one)[0]:
+        k = int(np.argmax(track.body_ids[rows[i]] >= 0))
+        pos[i], st[i] = np.nan_to_num(track.positions[rows[i], k]), track.states[rows[i], k]
+    return pos, st
 
 
 def _pad(frames: list[list[tuple[int, np.ndarray, np.ndarray]]], joints: int):
@@ -237,3 +264,4 @@ def read_skeleton_csv(path, joint_names) -> list[SkeletonTrack]:
         ids, pos, st = _pad([by_time[t] for t in times], n)
         tracks.append(SkeletonTrack(np.array(times, dtype=np.int64), ids, pos, st, sensor))
     return tracks
+

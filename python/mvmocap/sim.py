@@ -34,6 +34,7 @@ import numpy as np
 
 from . import _core
 from .depthsim import FOV_DEG, RANGE_M, Box, look_at
+from .stats import groups_of
 
 __all__ = ["Occluder", "ErrorModel", "KINECT_V2", "LITERATURE", "VirtualSensor", "SensorOutput", "ring_of_sensors",
            "simulate"]
@@ -156,14 +157,6 @@ def ring_of_sensors(count: int = 3, radius: float = 2.5, height: float = 1.0, ya
     return sensors
 
 
-def _group_of(model) -> list[str]:
-    """Each joint's group (mvmocap.stats.GROUPS; a joint of none: torso)."""
-    from .stats import GROUPS
-
-    of = {j: g for g, members in GROUPS.items() for j in members}
-    return [of.get(name, "torso") for name in model.joint_names]
-
-
 def _per_joint(values: dict, group: list[str]) -> np.ndarray:
     return np.array([values[g] for g in group])
 
@@ -240,7 +233,7 @@ def simulate(truth: np.ndarray, sensors: list[VirtualSensor], fps: float = 30.0,
     rng = np.random.default_rng(seed)
     index = {name: i for i, name in enumerate(model.joint_names)}
     torso = [index[t] for t in TORSO]
-    group = _group_of(model)
+    group = groups_of(model)
     swap = np.array(model.mirror_joints())
     parents = np.array(model.parents)
     order = _topological(parents)

@@ -27,8 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
+from .formats import single_body, timeline
 
-__all__ = ["DISTANCE_BINS_M", "ANGLE_BINS_DEG", "GROUPS", "TakeViews", "views_of_tracks", "calibrate_take",
+__all__ = ["DISTANCE_BINS_M", "ANGLE_BINS_DEG", "GROUPS", "groups_of", "TakeViews", "views_of_tracks", "calibrate_take",
            "of_take", "measure", "pool", "summary", "format_stats"]
 
 DISTANCE_BINS_M = (0.0, 2.0, 2.5, 3.0, 3.5, 4.0, 9.0)
@@ -67,13 +68,11 @@ class TakeViews:
 def views_of_tracks(tracks: dict, poses: dict | None = None) -> TakeViews:
     """A take's tracks ({sensor id: SkeletonTrack}) on the longest one's timeline, each sensor's body
     where it sees exactly one."""
-    from .batch import _single_body, _timeline
-
-    times, index = _timeline(tracks)
+    times, index = timeline(tracks)
     sensors = sorted(tracks)
     pos, st = [], []
     for s in sensors:
-        p, q = _single_body(tracks[s], index[s])
+        p, q = single_body(tracks[s], index[s])
         pos.append(np.where(q[..., None] > 0, p, np.nan))
         st.append(q)
     fps = 1e6 / float(np.median(np.diff(times))) if len(times) > 1 else 30.0
@@ -107,9 +106,20 @@ def of_take(tracks: dict, poses: dict | None = None, model=None) -> dict:
     return out
 
 
+def _plain_name(name: str) -> str:
+    return name.lower().replace("_", "").replace("-", "")
+
+
+def groups_of(model) -> list[str]:
+    """Each joint's group in `GROUPS`, by name (case and '_' ignored, so Azure Kinect's HAND_LEFT
+    is a hand too); a joint of none: torso."""
+    of = {_plain_name(j): g for g, members in GROUPS.items() for j in members}
+    return [of.get(_plain_name(name), "torso") for name in model.joint_names]
+
+
 def _indices(model, names) -> list[int]:
-    have = set(model.joint_names)
-    return [model.index(n) for n in names if n in have]
+    wanted = {_plain_name(n) for n in names}
+    return [j for j, name in enumerate(model.joint_names) if _plain_name(name) in wanted]
 
 
 def _runs(mask: np.ndarray) -> list[int]:
@@ -212,14 +222,13 @@ def _measure(take: TakeViews, model) -> dict:
     tracked = np.where((st == 2)[..., None], world, np.nan)
     consensus = np.nanmedian(tracked, axis=1) if k > 2 else None
     facing = _facing(consensus if consensus is not None else np.nanmean(tracked, axis=1), model)
-    dist_all, angle_all, spread_all, along_all, group_all = [], [], [], [], []
+    dist_all, angle_all, spread_all, along_all, joint_all = [], [], [], [], []
     swaps = {}
     swap_idx = _indices(model, SWAP_JOINTS)
     mirror = np.array(model.mirror_joints())
     for c in range(k):
         others = np.delete(tracked, c, axis=1)
-        with np.errstate(all="ignore"):
-            ref = np.nanmedian(others, axis=1)                                    # (F, N, 3)
+        ref = np.nanmedian(others, axis=1)                                        # (F, N, 3)
         ok = (st[:, c] == 2) & np.isfinite(ref).all(axis=-1)
         origin = take.poses[c].translation
         delta = world[:, c] - ref
@@ -228,15 +237,14 @@ def _measure(take: TakeViews, model) -> dict:
         along = np.einsum("fnk,fnk->fn", delta, ray / ray_dist[..., None])          # toward the sensor
         to_sensor = origin - np.nanmean(world[:, c], axis=1)
         to_sensor /= np.linalg.norm(to_sensor, axis=-1, keepdims=True)
-        with np.errstate(invalid="ignore"):
-            angle = np.degrees(np.arccos(np.clip(np.sum(facing * to_sensor, axis=-1), -1, 1))) if facing is not None \
-                else np.full(f, np.nan)
+        angle = np.degrees(np.arccos(np.clip(np.sum(facing * to_sensor, axis=-1), -1, 1))) if facing is not None \
+            else np.full(f, np.nan)
         d = np.linalg.norm(delta, axis=-1)
         dist_all.append(np.linalg.norm(pos[:, c], axis=-1)[ok])
         angle_all.append(np.broadcast_to(angle[:, None], (f, n))[ok])
         spread_all.append(d[ok])
         along_all.append(along[ok])
-        group_all.append(np.broadcast_to(np.arange(n), (f, n))[ok])
+        joint_all.append(np.broadcast_to(np.arange(n), (f, n))[ok])
         # Left/right swaps: the limbs nearer the others' with left and right exchanged.
         straight = np.nanmean(np.linalg.norm(world[:, c, swap_idx] - ref[:, swap_idx], axis=-1), axis=1)
         crossed = np.nanmean(np.linalg.norm(world[:, c][:, mirror][:, swap_idx] - ref[:, swap_idx], axis=-1), axis=1)
@@ -244,23 +252,28 @@ def _measure(take: TakeViews, model) -> dict:
         swapped = usable & (crossed < SWAP_RATIO * straight) & (straight > SWAP_MIN_M)
         swaps[str(take.sensors[c])] = {"frames": int(usable.sum()),
                                        "swapped": float(swapped.sum() / usable.sum()) if usable.any() else float("nan")}
-    dist, angle, spread, along, joint = (np.concatenate(v) for v in
-                                         (dist_all, angle_all, spread_all, along_all, group_all))
-    out["spread_mm"] = {"all": float(np.median(spread) * 1000) if spread.size else float("nan"),
-                        "by_distance": _binned(spread * 1000, dist, DISTANCE_BINS_M),
-                        "by_angle": _binned(spread * 1000, angle, ANGLE_BINS_DEG),
-                        "toward_sensor_mm": float(np.median(along) * 1000) if along.size else float("nan")}
-    groups = {}
-    for group, members in GROUPS.items():
-        sel = np.isin(joint, _indices(model, members))
-        groups[group] = float(np.median(spread[sel]) * 1000) if sel.any() else float("nan")
-    out["spread_mm"]["by_group"] = groups
-    out["spread_mm"]["by_joint"] = {names[j]: float(np.median(spread[joint == j]) * 1000)
-                                    for j in range(n) if (joint == j).any()}
+    samples = {"spread": spread_all, "dist": dist_all, "angle": angle_all, "along": along_all, "joint": joint_all}
+    samples = {key: np.concatenate(v) for key, v in samples.items()}
+    out["spread_mm"] = _spread_figures(samples, model)
     out["swaps"] = swaps
-    # Kept for pooling takes.
-    out["_samples"] = {"spread": spread, "dist": dist, "angle": angle, "along": along, "joint": joint}
+    out["_samples"] = samples  # kept for pooling takes
     return out
+
+
+def _spread_figures(s: dict, model) -> dict:
+    """The spread between views (mm) from its samples (metres): overall, by distance, by facing,
+    along the line of sight, by group and by joint."""
+    def median_mm(values) -> float:
+        return float(np.median(values) * 1000) if len(values) else float("nan")
+
+    names = model.joint_names
+    return {"all": median_mm(s["spread"]),
+            "by_distance": _binned(s["spread"] * 1000, s["dist"], DISTANCE_BINS_M),
+            "by_angle": _binned(s["spread"] * 1000, s["angle"], ANGLE_BINS_DEG),
+            "toward_sensor_mm": median_mm(s["along"]),
+            "by_group": {g: median_mm(s["spread"][np.isin(s["joint"], _indices(model, m))]) for g, m in GROUPS.items()},
+            "by_joint": {names[j]: median_mm(s["spread"][s["joint"] == j]) for j in range(len(names))
+                         if (s["joint"] == j).any()}}
 
 
 def pool(results: list[dict], model=None) -> dict:
@@ -284,19 +297,8 @@ def pool(results: list[dict], model=None) -> dict:
     out["jitter_mm"] = {g: mean([r["jitter_mm"][g] for r in results]) for g in results[0]["jitter_mm"]}
     multi = [r for r in results if "_samples" in r]
     if multi:
-        s = {key: np.concatenate([r["_samples"][key] for r in multi]) for key in multi[0]["_samples"]}
-        names = model.joint_names
-        out["spread_mm"] = {
-            "all": float(np.median(s["spread"]) * 1000),
-            "by_distance": _binned(s["spread"] * 1000, s["dist"], DISTANCE_BINS_M),
-            "by_angle": _binned(s["spread"] * 1000, s["angle"], ANGLE_BINS_DEG),
-            "toward_sensor_mm": float(np.median(s["along"]) * 1000),
-            "by_group": {g: float(np.median(s["spread"][np.isin(s["joint"], _indices(model, m))]) * 1000)
-                         if np.isin(s["joint"], _indices(model, m)).any() else float("nan")
-                         for g, m in GROUPS.items()},
-            "by_joint": {names[j]: float(np.median(s["spread"][s["joint"] == j]) * 1000)
-                         for j in range(len(names)) if (s["joint"] == j).any()},
-        }
+        out["spread_mm"] = _spread_figures({key: np.concatenate([r["_samples"][key] for r in multi])
+                                            for key in multi[0]["_samples"]}, model)
         swapped = [v["swapped"] for r in multi for v in r["swaps"].values() if np.isfinite(v["swapped"])]
         out["swaps"] = {"median_sensor": float(np.median(swapped)) if swapped else float("nan"),
                         "worst_sensor": float(np.max(swapped)) if swapped else float("nan")}
@@ -309,22 +311,19 @@ def _mean(values) -> float:
     return float(v.mean()) if v.size else float("nan")
 
 
-def summary(stats: dict, model=None) -> dict:
-    """The few figures a simulator is fitted to, from (pooled) statistics: flat name -> value."""
-    model = model or _core.kinect_v2()
+def summary(stats: dict) -> dict:
+    """The few figures a simulator is fitted to, from a take's or pooled statistics: name -> value."""
     st, bones = stats["states"], stats["bones"]
     legs = [b for b in bones if any(x in b for x in ("Knee", "Ankle"))]
     out = {
-        "inferred share, all joints": float(_mean([v["inferred"] for v in st.values()])),
-        "inferred share, ankles and feet": float(_mean([st[j]["inferred"] for j in st
-                                                            if j.startswith(("Ankle", "Foot"))])),
-        "inferred spell, frames": float(_mean([v["inferred_run_frames"] for v in st.values()
-                                                   if v["inferred_run_frames"] > 0] or [np.nan])),
-        "not tracked share": float(_mean([v["not_tracked"] for v in st.values()])),
-        "leg bone spread, Tracked, mm": float(_mean([bones[b]["tracked_spread_mm"] for b in legs])),
-        "leg bone spread, Inferred, mm": float(_mean([bones[b]["inferred_spread_mm"] for b in legs])),
-        "bone spread, Tracked, all bones, mm": float(_mean([v["tracked_spread_mm"] for v in bones.values()])),
-        "Inferred stretch, leg bones": float(_mean([bones[b]["inferred_stretch"] for b in legs])),
+        "inferred share, all joints": _mean([v["inferred"] for v in st.values()]),
+        "inferred share, ankles and feet": _mean([st[j]["inferred"] for j in st if j.startswith(("Ankle", "Foot"))]),
+        "inferred spell, frames": _mean([v["inferred_run_frames"] for v in st.values() if v["inferred_run_frames"] > 0]),
+        "not tracked share": _mean([v["not_tracked"] for v in st.values()]),
+        "leg bone spread, Tracked, mm": _mean([bones[b]["tracked_spread_mm"] for b in legs]),
+        "leg bone spread, Inferred, mm": _mean([bones[b]["inferred_spread_mm"] for b in legs]),
+        "bone spread, Tracked, all bones, mm": _mean([v["tracked_spread_mm"] for v in bones.values()]),
+        "Inferred stretch, leg bones": _mean([bones[b]["inferred_stretch"] for b in legs]),
     }
     for g, v in stats["jitter_mm"].items():
         out[f"jitter {g}, mm"] = v
@@ -337,8 +336,9 @@ def summary(stats: dict, model=None) -> dict:
             if count:
                 out[f"spread facing {lo:.0f}-{min(hi, 180):.0f} deg, mm"] = v
         out["toward the sensor, mm"] = sp["toward_sensor_mm"]
-        if "swaps" in stats:
-            out["left/right swapped, worst sensor"] = stats["swaps"].get("worst_sensor", float("nan"))
+        swaps = stats.get("swaps", {})
+        out["left/right swapped, worst sensor"] = swaps["worst_sensor"] if "worst_sensor" in swaps else \
+            max((v["swapped"] for v in swaps.values()), default=float("nan"))
     return out
 
 

@@ -113,6 +113,22 @@ def test_the_command_line(tmp_path, model):
     assert "not an NTU .skeleton file or a .rec recording" in run(str(tmp_path / "notes.txt"), expect=2).stderr
 
 
+def test_a_recording_with_its_rig_beside_it(tmp_path):
+    """A server recording of two sensors: measured in the rig beside it (`<name>.rig.json`)."""
+    rig = sim.ring_of_sensors(2, seed=1)
+    with mm.RecordingWriter(str(tmp_path / "take.rec")) as w:
+        for o in sim.simulate(synthetic.walking(60), rig, seed=3):
+            for f in range(60):
+                keep = o.states[f] > 0
+                w.append(mm.encode_frame(o.sensor.sensor_id, f, int(o.timestamps_us[f]),
+                                         np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None]),
+                         int(o.timestamps_us[f] - o.sensor.clock_offset_us + 2000))
+    mm.Rig({s.sensor_id: s.pose for s in rig}).save(str(tmp_path / "take.rig.json"))
+    out = run(str(tmp_path / "take.rec"), "--json", str(tmp_path / "s.json")).stdout
+    assert "== take (in its rig)" in out and "60 frames, sensors 0, 1" in out
+    assert json.loads((tmp_path / "s.json").read_text())["summary"]["spread between views, mm"] > 0
+
+
 @pytest.mark.skipif(not NTU_3VIEW.is_dir(), reason=f"needs the real NTU three-camera takes in {NTU_3VIEW}")
 def test_the_real_takes(model):
     """What real Kinect v2s do: joints steady frame to frame, centimetres apart between views, hands

@@ -91,7 +91,7 @@ def run(args) -> int:
             result = stats.of_take(tracks, poses, model)
         except ValueError as exc:
             raise CliError(f"{take.name}: {exc}") from None
-        calibrated = {"itself": "calibrated on its own skeletons", "rig": "with the rig given"}.get(result["calibrated"],
+        calibrated = {"itself": "calibrated on its own skeletons", "rig": "in its rig"}.get(result["calibrated"],
                                                                                                    "one sensor")
         print(stats.format_stats(result, model, title=f"== {take.name} ({calibrated})"))
         print()
@@ -104,7 +104,7 @@ def run(args) -> int:
         doc = {"takes": dict(zip(names, (_plain(r) for r in results)))}
         if pooled is not None:
             doc["pooled"] = _plain(pooled)
-        doc["summary"] = _plain(stats.summary(pooled or results[0], model))
+        doc["summary"] = _plain(stats.summary(pooled or results[0]))
         Path(args.json).write_text(json.dumps(doc, indent=1))
         print(f"-> {args.json}")
     return 0
