@@ -430,8 +430,9 @@ def fit_skeleton_rig(takes, reference: int | None = None, model=None, inlier_thr
 def takes_of_files(paths) -> list[dict]:
     """Skeleton files as takes ({sensor id: SkeletonTrack}), each sensor's id from its file as
     `mvmocap replay` numbers them. NTU files are grouped by their sample name (the files that differ
-    only in the camera); other files (.rec, .csv, unnamed .skeleton) join one take in the order
-    given until a file brings a sensor the take already has, which starts the next take."""
+    only in the camera); other files (.rec, .csv, Azure Kinect .json, unnamed .skeleton) join one
+    take in the order given until a file brings a sensor the take already has, which starts the
+    next take."""
     from .ntu import parse_name
     from .replay import load_tracks
 
@@ -444,7 +445,7 @@ def takes_of_files(paths) -> list[dict]:
             ntu.setdefault(n.sample, []).append(path)
             continue
         tracks = load_tracks([path])
-        if path.suffix.lower() == ".skeleton":  # no camera number: its place in the list
+        if path.suffix.lower() in (".skeleton", ".json"):  # no id in the file: its place in the list
             tracks[0].sensor_id = index
         if current and set(current) & {t.sensor_id for t in tracks}:
             takes.append(current)
@@ -464,6 +465,11 @@ def calibrate_skeleton_rig(paths, inlier_threshold: float | None = None, model=N
     sensors = {s for t in takes for s in t}
     if len(sensors) < 2:
         raise ValueError("--skeletons: the recordings hold one sensor; a rig needs two or more")
+    joints = {t.positions.shape[2] for take in takes for t in take.values()}
+    if len(joints) > 1:
+        raise ValueError(f"--skeletons: the files mix skeleton models ({' and '.join(map(str, sorted(joints)))} joints)")
+    if model is None:
+        model = _core.azure_kinect() if joints == {32} else _core.kinect_v2()
     first = next(iter(takes[0]))
     return fit_skeleton_rig(takes, reference=first, model=model, inlier_threshold=inlier_threshold)
 

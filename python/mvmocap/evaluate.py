@@ -11,7 +11,8 @@ import numpy as np
 from . import _core
 
 __all__ = ["LEG_BONES", "BOTH_LEGS", "mpjpe_mm", "bone_error_mm", "jitter_mm_s2", "disagreement_mm", "bone_spread_mm",
-           "distance_to_views_mm", "coverage", "recording_views", "compare_methods"]
+           "distance_to_views_mm", "coverage", "recording_views", "compare_methods", "recording_report",
+           "tracks_report"]
 
 #: The paper's Fig. 10 pair: the right thigh and shin.
 LEG_BONES = (("HipRight", "KneeRight"), ("KneeRight", "AnkleRight"))
@@ -194,6 +195,18 @@ def compare_methods(positions, states, model, profile=None, truth=None, methods=
     return rows
 
 
+def _bones_row(positions: np.ndarray, model, profile, fps: float) -> dict:
+    """One body's frames (F, N, 3) against the profile: bone errors, the leg bones' spread, jitter."""
+    bones = bone_error_mm(positions, model, profile, per_bone=True).values()
+    legs = bone_error_mm(positions, model, profile, LEG_BONES, per_bone=True).values()  # by name: any model
+    with np.errstate(all="ignore"):
+        return {"frames": int(len(positions)),
+                "bone_error_mm": float(np.nanmean([m for m, _ in bones])),
+                "leg_bone_error_mm": float(np.nanmean([m for m, _ in legs])),
+                "leg_bone_spread_mm": float(np.nanmean([sd for _, sd in legs])),
+                "jitter_mm_s2": jitter_mm_s2(positions, fps)}
+
+
 def recording_report(rec, model, profile, fps: float = 30.0, rig=None) -> dict:
     """A recording measured without ground truth: the fused body's and each sensor's bone lengths
     against the profile (mean error, the leg bones' spread over time) and jitter, per row ("fused",
@@ -202,16 +215,22 @@ def recording_report(rec, model, profile, fps: float = 30.0, rig=None) -> dict:
     for sensor in sorted(set(rec.sensor_ids.tolist())):
         _, _, positions, _ = rec.stack(sensor)
         name = "fused" if sensor == _core.FUSED_SENSOR_ID else f"sensor {sensor}"
-        bones = bone_error_mm(positions[:, 0], model, profile, per_bone=True)
-        legs = [bones[b] for b in LEG_BONES]
-        rows[name] = {"frames": int(len(positions)),
-                      "bone_error_mm": float(np.nanmean([m for m, _ in bones.values()])),
-                      "leg_bone_error_mm": float(np.nanmean([m for m, _ in legs])),
-                      "leg_bone_spread_mm": float(np.nanmean([sd for _, sd in legs])),
-                      "jitter_mm_s2": jitter_mm_s2(positions[:, 0], fps)}
+        rows[name] = _bones_row(positions[:, 0], model, profile, fps)
     report = {"ground_truth": False, "methods": rows}
     if rig is not None:
         views, view_states, sensors = recording_views(rec, rig)
         report["disagreement_mm"] = disagreement_mm(views, view_states)
         report["disagreement_sensors"] = sensors
     return report
+
+
+def tracks_report(tracks, model, profile, fps: float = 30.0) -> dict:
+    """Skeleton files' sensors (SkeletonTracks: NTU, CSV, Azure Kinect JSON) measured as
+    `recording_report` measures a recording's, each sensor's body where it sees exactly one."""
+    from .formats import single_body
+
+    rows = {}
+    for t in tracks:
+        pos, st = single_body(t)
+        rows[f"sensor {t.sensor_id}"] = _bones_row(np.where(st[..., None] > 0, pos, np.nan), model, profile, fps)
+    return {"ground_truth": False, "methods": rows}

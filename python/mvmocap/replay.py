@@ -10,7 +10,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import _core
-from .formats import SkeletonTrack, read_ntu_skeleton, read_skeleton_csv
+from .formats import SkeletonTrack, read_azure_kinect_json, read_ntu_skeleton, read_skeleton_csv
 from .net import FUSED_SENSOR_ID, SensorClient, read_recording
 
 __all__ = ["load_tracks", "replay"]
@@ -26,8 +26,9 @@ def _from_recording(path: Path) -> list[SkeletonTrack]:
 
 def load_tracks(paths: Sequence[str | Path], model=None) -> list[SkeletonTrack]:
     """Our recordings (.rec: every sensor in it), NTU RGB+D .skeleton files (one sensor each, its id
-    from the camera number Cxxx in the name when there is one, else its position in the list) and
-    CSV files (see mvmocap.formats)."""
+    from the camera number Cxxx in the name when there is one, else its position in the list), CSV
+    files and the Azure Kinect offline processor's .json (one sensor each, its id its position in
+    the list; see mvmocap.formats)."""
     model = model or _core.kinect_v2()
     tracks: list[SkeletonTrack] = []
     for index, raw in enumerate(paths):
@@ -40,6 +41,8 @@ def load_tracks(paths: Sequence[str | Path], model=None) -> list[SkeletonTrack]:
             tracks.append(read_ntu_skeleton(path, sensor_id=int(camera.group(1)) if camera else index))
         elif suffix == ".csv":
             tracks += read_skeleton_csv(path, model.joint_names)
+        elif suffix == ".json":
+            tracks.append(read_azure_kinect_json(path, sensor_id=index))
         else:
             tracks += _from_recording(path)
     ids = [t.sensor_id for t in tracks]

@@ -10,9 +10,12 @@ import numpy as np
 
 import mvmocap as mm
 from mvmocap import evaluate
+from mvmocap.replay import load_tracks
 
 from .common import CliError, add_command, existing, load_scene, model_of, print_rows, scene_profile
 
+#: Skeleton files evaluated sensor by sensor (mvmocap.replay.load_tracks reads them).
+SKELETON_FILES = (".skeleton", ".csv", ".json")
 COLUMNS = ("mpjpe_mm", "leg_bone_error_mm", "bone_error_mm", "leg_bone_spread_mm", "jitter_mm_s2", "tracked_fraction",
            "frames")
 
@@ -22,9 +25,11 @@ def add_to(sub) -> None:
                     description="A scene (.npz, as for `mvmocap fuse`): every fusion method and each sensor alone "
                                 "against its truth: MPJPE, leg and all-bone length error against the profile, "
                                 "jitter. A recording (.rec): no ground truth, so the fused body's and each "
-                                "sensor's bone lengths against --profile (mean error and spread over time) and jitter.",
+                                "sensor's bone lengths against --profile (mean error and spread over time) and jitter. "
+                                "Skeleton files (NTU .skeleton, CSV, the Azure Kinect offline processor's .json): "
+                                "each sensor's the same way.",
                     example="mvmocap evaluate mvmocap-demo/demo.rec --profile mvmocap-demo/profile.json --json")
-    p.add_argument("source", help="a scene .npz or a recording")
+    p.add_argument("source", help="a scene .npz, a recording or a skeleton file")
     p.add_argument("--profile", help="body profile JSON (a scene's standing phase otherwise)")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate, for the jitter")
     p.add_argument("--rig", help="a recording's rig: also the cross-sensor disagreement (mm) of the sensors' "
@@ -43,6 +48,12 @@ def run(args) -> int:
                                         scene_profile(scene, model, args.profile), truth=scene.get("truth"),
                                         fps=args.fps, sensor_positions=scene.get("sensor_positions"))
         report = {"ground_truth": "truth" in scene, "methods": rows}
+    elif path.suffix.lower() in SKELETON_FILES:  # each sensor alone against the profile
+        if not args.profile:
+            raise CliError(f"evaluating {path.suffix} skeletons needs --profile FILE (there is no ground truth in them)")
+        tracks = load_tracks([path])
+        model = mm.azure_kinect() if tracks[0].positions.shape[2] == 32 else mm.kinect_v2()
+        report = evaluate.tracks_report(tracks, model, mm.BodyProfile.load(args.profile, model), args.fps)
     else:  # a recording: no ground truth; bone lengths against the profile, fused and per sensor
         if not args.profile:
             raise CliError("evaluating a recording needs --profile FILE (there is no ground truth in it)")

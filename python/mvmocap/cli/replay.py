@@ -14,11 +14,13 @@ def add_to(sub) -> None:
     p = add_command(sub, "replay", help="stream recorded skeletons to a server as one client per sensor",
                     description="Streams skeleton files to a server in real time (or scaled by --speed), one UDP "
                                 "client per sensor: mvmocap recordings (.rec; every sensor in it), NTU RGB+D "
-                                ".skeleton files (one sensor each, numbered by their camera Cxxx) and CSV "
-                                "(sensor_id,timestamp_us,body_id, then <joint>_x,_y,_z,_state per joint).",
+                                ".skeleton files (one sensor each, numbered by their camera Cxxx), CSV "
+                                "(sensor_id,timestamp_us,body_id, then <joint>_x,_y,_z,_state per joint) and the "
+                                "Azure Kinect Body Tracking offline processor's .json (32 joints, one sensor each, "
+                                "numbered by its place in the list; the server needs --model azure_kinect).",
                     example="mvmocap replay S001C001P001R001A001.skeleton S001C002P001R001A001.skeleton "
                             "--to 127.0.0.1:9750")
-    p.add_argument("files", nargs="+", help="recordings, .skeleton or .csv files")
+    p.add_argument("files", nargs="+", help="recordings, .skeleton, .csv or Azure Kinect .json files")
     p.add_argument("--to", default="127.0.0.1:9750", help="the server, HOST:PORT")
     p.add_argument("--speed", type=float, default=1.0, help="x real time")
     p.add_argument("--loop", type=int, default=1, help="play it this many times")

@@ -1,0 +1,147 @@
+"""The Azure Kinect Body Tracking offline processor's JSON: read, replayed to the real server over
+UDP on 127.0.0.1, evaluated, and calibrated from, as a user would (no Azure Kinect here: the files
+are written by the test in the processor's layout)."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+from mvmocap import calibrate, formats, synthetic
+
+AZURE = mm.azure_kinect()
+
+
+def azure_walk(frames=60) -> np.ndarray:
+    """A walking body in Azure Kinect's 32 joints, metres: Kinect v2's joints by name, the face's
+    and the clavicles near the head and shoulders."""
+    kv2 = mm.kinect_v2()
+    walk = synthetic.walking(frames) + [0.0, 0.0, 2.5]
+    out = np.zeros((frames, AZURE.num_joints, 3))
+    near = {"PELVIS": "SpineBase", "SPINE_NAVEL": "SpineMid", "SPINE_CHEST": "SpineShoulder", "CLAVICLE_LEFT":
+            "ShoulderLeft", "CLAVICLE_RIGHT": "ShoulderRight", "NOSE": "Head", "EYE_LEFT": "Head", "EAR_LEFT": "Head",
+            "EYE_RIGHT": "Head", "EAR_RIGHT": "Head"}
+    for j, name in enumerate(AZURE.joint_names):
+        out[:, j] = walk[:, kv2.index(near.get(name, name))]
+        if name in near:
+            out[:, j] += 0.02 * np.sin(j + np.arange(3))  # apart from the joint it is near
+    return out
+
+
+def write_offline_json(path, positions_m, times_us, body_id=1, names=None, drop=()):
+    """The processor's file: joint_names, then per frame timestamp_usec and bodies (mm)."""
+    names = list(AZURE.joint_names) if names is None else names
+    order = [AZURE.joint_names.index(n) for n in names]
+    frames = [{"timestamp_usec": int(t), "frame_id": i, "num_bodies": 0 if i in drop else 1,
+               "bodies": [] if i in drop else [{"body_id": body_id,
+                                                "joint_positions": (positions_m[i][order] * 1000).tolist(),
+                                                "joint_orientations": [[1.0, 0.0, 0.0, 0.0]] * len(names)}]}
+              for i, t in enumerate(times_us)]
+    path.write_text(json.dumps({"k4abt_sdk_version": "1.1.2", "source_file": "take.mkv", "joint_names": names,
+                                "bone_list": [], "frames": frames}))
+
+
+def test_the_file_is_read_in_the_model_s_order_in_metres(tmp_path):
+    walk = azure_walk(20)
+    names = list(reversed(AZURE.joint_names))  # another order: matched by name
+    write_offline_json(tmp_path / "a.json", walk, np.arange(20) * 33333 + 1000, body_id=4, names=names, drop=(5,))
+    track = formats.read_azure_kinect_json(tmp_path / "a.json", sensor_id=7)
+    assert track.sensor_id == 7 and track.positions.shape == (20, 1, 32, 3)
+    keep = np.arange(20) != 5
+    np.testing.assert_allclose(track.positions[keep, 0], walk[keep], atol=1e-9)
+    assert (track.states[keep] == 2).all() and (track.body_ids[keep, 0] == 4).all()
+    assert track.body_ids[5, 0] == -1 and (track.states[5] == 0).all()
+    assert track.times_us[0] == 1000
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d.pop("frames"), 'no "frames" list'),
+    (lambda d: d["frames"][2].update(timestamp_usec=-5), r"frames\[2\]: timestamp_usec"),
+    (lambda d: d["frames"][3].update(timestamp_usec=0), r"frames\[3\]: timestamp_usec 0 does not follow"),
+    (lambda d: d["frames"][1]["bodies"][0].update(joint_positions=[[0, 0, 0]] * 5),
+     r"frames\[1\]\.bodies\[0\]: joint_positions must be 32"),
+    (lambda d: d["frames"][1]["bodies"][0]["joint_positions"][3].__setitem__(0, "x"),
+     r"frames\[1\]\.bodies\[0\]: joint_positions"),
+    (lambda d: d["frames"][0]["bodies"][0].update(body_id="me"), r"frames\[0\]\.bodies\[0\]: body_id"),
+    (lambda d: d.update(joint_names=["PELVIS"] * 32), "not Azure Kinect's 32 joints once each"),
+    (lambda d: d.update(joint_names=["WING"] + d["joint_names"][1:]), "joint_names"),
+])
+def test_a_bad_file_is_named_with_what_is_wrong(tmp_path, edit, message):
+    write_offline_json(tmp_path / "a.json", azure_walk(6), np.arange(6) * 33333)
+    doc = json.loads((tmp_path / "a.json").read_text())
+    edit(doc)
+    (tmp_path / "a.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=message):
+        formats.read_azure_kinect_json(tmp_path / "a.json")
+
+
+def test_not_json_is_named(tmp_path):
+    (tmp_path / "a.json").write_text("{frames: [")
+    with pytest.raises(ValueError, match=r"a.json: not JSON: .* line 1"):
+        formats.read_azure_kinect_json(tmp_path / "a.json")
+
+
+def test_two_devices_calibrate_into_a_rig(tmp_path):
+    """Two Azure Kinects' files of one walk, the second device 90 degrees round: `mvmocap calibrate
+    --skeletons` puts the second into the first's frame."""
+    walk = azure_walk(90)
+    b_to_a = mm.Transform(np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]]), [2.0, 0.0, 2.0])
+    rng = np.random.default_rng(1)
+    for k, view in enumerate((walk, b_to_a.inverse().apply(walk.reshape(-1, 3)).reshape(walk.shape))):
+        write_offline_json(tmp_path / f"dev{k}.json", view + rng.normal(0, 0.01, view.shape), np.arange(90) * 33333)
+    done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "calibrate", "--skeletons", str(tmp_path / "dev0.json"),
+                           str(tmp_path / "dev1.json"), "--out", str(tmp_path / "rig.json")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "sensor 1 in sensor 0's frame" in done.stdout
+    error = b_to_a.inverse() @ mm.Rig.load(str(tmp_path / "rig.json")).poses[1]
+    assert np.linalg.norm(error.translation) < 0.02
+    # Files of two skeleton models cannot make one rig.
+    formats.write_skeleton_csv(tmp_path / "kv2.csv", [formats.SkeletonTrack(
+        np.arange(90) * 33333, np.zeros((90, 1), np.int64), synthetic.walking(90)[:, None],
+        np.full((90, 1, 25), 2, np.uint8), 5)], mm.kinect_v2().joint_names)
+    with pytest.raises(ValueError, match="mix skeleton models"):
+        calibrate.calibrate_skeleton_rig([tmp_path / "dev0.json", tmp_path / "kv2.csv"])
+
+
+def test_evaluate_measures_each_device_against_a_profile(tmp_path):
+    walk = azure_walk(60)
+    write_offline_json(tmp_path / "a.json", walk, np.arange(60) * 33333)
+    lengths = np.full(AZURE.num_joints, np.nan)
+    for parent, child in AZURE.bones:
+        lengths[child] = np.linalg.norm(walk[0, child] - walk[0, parent])
+    mm.BodyProfile(AZURE, lengths).save(str(tmp_path / "p.json"))
+    done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "evaluate", str(tmp_path / "a.json"), "--profile",
+                           str(tmp_path / "p.json"), "--json"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    row = json.loads(done.stdout)["methods"]["sensor 0"]
+    assert row["frames"] == 60 and np.isfinite(row["leg_bone_error_mm"]) and row["leg_bone_spread_mm"] >= 0
+
+
+def test_replay_to_the_server_with_the_azure_kinect_model(tmp_path):
+    walk = azure_walk(40)
+    write_offline_json(tmp_path / "dev0.json", walk, np.arange(40) * 33333)
+    exe = [sys.executable, "-m", "mvmocap.cli"]
+    server = subprocess.Popen([*exe, "serve", "--listen", "127.0.0.1:0", "--model", "azure_kinect", "--method",
+                               "state", "--record", str(tmp_path / "out.rec")], stderr=subprocess.PIPE, text=True)
+    try:
+        line = server.stderr.readline()
+        assert "listening on 127.0.0.1:" in line, line
+        port = line.split("listening on 127.0.0.1:")[1].split()[0]
+        done = subprocess.run([*exe, "replay", str(tmp_path / "dev0.json"), "--to", f"127.0.0.1:{port}", "--speed", "2",
+                               "--quiet"], capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, done.stderr
+        assert "sent 40 datagrams" in done.stdout
+        time.sleep(0.2)
+    finally:
+        server.send_signal(signal.SIGINT)
+        _, err = server.communicate(timeout=10)
+    assert server.returncode == 0, err
+    _, _, positions, _ = mm.read_recording(tmp_path / "out.rec").stack()
+    assert positions.shape[2] == 32 and len(positions) >= 39
+    np.testing.assert_allclose(positions[-1, 0], walk[-1], atol=1e-4)  # float32 on the wire
