@@ -47,3 +47,29 @@ def random_rotation(rng):
 needs_dummy_device = pytest.mark.skipif(
     not glob.glob("/usr/lib/*/OpenNI2/Drivers/libDummyDevice.so*") + glob.glob("/usr/lib/OpenNI2/Drivers/libDummyDevice.so*"),
     reason="OpenNI2's Dummy device driver (libDummyDevice, from Debian's libopenni2-0) is not installed")
+
+
+def serve_and_replay(server_args, replay_args, timeout=60):
+    """`mvmocap serve --listen 127.0.0.1:0 SERVER_ARGS`, then `mvmocap replay REPLAY_ARGS --to` it,
+    then SIGINT: as a user runs them. Returns replay's stdout; asserts both exit cleanly."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    exe = [sys.executable, "-m", "mvmocap.cli"]
+    server = subprocess.Popen([*exe, "serve", "--listen", "127.0.0.1:0", *server_args], stderr=subprocess.PIPE,
+                              text=True)
+    try:
+        line = server.stderr.readline()
+        assert "listening on 127.0.0.1:" in line, line
+        port = line.split("listening on 127.0.0.1:")[1].split()[0]
+        done = subprocess.run([*exe, "replay", *replay_args, "--to", f"127.0.0.1:{port}", "--quiet"],
+                              capture_output=True, text=True, timeout=timeout)
+        assert done.returncode == 0, done.stderr
+        time.sleep(0.2)
+    finally:
+        server.send_signal(signal.SIGINT)
+        _, err = server.communicate(timeout=10)
+    assert server.returncode == 0, err
+    return done.stdout

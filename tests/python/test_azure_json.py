@@ -3,16 +3,16 @@ UDP on 127.0.0.1, evaluated, and calibrated from, as a user would (no Azure Kine
 are written by the test in the processor's layout)."""
 
 import json
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
 
 import mvmocap as mm
 from mvmocap import calibrate, formats, synthetic
+
+from conftest import serve_and_replay
 
 AZURE = mm.azure_kinect()
 
@@ -126,22 +126,9 @@ def test_evaluate_measures_each_device_against_a_profile(tmp_path):
 def test_replay_to_the_server_with_the_azure_kinect_model(tmp_path):
     walk = azure_walk(40)
     write_offline_json(tmp_path / "dev0.json", walk, np.arange(40) * 33333)
-    exe = [sys.executable, "-m", "mvmocap.cli"]
-    server = subprocess.Popen([*exe, "serve", "--listen", "127.0.0.1:0", "--model", "azure_kinect", "--method",
-                               "state", "--record", str(tmp_path / "out.rec")], stderr=subprocess.PIPE, text=True)
-    try:
-        line = server.stderr.readline()
-        assert "listening on 127.0.0.1:" in line, line
-        port = line.split("listening on 127.0.0.1:")[1].split()[0]
-        done = subprocess.run([*exe, "replay", str(tmp_path / "dev0.json"), "--to", f"127.0.0.1:{port}", "--speed", "2",
-                               "--quiet"], capture_output=True, text=True, timeout=60)
-        assert done.returncode == 0, done.stderr
-        assert "sent 40 datagrams" in done.stdout
-        time.sleep(0.2)
-    finally:
-        server.send_signal(signal.SIGINT)
-        _, err = server.communicate(timeout=10)
-    assert server.returncode == 0, err
+    out = serve_and_replay(["--model", "azure_kinect", "--method", "state", "--record", str(tmp_path / "out.rec")],
+                           [str(tmp_path / "dev0.json"), "--speed", "2"])
+    assert "sent 40 datagrams" in out
     _, _, positions, _ = mm.read_recording(tmp_path / "out.rec").stack()
     assert positions.shape[2] == 32 and len(positions) >= 39
     np.testing.assert_allclose(positions[-1, 0], walk[-1], atol=1e-4)  # float32 on the wire

@@ -18,7 +18,7 @@ import pytest
 import mvmocap as mm
 from mvmocap import synthetic
 
-from conftest import tracked
+from conftest import serve_and_replay, tracked
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # the real binaries over real sockets
 
@@ -309,22 +309,8 @@ def test_cli_serve_and_replay_a_csv(tmp_path, model):
     tracks = [formats.SkeletonTrack(np.arange(40) * 33333, np.zeros((40, 1), dtype=np.int64), walk[:, None] + 0.01 * s,
                                     tracked(40, 1, 25), sensor_id=s) for s in range(3)]
     formats.write_skeleton_csv(tmp_path / "three.csv", tracks, model.joint_names)
-    exe = [sys.executable, "-m", "mvmocap.cli"]
-    server = subprocess.Popen([*exe, "serve", "--listen", "127.0.0.1:0", "--record", str(tmp_path / "out.rec")],
-                              stderr=subprocess.PIPE, text=True)
-    try:
-        line = server.stderr.readline()
-        assert "listening on 127.0.0.1:" in line, line
-        port = line.split("listening on 127.0.0.1:")[1].split()[0]
-        done = subprocess.run([*exe, "replay", str(tmp_path / "three.csv"), "--to", f"127.0.0.1:{port}",
-                               "--speed", "2", "--quiet"], capture_output=True, text=True, timeout=60)
-        assert done.returncode == 0, done.stderr
-        assert "sent 120 datagrams" in done.stdout
-        time.sleep(0.2)
-    finally:
-        server.send_signal(signal.SIGINT)
-        _, err = server.communicate(timeout=10)
-    assert server.returncode == 0, err
+    out = serve_and_replay(["--record", str(tmp_path / "out.rec")], [str(tmp_path / "three.csv"), "--speed", "2"])
+    assert "sent 120 datagrams" in out
     rec = mm.read_recording(tmp_path / "out.rec")
     t, ids, positions, states = rec.stack()
     assert len(t) >= 39 and np.all(np.diff(t) > 0)
