@@ -1,7 +1,7 @@
 cmake_minimum_required(VERSION 3.18)
 # The version is set here and nowhere else: version.hpp is generated from it, and pyproject.toml
 # reads it from this line.
-project(mvmocap VERSION 0.1.0 LANGUAGES CXX)
+project(mvmocap VERSION 0.1.0 LANGUAGES C CXX)  # C: the embeddable sender
 
 option(BUILD_SHARED_LIBS "Build the mvmocap libraries as shared libraries" ON)
 option(MVMOCAP_WITH_PCL "ICP, the floor and point-cloud files (mvmocap::calib) with PCL" ON)
@@ -33,8 +33,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.9 REQUIRED)                # header-only: never a dependency of an install
 find_package(OpenSSL 3.0 REQUIRED COMPONENTS Crypto)    # mvmocap::io: HMAC-SHA256 of signed datagrams
 if(MVMOCAP_WITH_PCL)
-  # Debian's PCLConfig pulls VTK, whose VTK::mpi target needs MPI::MPI_C: C must be enabled.
-  enable_language(C)
+  # Debian's PCLConfig pulls VTK, whose VTK::mpi target needs MPI::MPI_C: C is enabled (above).
   find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search filters features registration sample_consensus segmentation io)
   find_package(OpenMP REQUIRED COMPONENTS CXX)  # PCL's multithreaded normal estimation
 endif()
@@ -55,7 +54,7 @@ endforeach()
 configure_file(cmake/version.hpp.in ${MVMOCAP_GENERATED_INCLUDE}/mvmocap/version.hpp @ONLY)
 
 set(MVMOCAP_WARNINGS $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
-set(MVMOCAP_COMPONENTS core io server calib)
+set(MVMOCAP_COMPONENTS core io server calib sender)
 
 # One link target per stage of the data flow: mvmocap_<name> in cpp/src/<name>/, exported as
 # mvmocap::<name> in its own export set (so that find_package(mvmocap COMPONENTS core) loads only

@@ -24,6 +24,14 @@ foreach(area confidence fusion)
   gtest_discover_tests(test_${area} TEST_SUFFIX .baseline_simd
                        PROPERTIES ENVIRONMENT MVMOCAP_SIMD=baseline LABELS unit-core DISCOVERY_TIMEOUT 30)
 endforeach()
+# The embeddable sender, in C: its digests against published vectors, its encoder's checks (static,
+# so that the private digest functions link).
+add_executable(test_sender test_sender.c)
+target_link_libraries(test_sender PRIVATE mvmocap::sender_static)
+target_include_directories(test_sender PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
+set_target_properties(test_sender PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+add_test(NAME sender COMMAND test_sender)
+set_tests_properties(sender PROPERTIES LABELS unit-sender PASS_REGULAR_EXPRESSION "every check passed")
 target_compile_definitions(test_skeleton PRIVATE MVMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(test_calibration PRIVATE MVMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
@@ -51,6 +59,29 @@ foreach(consumer core all)
   set_tests_properties(consumer_${consumer}_configure consumer_${consumer}_build consumer_${consumer}_run
                        PROPERTIES LABELS consumer RESOURCE_LOCK consumer)
 endforeach()
+# The embeddable sender's example, against the same install: find_package(mvmocap COMPONENTS
+# sender) alone, then three frames to the discard port (UDP: sent whether anyone listens or not).
+set(build ${CMAKE_CURRENT_BINARY_DIR}/consumer-sender)
+add_test(NAME consumer_sender_configure
+  COMMAND ${CMAKE_COMMAND} -S ${PROJECT_SOURCE_DIR}/examples/sender_c -B ${build} -G ${CMAKE_GENERATOR}
+          -DCMAKE_PREFIX_PATH=${prefix} -DCMAKE_BUILD_TYPE=Release
+          "-DCMAKE_C_FLAGS=$<$<BOOL:${MVMOCAP_SANITIZE}>:-fsanitize=address,undefined>"
+          "-DCMAKE_EXE_LINKER_FLAGS=$<$<BOOL:${MVMOCAP_SANITIZE}>:-fsanitize=address,undefined>")
+add_test(NAME consumer_sender_build COMMAND ${CMAKE_COMMAND} --build ${build})
+add_test(NAME consumer_sender_run COMMAND ${build}/send_body 127.0.0.1 9 1 3)
+set_tests_properties(consumer_sender_configure PROPERTIES FIXTURES_REQUIRED consumer_prefix
+                     FIXTURES_SETUP consumer_sender_configured)
+set_tests_properties(consumer_sender_build PROPERTIES FIXTURES_REQUIRED consumer_sender_configured
+                     FIXTURES_SETUP consumer_sender_built)
+set_tests_properties(consumer_sender_run PROPERTIES FIXTURES_REQUIRED consumer_sender_built
+                     PASS_REGULAR_EXPRESSION "sent 3 frames of sensor 1 to 127.0.0.1:9")
+# What it loads: the sender and the C library, no C++ runtime, OpenSSL or other mvmocap library.
+add_test(NAME consumer_sender_dependencies COMMAND ldd ${build}/send_body)
+set_tests_properties(consumer_sender_dependencies PROPERTIES FIXTURES_REQUIRED consumer_sender_built
+                     PASS_REGULAR_EXPRESSION "libmvmocap_sender\\.so.*libc\\.so|libc\\.so.*libmvmocap_sender\\.so"
+                     FAIL_REGULAR_EXPRESSION "libstdc\\+\\+|libssl|libcrypto|libmvmocap_(core|io|server|calib)")
+set_tests_properties(consumer_sender_configure consumer_sender_build consumer_sender_run
+                     consumer_sender_dependencies PROPERTIES LABELS consumer RESOURCE_LOCK consumer)
 set_tests_properties(consumer_core_run PROPERTIES PASS_REGULAR_EXPRESSION "fused 25 joints \\(25 tracked\\)")
 set_tests_properties(consumer_all_run PROPERTIES PASS_REGULAR_EXPRESSION "every component: ok")
 # What the core-only application loads: no PCL, VTK, OpenNI2 or OpenSSL (libc must be listed, so

@@ -1,0 +1,106 @@
+"""A sensor PC's cost per frame: the embeddable C sender (cpp/include/mvmocap/sender.h) beside
+mm.SensorClient, for 1 and 6 bodies of 25 joints: encoding, encoding and signing (HMAC-SHA256),
+and the whole send (encode, sign, sendto) to a UDP socket on 127.0.0.1 that drains them.
+
+The C side is built here with the system's compiler (-O2) from the library's source and timed by
+bench/sender_bench.c; the Python side calls mm.encode_frame and SensorClient.send. Each figure is
+the median (and p99) over 200 rounds of 200 frames, nanoseconds a frame; the sides alternate in
+one run.
+
+Run: .venv/bin/python bench/sensor.py
+Not yet measured here: the time a frame spends in a sensor program from the tracker's result to
+the datagram sent (there is no mvmocap-sensor yet).
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+import mvmocap as mm
+
+ROOT = Path(__file__).resolve().parents[1]
+ROUNDS, BATCH = 200, 200
+
+
+def build_c() -> Path:
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        sys.exit("bench/sensor.py: needs a C compiler (cc or gcc)")
+    out = Path(tempfile.mkdtemp(prefix="mvmocap-sender-bench-")) / "sender_bench"
+    sources = [ROOT / "bench" / "sender_bench.c", *sorted((ROOT / "cpp" / "src" / "sender").glob("*.c"))]
+    subprocess.run([cc, "-std=c99", "-O2", f"-I{ROOT / 'cpp' / 'include'}", *map(str, sources), "-lm", "-o", str(out)],
+                   check=True)
+    return out
+
+
+def python_side(port: int, bodies: int) -> dict:
+    positions = (np.arange(bodies * 25 * 3) * 0.001).reshape(bodies, 25, 3)
+    states = np.full((bodies, 25), 2, np.uint8)
+    key = bytes([7]) * 32
+    plain, signed = mm.SensorClient("127.0.0.1", port, 1), mm.SensorClient("127.0.0.1", port, 2, key=key)
+    cases = {"encode": lambda i: mm.encode_frame(1, i, i, positions, states),
+             "encode+sign": lambda i: mm.encode_frame(1, i, i, positions, states, key=key),
+             "send": lambda i: plain.send(positions, states, timestamp_us=i),
+             "send+sign": lambda i: signed.send(positions, states, timestamp_us=i)}
+    out = {}
+    for name, call in cases.items():
+        times = []
+        for _ in range(ROUNDS):
+            start = time.perf_counter_ns()
+            for i in range(BATCH):
+                call(i)
+            times.append((time.perf_counter_ns() - start) / BATCH)
+        out[name] = (float(np.median(times)), float(np.percentile(times, 99)))
+    plain.close()
+    signed.close()
+    return out
+
+
+def c_side(exe: Path, port: int, bodies: int) -> dict:
+    done = subprocess.run([str(exe), str(port), str(bodies), str(ROUNDS), str(BATCH)], capture_output=True, text=True,
+                          check=True)
+    return {name: (float(med), float(p99)) for name, med, p99 in (line.split() for line in done.stdout.splitlines())}
+
+
+def main() -> int:
+    exe = build_c()
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sink.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+    port = sink.getsockname()[1]
+    stop = threading.Event()
+
+    def drain():
+        sink.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                sink.recv(9000)
+            except OSError:
+                pass
+
+    threading.Thread(target=drain, daemon=True).start()
+    print(f"ns a frame, median (p99) over {ROUNDS} rounds of {BATCH} frames; 25 joints a body")
+    print(f"{'bodies':>6} {'case':<12}{'C sender':>20}{'SensorClient':>22}{'ratio':>8}")
+    try:
+        for bodies in (1, 6):
+            c = c_side(exe, port, bodies)
+            py = python_side(port, bodies)
+            for name in ("encode", "encode+sign", "send", "send+sign"):
+                print(f"{bodies:>6} {name:<12}{c[name][0]:>11.0f} ({c[name][1]:>6.0f}){py[name][0]:>13.0f} "
+                      f"({py[name][1]:>6.0f}){py[name][0] / c[name][0]:>8.1f}")
+    finally:
+        stop.set()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

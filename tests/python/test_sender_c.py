@@ -1,0 +1,253 @@
+"""The embeddable C sender (cpp/include/mvmocap/sender.h), built from its source by the tests with
+the system's C compiler: its datagrams byte for byte against mm.encode_frame and decoded by
+mm.decode_frame, tags checked with Python's hmac, every error code; the example program streaming
+to the real mvmocap-server on 127.0.0.1; and the same cross-compiled for Windows with Debian's
+mingw-w64 and run under wine (each skipped, with the reason, where the tool is absent)."""
+
+import ctypes
+import hashlib
+import hmac
+import os
+import shutil
+import subprocess
+import sys
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+
+ROOT = Path(__file__).resolve().parents[2]
+SOURCES = [ROOT / "cpp" / "src" / "sender" / "sender.c", ROOT / "cpp" / "src" / "sender" / "digest.c"]
+EXAMPLE = ROOT / "examples" / "sender_c" / "send_body.c"
+CC = shutil.which("cc") or shutil.which("gcc")
+MINGW = shutil.which("x86_64-w64-mingw32-gcc")
+WINE = shutil.which("wine") or shutil.which("wine64")
+FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", f"-I{ROOT / 'cpp' / 'include'}"]
+
+needs_cc = pytest.mark.skipif(CC is None, reason="needs a C compiler (cc or gcc)")
+
+
+def build(compiler, out, *args):
+    done = subprocess.run([compiler, *FLAGS, *map(str, args), "-o", str(out)], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory):
+    if CC is None:
+        pytest.skip("needs a C compiler (cc or gcc)")
+    so = build(CC, tmp_path_factory.mktemp("sender") / "libmvmocap_sender.so", "-shared", "-fPIC",
+               "-fvisibility=hidden", *SOURCES, "-lm")
+    c = ctypes.CDLL(str(so))
+    c.mvm_encode.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.POINTER(ctypes.c_size_t), ctypes.c_uint16,
+                             ctypes.c_uint32, ctypes.c_int64, ctypes.c_uint32, ctypes.c_uint32, ctypes.c_void_p,
+                             ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
+    c.mvm_datagram_size.restype = ctypes.c_size_t
+    c.mvm_datagram_size.argtypes = [ctypes.c_uint32, ctypes.c_uint32, ctypes.c_int, ctypes.c_int]
+    c.mvm_strerror.restype = ctypes.c_char_p
+    c.mvm_sender_open.argtypes = [ctypes.POINTER(ctypes.c_void_p), ctypes.c_char_p, ctypes.c_uint16, ctypes.c_uint16,
+                                  ctypes.c_void_p, ctypes.c_size_t]
+    c.mvm_sender_send.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_uint32, ctypes.c_uint32, ctypes.c_void_p,
+                                  ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    c.mvm_sender_error.restype = ctypes.c_char_p
+    c.mvm_sender_error.argtypes = [ctypes.c_void_p]
+    c.mvm_sender_sequence.restype = ctypes.c_uint32
+    c.mvm_sender_sequence.argtypes = [ctypes.c_void_p]
+    c.mvm_sender_close.argtypes = [ctypes.c_void_p]
+    return c
+
+
+CODES = {"MVM_OK": 0, "MVM_EINVAL": 1, "MVM_ETOOBIG": 2, "MVM_EBUFFER": 3, "MVM_EKEY": 4, "MVM_ERESOLVE": 5,
+         "MVM_ESOCKET": 6, "MVM_ESEND": 7, "MVM_ENOMEM": 8}
+
+
+def test_the_header_s_error_codes_are_the_documented_ones():
+    header = (ROOT / "cpp" / "include" / "mvmocap" / "sender.h").read_text()
+    for name, value in CODES.items():
+        assert f"#define {name} {value} " in header or f"#define {name} {value}\n" in header, name
+
+
+def encode(lib, sensor, seq, t, positions, states, ids=None, confidence=None, key=None, capacity=8192):
+    """mvm_encode through ctypes: (code, bytes)."""
+    positions = np.ascontiguousarray(positions, np.float32)
+    states = np.ascontiguousarray(states, np.uint8)
+    b, n = states.shape
+    buf = ctypes.create_string_buffer(capacity)
+    size = ctypes.c_size_t(0)
+    ids_arr = None if ids is None else np.ascontiguousarray(ids, np.uint64)
+    conf = None if confidence is None else np.ascontiguousarray(confidence, np.float32)
+    code = lib.mvm_encode(buf, capacity, ctypes.byref(size), sensor, seq, t, b, n,
+                          None if ids_arr is None else ids_arr.ctypes.data, positions.ctypes.data, states.ctypes.data,
+                          None if conf is None else conf.ctypes.data, key, 0 if key is None else len(key))
+    return code, buf.raw[:size.value]
+
+
+def frame(bodies=2, joints=25, seed=0):
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform(-2, 2, (bodies, joints, 3)).astype(np.float32)
+    states = rng.integers(0, 3, (bodies, joints)).astype(np.uint8)
+    return positions, states
+
+
+@pytest.mark.parametrize("confidence, key", [(False, None), (True, None), (False, bytes(range(32))),
+                                             (True, b"k" * 16), (True, b"\x01" * 64)])
+def test_datagrams_are_the_core_s_byte_for_byte(lib, confidence, key):
+    positions, states = frame()
+    conf = np.linspace(0.0, 1.0, states.size).reshape(states.shape).astype(np.float32) if confidence else None
+    ids = np.array([72057594037927936, 5], np.uint64)
+    code, data = encode(lib, 3, 4_000_000_000, -123456789, positions, states, ids, conf, key)
+    assert code == 0
+    assert len(data) == lib.mvm_datagram_size(2, 25, int(confidence), int(key is not None))
+    assert data == mm.encode_frame(3, 4_000_000_000, -123456789, positions.astype(np.float64), states, ids,
+                                   None if conf is None else conf.astype(np.float64), key=key)
+    decoded = mm.decode_frame(data, key=key)
+    assert decoded.sensor_id == 3 and decoded.sequence == 4_000_000_000 and decoded.timestamp_us == -123456789
+    tracked = states > 0
+    np.testing.assert_array_equal(decoded.positions[tracked], positions[tracked])
+    np.testing.assert_array_equal(decoded.states, states)
+    assert decoded.body_ids.tolist() == ids.tolist()
+    assert zlib.crc32(data[:-4]) == int.from_bytes(data[-4:], "little")
+    if key is not None:
+        assert hmac.compare_digest(data[-36:-4], hmac.new(key, data[:-36], hashlib.sha256).digest())
+        with pytest.raises(ValueError):
+            mm.decode_frame(data, key=b"x" * 32)
+
+
+def test_no_bodies_and_default_ids(lib):
+    code, data = encode(lib, 0, 0, 0, np.zeros((0, 25, 3)), np.zeros((0, 25)))
+    assert code == 0 and len(data) == 28 and mm.decode_frame(data).body_ids.size == 0
+    positions, states = frame(3)
+    _, data = encode(lib, 0, 0, 0, positions, states)
+    assert mm.decode_frame(data).body_ids.tolist() == [0, 1, 2]
+
+
+def test_every_error_code_of_the_encoder(lib):
+    positions, states = frame(1)
+    assert encode(lib, 1, 0, 0, positions, states, capacity=100)[0] == CODES["MVM_EBUFFER"]
+    assert encode(lib, 65535, 0, 0, positions, states)[0] == CODES["MVM_EINVAL"]
+    assert encode(lib, 1, 0, 2**61, positions, states)[0] == CODES["MVM_EINVAL"]
+    assert encode(lib, 1, 0, 0, positions, states, key=b"short")[0] == CODES["MVM_EKEY"]
+    assert encode(lib, 1, 0, 0, positions, states, key=b"k" * 65)[0] == CODES["MVM_EKEY"]
+    bad = states.copy()
+    bad[0, 4] = 3
+    assert encode(lib, 1, 0, 0, positions, bad)[0] == CODES["MVM_EINVAL"]
+    nan = positions.copy()
+    nan[0, 2, 1] = np.nan
+    tracked = np.full_like(states, 2)
+    assert encode(lib, 1, 0, 0, nan, tracked)[0] == CODES["MVM_EINVAL"]
+    tracked[0, 2] = 0  # NotTracked: its coordinates are ignored
+    assert encode(lib, 1, 0, 0, nan, tracked)[0] == 0
+    assert encode(lib, 1, 0, 0, positions, states, confidence=-np.ones(states.shape))[0] == CODES["MVM_EINVAL"]
+    big_p, big_s = frame(16, 64)
+    assert encode(lib, 1, 0, 0, big_p, big_s, confidence=np.ones(big_s.shape))[0] == CODES["MVM_ETOOBIG"]
+    assert encode(lib, 1, 0, 0, frame(17)[0], frame(17)[1])[0] == CODES["MVM_EINVAL"]
+    assert lib.mvm_strerror(CODES["MVM_EKEY"]) == b"a key has 16 to 64 bytes (0: unsigned)"
+
+
+def test_the_sender_s_error_codes(lib):
+    s = ctypes.c_void_p()
+    assert lib.mvm_sender_open(ctypes.byref(s), b"no-such-host.invalid", 9750, 1, None, 0) == CODES["MVM_ERESOLVE"]
+    assert b"does not resolve" in lib.mvm_sender_error(s)
+    lib.mvm_sender_close(s)
+    assert lib.mvm_sender_open(ctypes.byref(s), b"127.0.0.1", 9750, 65535, None, 0) == CODES["MVM_EINVAL"]
+    assert lib.mvm_sender_open(ctypes.byref(s), b"127.0.0.1", 9750, 1, b"short", 5) == CODES["MVM_EKEY"]
+    # A broadcast address without SO_BROADCAST: the system refuses to send.
+    assert lib.mvm_sender_open(ctypes.byref(s), b"255.255.255.255", 9750, 1, None, 0) == 0
+    positions, states = frame(1)
+    p, st = np.ascontiguousarray(positions), np.ascontiguousarray(states)
+    assert lib.mvm_sender_send(s, 0, 1, 25, None, p.ctypes.data, st.ctypes.data, None) == CODES["MVM_ESEND"]
+    assert lib.mvm_sender_error(s).startswith(b"sendto:") and lib.mvm_sender_sequence(s) == 0
+    lib.mvm_sender_close(s)
+
+
+def test_no_socket_left_gives_its_error_code(tmp_path, lib):
+    """With no file descriptor left (RLIMIT_NOFILE), the socket cannot be made: MVM_ESOCKET."""
+    script = ("import ctypes, resource\n"
+              f"lib = ctypes.CDLL({lib._name!r})\n"
+              "lib.mvm_sender_error.restype = ctypes.c_char_p\n"
+              "s = ctypes.c_void_p()\n"
+              "resource.setrlimit(resource.RLIMIT_NOFILE, (3, 3))\n"
+              "code = lib.mvm_sender_open(ctypes.byref(s), b'127.0.0.1', 9750, 1, None, 0)\n"
+              "print(code, lib.mvm_sender_error(s).decode())\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 0, done.stderr
+    code, message = done.stdout.split(" ", 1)
+    assert int(code) == CODES["MVM_ESOCKET"] and message.startswith("socket:")
+
+
+def run_example(command, folder, server_key=None, key=None, env=None, timeout=120):
+    """The real server (mvmocap serve; with `server_key`, sensor 1's key) and the example program
+    sending 30 frames to it (signed with `key`): the recording's fused positions."""
+    exe = [sys.executable, "-m", "mvmocap.cli", "serve", "--listen", "127.0.0.1:0", "--method", "average",
+           "--record", str(folder / "out.rec")]
+    if server_key is not None:
+        mm.write_key_file(str(folder / "keys.txt"), {1: server_key})
+        exe += ["--keys", str(folder / "keys.txt")]
+    server = subprocess.Popen(exe, stderr=subprocess.PIPE, text=True)
+    try:
+        line = server.stderr.readline()
+        assert "listening on 127.0.0.1:" in line, line
+        port = line.split("listening on 127.0.0.1:")[1].split()[0]
+        args = [*command, "127.0.0.1", port, "1", "30"] + ([key.hex()] if key is not None else [])
+        done = subprocess.run(args, capture_output=True, text=True, timeout=timeout, env=env)
+        assert done.returncode == 0, done.stderr
+        assert "sent 30 frames of sensor 1" in done.stdout
+    finally:
+        server.send_signal(2)
+        _, err = server.communicate(timeout=20)
+    assert server.returncode == 0, err
+    rec = mm.read_recording(folder / "out.rec")
+    return rec.stack()[2] if rec.frames else np.zeros((0, 1, 25, 3))
+
+
+def check_fused(positions):
+    """The example's body: Kinect v2's standing pose 2.5 m away, 1 cm further to the side each frame."""
+    assert len(positions) >= 28  # 30 sent on loopback; the server may still hold the last ones
+    step = np.diff(positions[:, 0, 0, 0])
+    np.testing.assert_allclose(step[np.abs(step) < 0.05], 0.01, atol=1e-5)
+    np.testing.assert_allclose(positions[:, 0, 0, 1:], [[0.0, 2.5]] * len(positions), atol=1e-6)
+
+
+@pytest.mark.slow
+@needs_cc
+def test_the_example_streams_to_the_real_server(tmp_path, lib):
+    exe = build(CC, tmp_path / "send_body", EXAMPLE, *SOURCES, "-lm")
+    check_fused(run_example([str(exe)], tmp_path))
+    # Signed with sensor 1's key: fused by a server that has it; unsigned, dropped by it.
+    key = bytes(range(100, 132))
+    for name, client_key, fused in (("signed", key, True), ("unsigned", None, False)):
+        (tmp_path / name).mkdir()
+        positions = run_example([str(exe)], tmp_path / name, server_key=key, key=client_key)
+        if fused:
+            check_fused(positions)
+        else:
+            assert len(positions) == 0
+    # Bad arguments: a message and exit 2; a host that does not resolve: its reason and exit 1.
+    done = subprocess.run([str(exe)], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 2 and "usage: send_body HOST PORT SENSOR_ID FRAMES" in done.stderr
+    done = subprocess.run([str(exe), "no-such-host.invalid", "9750", "1", "1"], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 1 and "does not resolve" in done.stderr
+
+
+@pytest.mark.skipif(MINGW is None, reason="needs Debian's mingw-w64 (x86_64-w64-mingw32-gcc) to build for Windows")
+def test_it_cross_compiles_for_windows(tmp_path):
+    dll = build(MINGW, tmp_path / "mvmocap_sender.dll", "-shared", "-DMVMOCAP_SENDER_BUILDING",
+                *SOURCES, f"-Wl,--out-implib,{tmp_path / 'libmvmocap_sender.dll.a'}", "-lws2_32")
+    assert dll.read_bytes()[:2] == b"MZ"
+    exe = build(MINGW, tmp_path / "send_body.exe", EXAMPLE, "-DMVMOCAP_SENDER_SHARED", f"-L{tmp_path}",
+                "-lmvmocap_sender", "-lws2_32")
+    assert exe.read_bytes()[:2] == b"MZ"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(MINGW is None or WINE is None,
+                    reason="needs Debian's mingw-w64 and wine to run the Windows build here")
+def test_the_windows_build_streams_to_the_real_server_under_wine(tmp_path):
+    exe = build(MINGW, tmp_path / "send_body.exe", EXAMPLE, *SOURCES, "-static", "-lws2_32")
+    env = dict(os.environ, WINEPREFIX=str(tmp_path / "wineprefix"), WINEDEBUG="-all", WINEDLLOVERRIDES="mscoree,mshtml=")
+    check_fused(run_example([WINE, str(exe)], tmp_path, env=env, timeout=300))
