@@ -82,6 +82,12 @@ class Sample:
         return Path(out) / "samples" / self.setup / self.name
 
 
+def rig_beside(recording) -> Path | None:
+    """A recording's rig: ``<name>.rig.json`` or ``rig.json`` beside it, or None."""
+    path = Path(recording)
+    return next((p for p in (path.with_suffix(".rig.json"), path.parent / "rig.json") if p.is_file()), None)
+
+
 def find_samples(input, layout: str = "ntu") -> list[Sample]:
     """The samples under `input`, sorted by setup and name. A file that belongs to no sample
     (an NTU file whose name is not S###C###P###R###A###) is a sample with a `problem`."""
@@ -108,7 +114,7 @@ def find_samples(input, layout: str = "ntu") -> list[Sample]:
             folder = path.parent.relative_to(root).as_posix()
             setup = root.name if folder == "." else folder.replace("/", "-")
             name = path.relative_to(root).with_suffix("").as_posix().replace("/", "-")
-            rig = next((p for p in (path.with_suffix(".rig.json"), path.parent / "rig.json") if p.is_file()), None)
+            rig = rig_beside(path)
             profile = next((p for p in (path.with_suffix(".profile.json"), path.parent / "profile.json")
                             if p.is_file()), None)
             samples[name] = Sample(name, setup, {0: str(path)}, rig=str(rig) if rig else None,

@@ -68,7 +68,7 @@ class ErrorModel:
     stretch_s: float = 0.25   # the time constant of the bones' stretching
     per_m: float = 0.15       # relative growth per metre of distance beyond 3 m (shrinking nearer)
     facing_gain: float = 0.5  # relative growth from facing the sensor to side on (x angle / 90 deg)
-    bone_stretch: float = 0.0  # relative, slowly varying (drift_s), per bone
+    bone_stretch: float = 0.0  # relative, slowly varying (stretch_s), per bone
     inferred_rate: dict | None = None  # per frame, that a joint starts an Inferred spell, per group
     inferred_frames: float = 6.0  # the spell's mean length
     inferred_noise: float = 1.0  # factor on a self-hidden or randomly Inferred joint's drift and jitter

@@ -51,7 +51,7 @@ def takes_of(inputs) -> list[batch.Sample]:
     for path in files:
         suffix = path.suffix.lower()
         if suffix == ".rec":
-            rig = next((p for p in (path.with_suffix(".rig.json"), path.parent / "rig.json") if p.is_file()), None)
+            rig = batch.rig_beside(path)
             takes[str(path)] = batch.Sample(path.stem, path.parent.name, {0: str(path)}, rig=str(rig) if rig else None)
         elif suffix == ".skeleton":
             n = parse_name(path)
