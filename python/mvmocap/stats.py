@@ -267,11 +267,16 @@ def _spread_figures(s: dict, model) -> dict:
         return float(np.median(values) * 1000) if len(values) else float("nan")
 
     names = model.joint_names
+    member = {g: np.isin(s["joint"], _indices(model, m)) for g, m in GROUPS.items()}
     return {"all": median_mm(s["spread"]),
+            "by_group_distance": {g: _binned(s["spread"][m] * 1000, s["dist"][m], DISTANCE_BINS_M)
+                                  for g, m in member.items()},
+            "by_group_angle": {g: _binned(s["spread"][m] * 1000, s["angle"][m], ANGLE_BINS_DEG)
+                               for g, m in member.items()},
             "by_distance": _binned(s["spread"] * 1000, s["dist"], DISTANCE_BINS_M),
             "by_angle": _binned(s["spread"] * 1000, s["angle"], ANGLE_BINS_DEG),
             "toward_sensor_mm": median_mm(s["along"]),
-            "by_group": {g: median_mm(s["spread"][np.isin(s["joint"], _indices(model, m))]) for g, m in GROUPS.items()},
+            "by_group": {g: median_mm(s["spread"][m]) for g, m in member.items()},
             "by_joint": {names[j]: median_mm(s["spread"][s["joint"] == j]) for j in range(len(names))
                          if (s["joint"] == j).any()}}
 
@@ -359,6 +364,13 @@ def format_stats(stats: dict, model=None, title: str = "") -> str:
             f"{lo:.0f}-{min(hi, 180):.0f} deg {v:.0f} mm (n={c})" for lo, hi, v, c in sp["by_angle"] if c))
         lines.append("  by joint group: " + ", ".join(f"{g} {v:.0f} mm" for g, v in sp["by_group"].items()
                                                       if np.isfinite(v)))
+        for key, unit, what in (("by_group_distance", "m", "distance"), ("by_group_angle", "deg", "facing")):
+            bins = [i for i in range(len(sp[key]["torso"])) if any(rows[i][3] for rows in sp[key].values())]
+            head = [f"{lo:g}-{min(hi, 180):g} {unit}" for lo, hi, *_ in (sp[key]["torso"][i] for i in bins)]
+            lines.append(f"  {'by ' + what + ', mm':<20}" + "".join(f"{h:>12}" for h in head))
+            for g, rows in sp[key].items():
+                lines.append(f"  {g:<20}" + "".join(f"{rows[i][2]:>12.0f}" if rows[i][3] else f"{'-':>12}"
+                                                    for i in bins))
         if "swaps" in stats:
             sw = stats["swaps"]
             if "median_sensor" in sw:
