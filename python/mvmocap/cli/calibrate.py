@@ -36,8 +36,8 @@ def add_to(sub) -> None:
     p.add_argument("--sensor-cloud", help="the other sensor's cloud")
     p.add_argument("--pairs", help="picked corresponding points (JSON or CSV, see docs/calibration.md)")
     p.add_argument("--skeletons", nargs="+", metavar="RECORDING",
-                   help="skeleton recordings (.rec/.skeleton/.csv) of two sensors or more, one take or several, "
-                        "the reference's first")
+                   help="skeleton recordings (.rec, .skeleton, .csv, Azure Kinect .json) of two sensors or more, "
+                        "one take or several, the reference's first")
     p.add_argument("--reference-id", type=int, help="clouds: the reference sensor's id (default 0)")
     p.add_argument("--sensor-id", type=int, help="clouds: the calibrated sensor's id (default 1)")
     p.add_argument("--method", default="point_to_plane", choices=["point_to_plane", "point_to_point"])
