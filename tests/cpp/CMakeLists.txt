@@ -75,13 +75,17 @@ set_tests_properties(consumer_sender_build PROPERTIES FIXTURES_REQUIRED consumer
                      FIXTURES_SETUP consumer_sender_built)
 set_tests_properties(consumer_sender_run PROPERTIES FIXTURES_REQUIRED consumer_sender_built
                      PASS_REGULAR_EXPRESSION "sent 3 frames of sensor 1 to 127.0.0.1:9")
-# What it loads: the sender and the C library, no C++ runtime, OpenSSL or other mvmocap library.
-add_test(NAME consumer_sender_dependencies COMMAND ldd ${build}/send_body)
-set_tests_properties(consumer_sender_dependencies PROPERTIES FIXTURES_REQUIRED consumer_sender_built
-                     PASS_REGULAR_EXPRESSION "libmvmocap_sender\\.so.*libc\\.so|libc\\.so.*libmvmocap_sender\\.so"
-                     FAIL_REGULAR_EXPRESSION "libstdc\\+\\+|libssl|libcrypto|libmvmocap_(core|io|server|calib)")
 set_tests_properties(consumer_sender_configure consumer_sender_build consumer_sender_run
-                     consumer_sender_dependencies PROPERTIES LABELS consumer RESOURCE_LOCK consumer)
+                     PROPERTIES LABELS consumer RESOURCE_LOCK consumer)
+# What it loads: the sender and the C library, no C++ runtime, OpenSSL or other mvmocap library
+# (not under the sanitizers, whose runtimes bring the C++ one).
+if(NOT MVMOCAP_SANITIZE)
+  add_test(NAME consumer_sender_dependencies COMMAND ldd ${build}/send_body)
+  set_tests_properties(consumer_sender_dependencies PROPERTIES FIXTURES_REQUIRED consumer_sender_built
+    LABELS consumer RESOURCE_LOCK consumer
+    PASS_REGULAR_EXPRESSION "libmvmocap_sender\\.so.*libc\\.so|libc\\.so.*libmvmocap_sender\\.so"
+    FAIL_REGULAR_EXPRESSION "libstdc\\+\\+|libssl|libcrypto|libmvmocap_(core|io|server|calib)")
+endif()
 set_tests_properties(consumer_core_run PROPERTIES PASS_REGULAR_EXPRESSION "fused 25 joints \\(25 tracked\\)")
 set_tests_properties(consumer_all_run PROPERTIES PASS_REGULAR_EXPRESSION "every component: ok")
 # What the core-only application loads: no PCL, VTK, OpenNI2 or OpenSSL (libc must be listed, so
