@@ -14,8 +14,7 @@ from . import _core
 from .formats import single_body
 
 __all__ = ["Calibration", "RigCalibration", "calibrate_clouds", "calibrate_skeleton_rig", "fit_skeleton_rig",
-           "takes_of_files",
-           "capture_cloud", "read_depth_image", "read_pairs", "update_rig"]
+           "takes_of_files", "capture_cloud", "read_depth_image", "read_pairs", "update_rig"]
 
 
 def parse_intrinsics(text: str | None):
