@@ -73,3 +73,15 @@ def serve_and_replay(server_args, replay_args, timeout=60):
         _, err = server.communicate(timeout=10)
     assert server.returncode == 0, err
     return done.stdout
+
+
+def write_sim_recording(path, outputs):
+    """The simulator's sensor outputs as a server recording: each frame's datagram, received 2 ms
+    after its capture on the server's clock (the sensors' own clock offsets taken off)."""
+    with mm.RecordingWriter(str(path)) as w:
+        for o in outputs:
+            for f in range(len(o.states)):
+                keep = o.states[f] > 0
+                w.append(mm.encode_frame(o.sensor.sensor_id, f, int(o.timestamps_us[f]),
+                                         np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None]),
+                         int(o.timestamps_us[f] - o.sensor.clock_offset_us + 2000))

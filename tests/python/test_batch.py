@@ -19,6 +19,8 @@ import mvmocap as mm
 from mvmocap import batch, cli, ntu
 from mvmocap.formats import SkeletonTrack, read_ntu_skeleton, write_ntu_skeleton
 
+from conftest import write_sim_recording
+
 NTU_3VIEW = Path(__file__).resolve().parents[3] / "shared" / "data" / "kinect" / "ntu-3view"
 METHODS = ["state", "physical", "robust"]
 
@@ -197,13 +199,7 @@ def test_the_recordings_layout(tmp_path):
         sensor.errors = sim.LITERATURE  # small errors: the views agree to within 15 cm
     for folder in ("lab/day1", "lab/day2"):
         (tmp_path / folder).mkdir(parents=True)
-        with mm.RecordingWriter(str(tmp_path / folder / "take.rec")) as w:
-            for o in sim.simulate(truth, rig, seed=3):
-                for f in range(40):
-                    keep = o.states[f] > 0
-                    w.append(mm.encode_frame(o.sensor.sensor_id, f, int(o.timestamps_us[f]),
-                                             np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None]),
-                             int(o.timestamps_us[f] - o.sensor.clock_offset_us + 2000))
+        write_sim_recording(tmp_path / folder / "take.rec", sim.simulate(truth, rig, seed=3))
     mm.Rig({s.sensor_id: s.pose for s in rig}).save(str(tmp_path / "lab/day1/rig.json"))
     table = batch.run(tmp_path / "lab", tmp_path / "out", layout="recordings", methods=["state", "physical"],
                       workers=0)

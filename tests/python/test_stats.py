@@ -12,6 +12,8 @@ import pytest
 import mvmocap as mm
 from mvmocap import ntu, sim, stats, synthetic
 
+from conftest import write_sim_recording
+
 NTU_3VIEW = Path(__file__).resolve().parents[3] / "shared" / "data" / "kinect" / "ntu-3view"
 
 
@@ -116,13 +118,7 @@ def test_the_command_line(tmp_path, model):
 def test_a_recording_with_its_rig_beside_it(tmp_path):
     """A server recording of two sensors: measured in the rig beside it (`<name>.rig.json`)."""
     rig = sim.ring_of_sensors(2, seed=1)
-    with mm.RecordingWriter(str(tmp_path / "take.rec")) as w:
-        for o in sim.simulate(synthetic.walking(60), rig, seed=3):
-            for f in range(60):
-                keep = o.states[f] > 0
-                w.append(mm.encode_frame(o.sensor.sensor_id, f, int(o.timestamps_us[f]),
-                                         np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None]),
-                         int(o.timestamps_us[f] - o.sensor.clock_offset_us + 2000))
+    write_sim_recording(tmp_path / "take.rec", sim.simulate(synthetic.walking(60), rig, seed=3))
     mm.Rig({s.sensor_id: s.pose for s in rig}).save(str(tmp_path / "take.rig.json"))
     out = run(str(tmp_path / "take.rec"), "--json", str(tmp_path / "s.json")).stdout
     assert "== take (in its rig)" in out and "60 frames, sensors 0, 1" in out
