@@ -208,8 +208,9 @@ def run_example(command, folder, server_key=None, key=None, env=None, timeout=12
 def check_fused(positions):
     """The example's body: Kinect v2's standing pose 2.5 m away, 1 cm further to the side each frame."""
     assert len(positions) >= 28  # 30 sent on loopback; the server may still hold the last ones
-    step = np.diff(positions[:, 0, 0, 0])
-    np.testing.assert_allclose(step[np.abs(step) < 0.05], 0.01, atol=1e-5)
+    frame = positions[:, 0, 0, 0] / 0.01  # SpineBase's x: the frame number, in cm
+    np.testing.assert_allclose(frame, np.round(frame), atol=1e-3)
+    assert np.all(np.diff(np.round(frame)) > 0) and np.round(frame[-1]) >= 27
     np.testing.assert_allclose(positions[:, 0, 0, 1:], [[0.0, 2.5]] * len(positions), atol=1e-6)
 
 
