@@ -510,6 +510,13 @@ def _executor(client=None, workers: int | None = None, scheduler: str | None = N
     return _OnDask(c), close
 
 
+def _remove_leftovers(out: Path) -> None:
+    """The temporary files (fileio.atomic_path's) that a task killed mid-write left in samples/."""
+    for tmp in (out / "samples").glob("*/.*"):
+        if tmp.name.count(".") >= 3:
+            tmp.unlink(missing_ok=True)
+
+
 def run(input, out, layout: str = "ntu", methods=None, client=None, workers: int | None = None,
         scheduler: str | None = None, calibrate_per: str = "setup", limit: int | None = None,
         retry_failed: bool = False, calibration_samples: int = 20,
@@ -545,9 +552,7 @@ def run(input, out, layout: str = "ntu", methods=None, client=None, workers: int
         by_setup.setdefault(s.setup, []).append(s)
     samples = samples[:limit] if limit else samples
     out.mkdir(parents=True, exist_ok=True)
-    for tmp in (out / "samples").glob("*/.*"):  # what a task killed mid-write left (fileio.atomic_path's)
-        if tmp.name.count(".") >= 3:
-            tmp.unlink(missing_ok=True)
+    _remove_leftovers(out)
     started = time.perf_counter()
     rows, todo = {}, []
     for s in samples:
@@ -604,6 +609,7 @@ def run(input, out, layout: str = "ntu", methods=None, client=None, workers: int
         seconds["samples"] = time.perf_counter() - t0
     finally:
         close()
+    _remove_leftovers(out)  # a worker lost during this run may have left one too
     t0 = time.perf_counter()
     table = _table([rows[s.name] for s in samples if s.name in rows], methods)
     _write_summary(table, out / "summary")
