@@ -82,21 +82,25 @@ class SensorClient:
         self.close()
 
 
-def server_binary() -> str:
-    """Path of the native mvmocap-server: $MVMOCAP_SERVER, this environment's bin/, or PATH."""
-    env = os.environ.get("MVMOCAP_SERVER")
+def native_binary(name: str) -> str:
+    """Path of a native program of the package (mvmocap-server, mvmocap-sensor, mvmocap-capture):
+    $MVMOCAP_SERVER / $MVMOCAP_SENSOR / ..., this environment's bin/, or PATH."""
+    variable = "MVMOCAP_" + name.removeprefix("mvmocap-").upper()
+    env = os.environ.get(variable)
     if env:
         return env
-    here = Path(sysconfig.get_path("scripts")) / "mvmocap-server"
-    if here.is_file():
-        return str(here)
-    beside = Path(sys.executable).parent / "mvmocap-server"
-    if beside.is_file():
-        return str(beside)
-    found = shutil.which("mvmocap-server")
+    for folder in (Path(sysconfig.get_path("scripts")), Path(sys.executable).parent):
+        if (folder / name).is_file():
+            return str(folder / name)
+    found = shutil.which(name)
     if found:
         return found
-    raise FileNotFoundError("mvmocap-server not found (install the package, or set MVMOCAP_SERVER)")
+    raise FileNotFoundError(f"{name} not found (install the package, or set {variable})")
+
+
+def server_binary() -> str:
+    """Path of the native mvmocap-server: $MVMOCAP_SERVER, this environment's bin/, or PATH."""
+    return native_binary("mvmocap-server")
 
 
 def _option_table() -> dict:

@@ -49,6 +49,22 @@ needs_dummy_device = pytest.mark.skipif(
     reason="OpenNI2's Dummy device driver (libDummyDevice, from Debian's libopenni2-0) is not installed")
 
 
+def azure_walk(frames=60, cadence_hz=0.9) -> np.ndarray:
+    """A walking body in Azure Kinect's 32 joints, metres: Kinect v2's joints by name, the face's
+    and the clavicles near the head and shoulders."""
+    kv2, azure = mm.kinect_v2(), mm.azure_kinect()
+    walk = synthetic.walking(frames, cadence_hz=cadence_hz) + [0.0, 0.0, 2.5]
+    out = np.zeros((frames, azure.num_joints, 3))
+    near = {"PELVIS": "SpineBase", "SPINE_NAVEL": "SpineMid", "SPINE_CHEST": "SpineShoulder", "CLAVICLE_LEFT":
+            "ShoulderLeft", "CLAVICLE_RIGHT": "ShoulderRight", "NOSE": "Head", "EYE_LEFT": "Head", "EAR_LEFT": "Head",
+            "EYE_RIGHT": "Head", "EAR_RIGHT": "Head"}
+    for j, name in enumerate(azure.joint_names):
+        out[:, j] = walk[:, kv2.index(near.get(name, name))]
+        if name in near:
+            out[:, j] += 0.02 * np.sin(j + np.arange(3))  # apart from the joint it is near
+    return out
+
+
 def serve_and_replay(server_args, replay_args, timeout=60):
     """`mvmocap serve --listen 127.0.0.1:0 SERVER_ARGS`, then `mvmocap replay REPLAY_ARGS --to` it,
     then SIGINT: as a user runs them. Returns replay's stdout; asserts both exit cleanly."""

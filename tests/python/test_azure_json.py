@@ -12,25 +12,9 @@ import pytest
 import mvmocap as mm
 from mvmocap import calibrate, formats, synthetic
 
-from conftest import serve_and_replay
+from conftest import azure_walk, serve_and_replay
 
 AZURE = mm.azure_kinect()
-
-
-def azure_walk(frames=60) -> np.ndarray:
-    """A walking body in Azure Kinect's 32 joints, metres: Kinect v2's joints by name, the face's
-    and the clavicles near the head and shoulders."""
-    kv2 = mm.kinect_v2()
-    walk = synthetic.walking(frames) + [0.0, 0.0, 2.5]
-    out = np.zeros((frames, AZURE.num_joints, 3))
-    near = {"PELVIS": "SpineBase", "SPINE_NAVEL": "SpineMid", "SPINE_CHEST": "SpineShoulder", "CLAVICLE_LEFT":
-            "ShoulderLeft", "CLAVICLE_RIGHT": "ShoulderRight", "NOSE": "Head", "EYE_LEFT": "Head", "EAR_LEFT": "Head",
-            "EYE_RIGHT": "Head", "EAR_RIGHT": "Head"}
-    for j, name in enumerate(AZURE.joint_names):
-        out[:, j] = walk[:, kv2.index(near.get(name, name))]
-        if name in near:
-            out[:, j] += 0.02 * np.sin(j + np.arange(3))  # apart from the joint it is near
-    return out
 
 
 def write_offline_json(path, positions_m, times_us, body_id=1, names=None, drop=()):

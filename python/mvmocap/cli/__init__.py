@@ -9,12 +9,12 @@ import sys
 import mvmocap as mm
 from mvmocap.extras import MissingExtra
 
-from . import (batch, calibrate, capture, demo, evaluate, export, fuse, keys, picture, profile, replay, serve,
-               stats, view)
+from . import (batch, calibrate, capture, demo, evaluate, export, fuse, keys, picture, profile, replay, sensor,
+               serve, stats, view)
 from .common import CliError
 
-COMMANDS = (demo, fuse, profile, calibrate, capture, serve, replay, keys, evaluate, export, view, picture, batch,
-            stats)
+COMMANDS = (demo, fuse, profile, calibrate, capture, serve, sensor, replay, keys, evaluate, export, view, picture,
+            batch, stats)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,6 +37,12 @@ def main(argv=None) -> int:
             return serve.run_with(argv[1:])
         except (CliError, ValueError, OSError, RuntimeError, MissingExtra) as exc:
             print(f"mvmocap serve: error: {exc}", file=sys.stderr)
+            return 2
+    if argv[:1] == ["sensor"]:  # likewise the sensor program's
+        try:
+            return sensor.run_with(argv[1:])
+        except OSError as exc:
+            print(f"mvmocap sensor: error: {exc}", file=sys.stderr)
             return 2
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -1,0 +1,87 @@
+"""The fake Azure Kinect SDK of tests/fake_k4a: built from its C source with the system's compiler
+into a folder mvmocap-sensor is pointed at (--sdk-dir), and the script it plays, written from
+bodies in a sensor's camera frame. Used by tests/python/test_sensor.py and bench/sensor.py."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+import mvmocap as mm
+
+ROOT = Path(__file__).resolve().parents[2]
+SOURCE = ROOT / "tests" / "fake_k4a"
+CC = shutil.which("cc") or shutil.which("gcc")
+FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC", "-shared", "-fvisibility=hidden"]
+
+# Kinect axes (x left, y up, z forward: mm.depthsim.look_at) to the Azure Kinect depth camera's
+# (x right, y down, z forward): half a turn about z.
+KINECT_TO_K4A = np.diag([-1.0, -1.0, 1.0])
+
+
+def _cc(out: Path, source: str, soname: str, *extra: str) -> Path:
+    done = subprocess.run([CC, *FLAGS, f"-Wl,-soname,{soname}", "-o", str(out), str(SOURCE / source), *extra],
+                          capture_output=True, text=True, timeout=120)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr)
+    return out
+
+
+def build(folder: Path, tracker: str = "1.1") -> Path:
+    """libk4a.so.1.4 and a tracker into `folder`: "1.1" (libk4abt.so.1.1), "1.0" (libk4abt.so.1.0),
+    "1.0-as-1.1" (1.0's symbols under 1.1's name), "no-pop-result" (1.1 without
+    k4abt_tracker_pop_result) or "none"."""
+    if CC is None:
+        raise RuntimeError("needs a C compiler (cc or gcc)")
+    folder.mkdir(parents=True, exist_ok=True)
+    _cc(folder / "libk4a.so.1.4", "fake_k4a.c", "libk4a.so.1.4", "-lpthread", "-lm")
+    if tracker == "none":
+        return folder
+    name = "libk4abt.so.1.0" if tracker == "1.0" else "libk4abt.so.1.1"
+    defines = {"1.1": [], "1.0": ["-DFAKE_BT_1_0"], "1.0-as-1.1": ["-DFAKE_BT_1_0"],
+               "no-pop-result": ["-DFAKE_WITHOUT_POP_RESULT"]}[tracker]
+    _cc(folder / name, "fake_k4abt.c", name, *defines, f"-L{folder}", "-l:libk4a.so.1.4", "-Wl,-rpath,$ORIGIN",
+        "-lpthread")
+    return folder
+
+
+def k4a_pose(T_world_kinect) -> mm.Transform:
+    """T_world_sensor in the Azure Kinect's camera axes, of a pose in Kinect axes."""
+    return mm.Transform(np.asarray(T_world_kinect.rotation) @ KINECT_TO_K4A, np.asarray(T_world_kinect.translation))
+
+
+def camera_mm(T_world_sensor, world_points: np.ndarray) -> np.ndarray:
+    """World points (..., 3), metres, in the sensor's camera frame, millimetres."""
+    p = np.asarray(world_points, float)
+    return T_world_sensor.inverse().apply(p.reshape(-1, 3)).reshape(p.shape) * 1000.0
+
+
+def write_script(path: Path, events, *, devices=("000000000001",), queue=3, process_ms=0.0, fail=None,
+                 depth_raw=None, depth_size=(320, 288), intrinsics=(252.0, 252.0, 160.0, 144.0), pace=True, epoch_ns=0) -> Path:
+    """The script (tests/fake_k4a/script.h). `events`: ("frame", t_us, [(body_id, xyz_mm (32, 3),
+    confidence (32,)), ...]), ("timeout",) or ("unplug", tries). `epoch_ns`: time.monotonic_ns()
+    of the first frame (several fakes playing one moment at once); 0: when the cameras start."""
+    lines = [f"devices {' '.join(devices)}", f"depth_size {depth_size[0]} {depth_size[1]}",
+             "intrinsics " + " ".join(map(str, intrinsics)), f"queue {queue}", f"process_ms {process_ms}",
+             f"pace {int(pace)}", f"epoch_ns {int(epoch_ns)}"]
+    if fail:
+        lines.append(f"fail {fail}")
+    if depth_raw:
+        lines.append(f"depth_raw {depth_raw}")
+    for event in events:
+        if event[0] == "frame":
+            lines.append(f"frame {int(event[1])}")
+            for body_id, xyz, confidence in event[2]:
+                joints = " ".join(f"{x:.3f} {y:.3f} {z:.3f} {int(c)}" for (x, y, z), c in zip(xyz, confidence))
+                lines.append(f"body {int(body_id)} {joints}")
+        elif event[0] == "timeout":
+            lines.append("timeout")
+        elif event[0] == "unplug":
+            lines.append(f"unplug {int(event[1])}")
+        else:
+            raise ValueError(f"unknown event {event[0]!r}")
+    path.write_text("\n".join(lines) + "\n")
+    return path

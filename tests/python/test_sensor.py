@@ -1,0 +1,380 @@
+"""mvmocap-sensor against a fake Azure Kinect SDK (tests/fake_k4a: libk4a.so.1.4 and libk4abt.so.1.1
+built here with the real sonames and symbols, playing scripted bodies): what it sends, read off a
+real UDP socket on 127.0.0.1 and fused by the real mvmocap-server; every fault's message and exit
+code; the depth cloud of --capture-cloud. No Azure Kinect or Femto is attached to these machines."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import mvmocap as mm
+from mvmocap import sim
+
+import fake_sdk
+from conftest import azure_walk
+
+pytestmark = pytest.mark.skipif(fake_sdk.CC is None, reason="needs a C compiler (cc or gcc) to build the fake SDK")
+AZURE = mm.azure_kinect()
+NONE, LOW, MEDIUM, HIGH = range(4)
+
+
+@pytest.fixture(scope="module")
+def sdk(tmp_path_factory):
+    return fake_sdk.build(tmp_path_factory.mktemp("fake_sdk"))
+
+
+def sensor_cmd(*args):
+    return [mm.net.native_binary("mvmocap-sensor"), *map(str, args)]
+
+
+def frames_of(positions_mm, states_or_levels=None, body_id=1, t0=1000, dt=33333):
+    """Script events of one body, (F, 32, 3) mm, all MEDIUM unless levels (F, 32) are given."""
+    levels = np.full(positions_mm.shape[:2], MEDIUM) if states_or_levels is None else states_or_levels
+    return [("frame", t0 + i * dt, [(body_id, positions_mm[i], levels[i])]) for i in range(len(positions_mm))]
+
+
+class Receiver:
+    """A UDP socket on 127.0.0.1 that keeps every datagram it gets."""
+
+    def __init__(self):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.datagrams, self._stop = [], False
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop:
+            try:
+                self.datagrams.append(self.sock.recv(65536))
+            except socket.timeout:
+                pass
+
+    def frames(self, key=None):
+        time.sleep(0.2)
+        self._stop = True
+        self._thread.join()
+        self.sock.close()
+        return [mm.decode_frame(d, key=key) if key else mm.decode_frame(d) for d in self.datagrams]
+
+
+def run_sensor(sdk, script, *args, timeout=60, env=None, key=None):
+    """mvmocap-sensor --source k4a --sdk-dir SDK ... playing `script`, to a Receiver: (done, frames
+    decoded, with `key` if given)."""
+    rx = Receiver()
+    env = dict(os.environ if env is None else env, MVMOCAP_FAKE_K4A_SCRIPT=str(script))
+    done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--to", f"127.0.0.1:{rx.port}",
+                                     "--sensor-id", 4, *args), capture_output=True, text=True, timeout=timeout,
+                          env=env)
+    return done, rx.frames(key)
+
+
+def test_help_lists_the_options_and_exit_codes():
+    for cmd in (sensor_cmd("--help"), [sys.executable, "-m", "mvmocap.cli", "sensor", "--help"]):
+        done = subprocess.run(cmd, capture_output=True, text=True, timeout=30)
+        assert done.returncode == 0
+        for text in ("--playback FILE.mkv", "--capture-cloud FILE.pcd", "--processing MODE", "libk4abt.so.1.1",
+                     "exit codes:", "5 Body Tracking 1.0.x"):
+            assert text in done.stdout, text
+    done = subprocess.run(sensor_cmd("--version"), capture_output=True, text=True, timeout=30)
+    assert done.stdout.strip() == f"mvmocap-sensor {mm.__version__}"
+
+
+@pytest.mark.parametrize("args, message", [
+    ([], "--source k4a is required"),
+    (["--source", "openni"], "--source: 'openni' is not a body tracker"),
+    (["--source", "k4a", "--sensor-id", "1"], "--to HOST:PORT is required"),
+    (["--source", "k4a", "--to", "127.0.0.1:9750"], "--sensor-id N is required"),
+    (["--source", "k4a", "--to", "nowhere", "--sensor-id", "1"], "--to: 'nowhere' is not HOST:PORT"),
+    (["--source", "k4a", "--to", "127.0.0.1:0", "--sensor-id", "1"], "--to's port: '0' is not an integer in 1..65535"),
+    (["--source", "k4a", "--to", "127.0.0.1:9750", "--sensor-id", "65535"], "--sensor-id: '65535'"),
+    (["--source", "k4a", "--fps", "60"], "--fps: '60' is not 5, 15 or 30"),
+    (["--source", "k4a", "--depth-mode", "wfov_unbinned"], "wfov_unbinned runs at 15 fps at most"),
+    (["--source", "k4a", "--processing", "npu"], "--processing: 'npu'"),
+    (["--source", "k4a", "--device", "0", "--serial", "X"], "give one of --device, --serial and --playback"),
+    (["--source", "k4a", "--frames", "5", "--seconds", "2"], "give one of --frames and --seconds"),
+    (["--source", "k4a", "--frames", "-3"], "--frames: '-3'"),
+    (["--source", "k4a", "--capture-cloud", "a.pcd", "--to", "127.0.0.1:9750"], "--capture-cloud takes no --to"),
+    (["--source", "k4a", "--colour", "on"], "unknown option --colour"),
+    (["--source"], "--source needs a value"),
+])
+def test_a_bad_option_is_named_and_exits_2(args, message):
+    done = subprocess.run(sensor_cmd(*args), capture_output=True, text=True, timeout=30)
+    assert done.returncode == 2, done.stderr
+    assert message in done.stderr and done.stderr.startswith("mvmocap-sensor: ")
+
+
+def test_what_it_sends_is_the_tracker_s_bodies_in_metres_with_states_confidence_ids_and_times(tmp_path, sdk):
+    walk = azure_walk(30) + [0.1, 0.0, 0.0]
+    levels = np.tile(np.arange(32) % 4, (30, 1))  # every level on some joint
+    events = frames_of(walk * 1000.0, levels, body_id=77)
+    events[5] = ("frame", events[5][1], [])  # nobody in frame 5
+    events.insert(10, ("timeout",))
+    events.insert(11, ("timeout",))
+    started = time.monotonic_ns() // 1000
+    done, frames = run_sensor(sdk, fake_sdk.write_script(tmp_path / "s.txt", events), "--frames", 29,
+                              "--report", tmp_path / "report.json")
+    ended = time.monotonic_ns() // 1000
+    assert done.returncode == 0, done.stderr
+    assert len(frames) == 29  # 29 captures read, 2 timeouts between them
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["captures"] == 29 and report["sent"] == 29 and report["timeouts"] == 2 and report["dropped"] == 0
+    assert report["latency_us"]["count"] == 29 and 0 < report["latency_us"]["median"] <= report["latency_us"]["p99"]
+    assert "stopped: 29 captures, 29 body frames sent, 0 dropped (tracker queue full), 2 timeouts" in done.stderr
+    assert [f.sequence for f in frames] == list(range(29))
+    t = np.array([f.timestamp_us for f in frames])
+    assert np.all(np.diff(t) > 20000) and started <= t[0] and t[-1] <= ended  # this PC's monotonic clock, paced
+    assert frames[5].positions.shape == (0, 32, 3)
+    states = np.where(levels[0] == NONE, 0, np.where(levels[0] == LOW, 1, 2))
+    for k, f in enumerate(frames):
+        if k == 5:
+            continue
+        assert f.sensor_id == 4 and list(f.body_ids) == [77]
+        np.testing.assert_array_equal(f.states[0], states)
+        np.testing.assert_allclose(f.confidence[0], levels[0] / 3.0, atol=1e-6)
+        seen = states > 0
+        np.testing.assert_allclose(f.positions[0][seen], walk[k][seen], atol=2e-6)  # float32 mm -> m
+        assert np.isnan(f.positions[0][~seen]).all()  # NotTracked: no position
+
+
+def test_a_full_tracker_queue_drops_captures_and_says_so(tmp_path, sdk):
+    walk = azure_walk(40)
+    script = fake_sdk.write_script(tmp_path / "s.txt", frames_of(walk * 1000.0, dt=20000), queue=1, process_ms=60)
+    done, frames = run_sensor(sdk, script, "--frames", 40, "--status", 0.5, "--report", tmp_path / "r.json")
+    assert done.returncode == 0, done.stderr
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["captures"] == 40 and report["dropped"] > 10
+    assert report["enqueued"] + report["dropped"] == 40 and report["sent"] == report["enqueued"] == len(frames)
+    assert "dropped (tracker queue full)" in done.stderr and "fps, 1 bodies" in done.stderr
+
+
+def test_an_unplugged_device_is_waited_for_and_streams_again(tmp_path, sdk):
+    walk = azure_walk(30)
+    events = frames_of(walk * 1000.0)
+    events.insert(15, ("unplug", 1))  # gone for one look-up
+    done, frames = run_sensor(sdk, fake_sdk.write_script(tmp_path / "s.txt", events), "--frames", 30,
+                              "--report", tmp_path / "r.json", timeout=90)
+    assert done.returncode == 0, done.stderr
+    assert "device 000000000001 lost (no capture); retrying until it is back" in done.stderr
+    assert "device 000000000001 not back (no Azure Kinect or Femto device found" in done.stderr
+    assert "device 000000000001 back after" in done.stderr
+    assert json.loads((tmp_path / "r.json").read_text())["reconnects"] == 1
+    assert len(frames) == 30 and [f.sequence for f in frames] == list(range(30))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_it_cleanly(tmp_path, sdk, sig):
+    walk = azure_walk(300)
+    rx = Receiver()
+    env = dict(os.environ, MVMOCAP_FAKE_K4A_SCRIPT=str(fake_sdk.write_script(tmp_path / "s.txt",
+                                                                           frames_of(walk * 1000.0))))
+    p = subprocess.Popen(sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--to", f"127.0.0.1:{rx.port}",
+                                    "--sensor-id", 1, "--report", tmp_path / "r.json"), stderr=subprocess.PIPE,
+                         text=True, env=env)
+    time.sleep(1.0)
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=20)
+    frames = rx.frames()
+    assert p.returncode == 0, err
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert 10 < report["captures"] < 300 and report["sent"] == len(frames) == report["enqueued"]
+    assert "mvmocap-sensor: stopped:" in err
+
+
+def build_variant(tmp_path_factory, tracker):
+    return fake_sdk.build(tmp_path_factory.mktemp("sdk-" + tracker), tracker)
+
+
+@pytest.mark.parametrize("tracker, code, message", [
+    ("none", 3, "libk4abt.so.1.1 not found (the Azure Kinect Body Tracking SDK 1.1.x"),
+    ("1.0", 5, "Body Tracking SDK 1.0.x ("),
+    ("1.0-as-1.1", 5, "no k4abt_frame_get_system_timestamp_nsec) is not supported"),
+    ("no-pop-result", 4, "libk4abt.so.1.1 has no k4abt_tracker_pop_result"),
+])
+def test_a_missing_or_wrong_sdk_is_named_with_its_exit_code(tmp_path, tmp_path_factory, tracker, code, message):
+    folder = build_variant(tmp_path_factory, tracker)
+    done, _ = run_sensor(folder, fake_sdk.write_script(tmp_path / "s.txt", []), "--frames", 1)
+    assert done.returncode == code, done.stderr
+    assert message in done.stderr and done.stderr.count("\n") == 1  # one line
+    if tracker == "1.0":
+        assert "libk4abt.so.1.0) is not supported: its tracker configuration differs from 1.1's" in done.stderr
+
+
+def test_no_sdk_at_all(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "LD_LIBRARY_PATH"}
+    done, _ = run_sensor(tmp_path, tmp_path / "none.txt", "--frames", 1, env=env)
+    assert done.returncode == 3 and "libk4a.so.1.4 not found (the Azure Kinect Sensor SDK 1.4" in done.stderr
+    assert "--sdk-dir or LD_LIBRARY_PATH" in done.stderr
+
+
+@pytest.mark.parametrize("script, args, code, message", [
+    ({"devices": ()}, [], 6, "no Azure Kinect or Femto device found"),
+    ({"devices": ("A1", "B2")}, ["--device", "2"], 6, "--device 2: only 2 device(s) found"),
+    ({"devices": ("A1", "B2")}, ["--serial", "C3"], 6, "no device with serial C3 (found: A1, B2)"),
+    ({"fail": "open"}, [], 6, "device 0 does not open"),
+    ({"fail": "cameras"}, [], 7, "the depth camera does not start (30 fps)"),
+    ({"fail": "tracker"}, [], 8, "the body tracker does not start (the SDK's default model"),
+    ({}, ["--model", "/no/such/model.onnx"], 8, "the body tracker does not start (model /no/such/model.onnx"),
+    ({}, ["--playback", "take.mkv"], 3, "libk4arecord.so.1.4 not found"),
+])
+def test_each_fault_has_its_message_and_exit_code(tmp_path, sdk, script, args, code, message):
+    done, frames = run_sensor(sdk, fake_sdk.write_script(tmp_path / "s.txt", [], **script), "--frames", 1, *args)
+    assert done.returncode == code, done.stderr
+    assert message in done.stderr and not frames
+
+
+def test_the_serial_picks_the_device_and_the_destination_and_key_are_checked(tmp_path, sdk):
+    walk = azure_walk(5)
+    script = fake_sdk.write_script(tmp_path / "s.txt", frames_of(walk * 1000.0), devices=("A1", "B2"))
+    done, frames = run_sensor(sdk, script, "--serial", "B2", "--frames", 5)
+    assert done.returncode == 0 and "device B2 streaming to" in done.stderr and len(frames) == 5
+    env = dict(os.environ, MVMOCAP_FAKE_K4A_SCRIPT=str(script))
+    done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--to", "no-such-host.invalid:9750",
+                                     "--sensor-id", 1), capture_output=True, text=True, timeout=60, env=env)
+    assert done.returncode == 9 and "--to no-such-host.invalid:9750: " in done.stderr
+    mm.write_key_file(str(tmp_path / "keys.txt"), {0: mm.generate_key()})
+    done, _ = run_sensor(sdk, script, "--keys", tmp_path / "keys.txt")
+    assert done.returncode == 2 and "has no key for sensor 4" in done.stderr
+    key = mm.generate_key()
+    mm.write_key_file(str(tmp_path / "keys.txt"), {4: key})
+    done, frames = run_sensor(sdk, script, "--keys", tmp_path / "keys.txt", "--frames", 5, key=key)
+    assert done.returncode == 0 and "(signed)" in done.stderr
+    assert len(frames) == 5 and all(f.tagged for f in frames)  # each tag checked with the key
+
+
+@pytest.mark.slow
+@pytest.mark.e2e
+def test_two_sensors_through_the_real_server_fuse_into_the_scripted_bodies(tmp_path, sdk):
+    """Two fake devices on a ring, each its own mvmocap-sensor (one started through `mvmocap sensor`),
+    three people (one leaves, one arrives), some joints NONE or LOW in one view, capture timeouts:
+    the real server with a rig fuses them into the scripted poses."""
+    frames = 90
+    people = {1: (azure_walk(frames, cadence_hz=0.2) + [-0.6, 0.0, -2.5], range(0, 60)),
+              2: (azure_walk(frames, cadence_hz=0.3) + [0.6, 0.0, -2.2], range(0, 90)),
+              3: (azure_walk(frames, cadence_hz=0.25) + [0.0, 0.0, -3.3], range(30, 90))}
+    poses = [fake_sdk.k4a_pose(s.pose) for s in sim.ring_of_sensors(2, radius=3.5, arc_deg=90)]
+    mm.Rig({0: poses[0], 1: poses[1]}, reference=0).save(str(tmp_path / "rig.json"))
+    hand = [AZURE.index(n) for n in ("HAND_LEFT", "HANDTIP_LEFT", "THUMB_LEFT")]
+    scripts, epoch = [], time.monotonic_ns() + 2_000_000_000  # both fakes: frame 0 two seconds from now
+    for k, pose in enumerate(poses):
+        events = []
+        for f in range(frames):
+            bodies = []
+            for person, (walk, present) in people.items():
+                if f not in present:
+                    continue
+                levels = np.full(32, MEDIUM)
+                xyz = fake_sdk.camera_mm(pose, walk[f])
+                if k == 0 and person == 1 and 10 <= f < 40:
+                    levels[hand] = NONE  # out of sensor 0's sight: its numbers are rubbish
+                    xyz[hand] = [5000.0, -5000.0, 100.0]
+                if k == 1 and person == 2:
+                    levels[AZURE.index("FOOT_RIGHT")] = LOW
+                bodies.append((person + 10 * k, xyz, levels))
+            events.append(("frame", 5000 + f * 33333, bodies))
+        if k == 0:
+            events[20:20] = [("timeout",), ("timeout",)]
+        scripts.append(fake_sdk.write_script(tmp_path / f"s{k}.txt", events, epoch_ns=epoch))
+
+    server = subprocess.Popen([mm.net.server_binary(), "--listen", "127.0.0.1:0", "--model", "azure_kinect", "--rig",
+                               str(tmp_path / "rig.json"), "--method", "state", "--record", str(tmp_path / "out.rec")],
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        line = server.stderr.readline()
+        port = line.split("listening on 127.0.0.1:")[1].split()[0]
+        sensors = []
+        for k, script in enumerate(scripts):
+            cmd = sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--to", f"127.0.0.1:{port}", "--sensor-id", k,
+                             "--frames", frames, "--report", tmp_path / f"r{k}.json")
+            if k == 1:  # as a user of the Python package starts it
+                cmd = [sys.executable, "-m", "mvmocap.cli", "sensor", *cmd[1:]]
+            sensors.append(subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True,
+                                            env=dict(os.environ, MVMOCAP_FAKE_K4A_SCRIPT=str(script))))
+        for p in sensors:
+            _, err = p.communicate(timeout=60)
+            assert p.returncode == 0, err
+        time.sleep(0.3)
+    finally:
+        server.send_signal(signal.SIGINT)
+        _, err = server.communicate(timeout=20)
+    assert server.returncode == 0, err
+    assert "rejected 0" in err and "malformed 0" in err
+    for k in range(2):
+        report = json.loads((tmp_path / f"r{k}.json").read_text())
+        assert report["sent"] == frames and report["dropped"] == 0
+    assert json.loads((tmp_path / "r0.json").read_text())["timeouts"] == 2
+
+    _, ids, positions, states = mm.read_recording(tmp_path / "out.rec").stack()
+    assert len(positions) >= frames - 5
+    truth = {p: walk for p, (walk, _) in people.items()}
+    errors, matched = [], {}
+    for f in range(len(positions)):
+        for b in range(positions.shape[1]):
+            if ids[f, b] < 0:
+                continue
+            fused = positions[f, b]
+            # The person and scripted frame it is nearest: the two sensors' clocks are the same PC's.
+            best = min(((np.nanmax(np.linalg.norm(fused - walk[g], axis=1)), p, g)
+                        for p, walk in truth.items() for g in range(frames)), key=lambda x: x[0])
+            errors.append(best[0])
+            matched.setdefault(int(ids[f, b]), set()).add(best[1])
+    errors = np.array(errors)
+    assert np.median(errors) < 0.005 and errors.max() < 0.02, (np.median(errors), errors.max())
+    # One fused track per person (a track never switches person), all three seen.
+    assert all(len(persons) == 1 for persons in matched.values())
+    assert set().union(*matched.values()) == {1, 2, 3}
+
+
+def test_capture_cloud_writes_the_median_depth_as_points_of_the_device_s_calibration(tmp_path, sdk):
+    """The fake's depth images: a wall at 2 m with a box 1.5 m away, each frame off by a few mm, some
+    pixels without depth in 2 of 5 frames (kept) or 3 of 5 (dropped); the cloud is what the median
+    image and the fake device's pinhole calibration imply, and PCL's reader takes it."""
+    w, h, (fx, fy, cx, cy) = 320, 288, (250.0, 252.0, 161.0, 143.5)
+    base = np.full((h, w), 2000, np.uint16)
+    base[100:180, 120:200] = 1500
+    frames = np.stack([base.astype(int) + d for d in (-4, 3, 0, -1, 2)])
+    frames[:2, 0:10, :] = 0          # two frames of five without depth: the median of the other three
+    frames[:3, 280:, :] = 0          # three of five: no point
+    frames[:, :, 310:] = 0           # never: no point
+    frames.astype("<u2").tofile(tmp_path / "depth.raw")
+    script = fake_sdk.write_script(tmp_path / "s.txt", [("frame", 1000 + i * 33333, []) for i in range(5)],
+                                   depth_raw=tmp_path / "depth.raw", intrinsics=(fx, fy, cx, cy), pace=False)
+    env = dict(os.environ, MVMOCAP_FAKE_K4A_SCRIPT=str(script))
+    done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--capture-cloud", tmp_path / "view.pcd",
+                                     "--frames", 5), capture_output=True, text=True, timeout=60, env=env)
+    assert done.returncode == 0, done.stderr
+    keep = (frames > 0).sum(axis=0) > 2
+    v, u = np.nonzero(keep)
+    z = np.nanmedian(np.where(frames > 0, frames, np.nan)[:, v, u], axis=0) / 1000.0
+    expected = np.column_stack([(u - cx) / fx * z, (v - cy) / fy * z, z])
+    assert f"wrote {len(expected)} points to {tmp_path / 'view.pcd'} (per-pixel median of 5 depth frames" in done.stderr
+    cloud = mm.read_point_cloud(str(tmp_path / "view.pcd"))
+    order = lambda p: p[np.lexsort(np.round(p, 5).T)]
+    np.testing.assert_allclose(order(cloud), order(expected), atol=1e-6)
+    assert abs((cloud[:, 2] < 1.7).sum() - 80 * 80) == 0  # the box, whole
+    # No depth at all: nothing is written, and the file already there is kept.
+    np.zeros((1, h, w), "<u2").tofile(tmp_path / "depth.raw")
+    done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--capture-cloud", tmp_path / "view.pcd",
+                                     "--frames", 3), capture_output=True, text=True, timeout=60, env=env)
+    assert done.returncode == 11 and "no pixel has depth in most of the frames" in done.stderr
+    np.testing.assert_allclose(order(mm.read_point_cloud(str(tmp_path / "view.pcd"))), order(expected), atol=1e-6)
+    np.full((1, h, w), 1000, "<u2").tofile(tmp_path / "depth.raw")
+    done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--capture-cloud",
+                                     tmp_path / "no" / "view.pcd", "--frames", 3), capture_output=True, text=True,
+                          timeout=60, env=env)
+    assert done.returncode == 11 and f"--capture-cloud: {tmp_path / 'no' / 'view.pcd'} cannot be written" in done.stderr
+    # Fewer depth frames than asked for: said, nothing written.
+    done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--capture-cloud", tmp_path / "b.pcd",
+                                     "--frames", 8), capture_output=True, text=True, timeout=60, env=env)
+    assert done.returncode == 11 and "only 5 of 8 depth frames came from the device (10 s without one)" in done.stderr
+    assert not (tmp_path / "b.pcd").exists()
