@@ -1,7 +1,8 @@
 /* The embeddable sender's cost per frame: encode, encode + sign, and the whole send (encode, sign,
- * sendto) to a local UDP port, for B bodies of 25 joints. Prints one line per case: its name and
- * the median and p99 of ROUNDS timings, each the mean of BATCH frames, in nanoseconds per frame.
- *     sender_bench PORT BODIES ROUNDS BATCH          (bench/sensor.py builds and runs it) */
+ * sendto) to a local UDP port, for B bodies of N joints (25 if not given; with per-joint confidence
+ * if N is 32, as mvmocap-sensor sends them). Prints one line per case: its name and the median and
+ * p99 of ROUNDS timings, each the mean of BATCH frames, in nanoseconds per frame.
+ *     sender_bench PORT BODIES ROUNDS BATCH [JOINTS]          (bench/sensor.py builds and runs it) */
 #define _POSIX_C_SOURCE 200112L
 #include <stdio.h>
 #include <stdlib.h>
@@ -27,15 +28,21 @@ static void report(const char *name, double *t, int rounds) {
 }
 
 int main(int argc, char **argv) {
-  static float positions[16 * 25 * 3];
-  static uint8_t states[16 * 25], buf[8192];
+  static float positions[16 * 32 * 3], confidence[16 * 32];
+  static uint8_t states[16 * 32], buf[8192];
   uint8_t key[32];
-  int port, bodies, rounds, batch, r, i, k;
+  int port, bodies, rounds, batch, joints = 25, r, i, k;
+  const float *c;
   double *t;
   mvm_sender *plain = NULL, *signed_ = NULL;
   size_t size;
-  if (argc != 5) {
-    fprintf(stderr, "usage: sender_bench PORT BODIES ROUNDS BATCH\n");
+  if (argc != 5 && argc != 6) {
+    fprintf(stderr, "usage: sender_bench PORT BODIES ROUNDS BATCH [JOINTS]\n");
+    return 2;
+  }
+  if (argc == 6) joints = atoi(argv[5]);
+  if (joints != 25 && joints != 32) {
+    fprintf(stderr, "sender_bench: JOINTS is 25 or 32\n");
     return 2;
   }
   port = atoi(argv[1]);
@@ -43,7 +50,9 @@ int main(int argc, char **argv) {
   rounds = atoi(argv[3]);
   batch = atoi(argv[4]);
   t = (double *)malloc(sizeof *t * (size_t)rounds);
-  for (i = 0; i < 16 * 25 * 3; ++i) positions[i] = 0.001f * (float)i;
+  for (i = 0; i < 16 * 32 * 3; ++i) positions[i] = 0.001f * (float)i;
+  for (i = 0; i < 16 * 32; ++i) confidence[i] = 2.0f / 3.0f;
+  c = joints == 32 ? confidence : NULL;
   memset(states, MVM_TRACKED, sizeof states);
   memset(key, 7, sizeof key);
   if (mvm_sender_open(&plain, "127.0.0.1", (uint16_t)port, 1, NULL, 0) != MVM_OK ||
@@ -56,12 +65,12 @@ int main(int argc, char **argv) {
       double start = now_ns();
       for (i = 0; i < batch; ++i) {
         int code = MVM_OK;
-        if (k == 0) code = mvm_encode(buf, sizeof buf, &size, 1, (uint32_t)i, i, (uint32_t)bodies, 25, NULL, positions,
-                                      states, NULL, NULL, 0);
-        if (k == 1) code = mvm_encode(buf, sizeof buf, &size, 1, (uint32_t)i, i, (uint32_t)bodies, 25, NULL, positions,
-                                      states, NULL, key, sizeof key);
-        if (k == 2) code = mvm_sender_send(plain, i, (uint32_t)bodies, 25, NULL, positions, states, NULL);
-        if (k == 3) code = mvm_sender_send(signed_, i, (uint32_t)bodies, 25, NULL, positions, states, NULL);
+        if (k == 0) code = mvm_encode(buf, sizeof buf, &size, 1, (uint32_t)i, i, (uint32_t)bodies, (uint32_t)joints, NULL,
+                                      positions, states, c, NULL, 0);
+        if (k == 1) code = mvm_encode(buf, sizeof buf, &size, 1, (uint32_t)i, i, (uint32_t)bodies, (uint32_t)joints, NULL,
+                                      positions, states, c, key, sizeof key);
+        if (k == 2) code = mvm_sender_send(plain, i, (uint32_t)bodies, (uint32_t)joints, NULL, positions, states, c);
+        if (k == 3) code = mvm_sender_send(signed_, i, (uint32_t)bodies, (uint32_t)joints, NULL, positions, states, c);
         if (code != MVM_OK) {
           fprintf(stderr, "sender_bench: %s\n", mvm_strerror(code));
           return 1;

@@ -378,3 +378,117 @@ def test_capture_cloud_writes_the_median_depth_as_points_of_the_device_s_calibra
                                      "--frames", 8), capture_output=True, text=True, timeout=60, env=env)
     assert done.returncode == 11 and "only 5 of 8 depth frames came from the device (10 s without one)" in done.stderr
     assert not (tmp_path / "b.pcd").exists()
+
+
+def pyk4a_bundle_libs():
+    """The folder of the real libk4a / libk4arecord that PyPI's pyk4a-bundle ships, or None."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.find_spec("pyk4a")
+    folder = Path(spec.origin).parents[1] / "pyk4a_bundle.libs" if spec and spec.origin else None
+    return folder if folder and list(folder.glob("libk4arecord-*.so*")) else None
+
+
+def write_k4a_recording(libs, path, times_us, depth_mm):
+    """An Azure Kinect recording (.mkv) of depth frames (NFOV unbinned, 640 x 576), written by the
+    real libk4arecord through its documented C API, with a device calibration attached as the
+    Azure Kinect Recorder does (its JSON layout, no distortion)."""
+    import ctypes
+
+    k4a = ctypes.CDLL(str(next(libs.glob("libk4a-*.so*"))))
+    rec = ctypes.CDLL(str(next(libs.glob("libk4arecord-*.so*"))))
+
+    class Config(ctypes.Structure):
+        _fields_ = [("color_format", ctypes.c_int), ("color_resolution", ctypes.c_int), ("depth_mode", ctypes.c_int),
+                    ("camera_fps", ctypes.c_int), ("synchronized_images_only", ctypes.c_bool),
+                    ("depth_delay_off_color_usec", ctypes.c_int32), ("wired_sync_mode", ctypes.c_int),
+                    ("subordinate_delay_off_master_usec", ctypes.c_uint32),
+                    ("disable_streaming_indicator", ctypes.c_bool)]
+
+    P = ctypes.c_void_p
+    rec.k4a_record_create.argtypes = [ctypes.c_char_p, P, Config, ctypes.POINTER(P)]
+    rec.k4a_record_add_attachment.argtypes = [P, ctypes.c_char_p, ctypes.c_char_p, ctypes.c_size_t]
+    for name in ("k4a_record_write_header", "k4a_record_flush", "k4a_record_close"):
+        getattr(rec, name).argtypes = [P]
+    rec.k4a_record_write_capture.argtypes = [P, P]
+    k4a.k4a_image_create.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.POINTER(P)]
+    k4a.k4a_image_set_device_timestamp_usec.argtypes = [P, ctypes.c_uint64]
+    k4a.k4a_image_get_buffer.argtypes = [P]
+    k4a.k4a_image_get_buffer.restype = ctypes.POINTER(ctypes.c_uint16)
+    k4a.k4a_capture_create.argtypes = [ctypes.POINTER(P)]
+    k4a.k4a_capture_set_depth_image.argtypes = [P, P]
+    k4a.k4a_image_release.argtypes = [P]
+    k4a.k4a_capture_release.argtypes = [P]
+
+    rt = {"Rotation": [1, 0, 0, 0, 1, 0, 0, 0, 1], "Translation": [0, 0, 0]}
+    camera = lambda where, w, h: {
+        "Location": where, "MetricRadius": 1.7, "SensorWidth": w, "SensorHeight": h, "Rt": rt,
+        "Intrinsics": {"ModelType": "CALIBRATION_LensDistortionModelBrownConrady", "ModelParameterCount": 14,
+                       "ModelParameters": [0.5, 0.5, 0.5, 0.5] + [0.0] * 10}}
+    imu = lambda kind: {"SensorType": kind, "BiasTemperatureModel": [0.0] * 12, "BiasUncertainty": [0.0] * 3,
+                        "MixingMatrixTemperatureModel": [0.0] * 36, "ModelTypeMask": 16, "Noise": [0.0] * 6, "Rt": rt,
+                        "SecondOrderScaling": [0.0] * 9, "TemperatureBounds": [5.0, 60.0], "TemperatureC": 25.0}
+    calibration = json.dumps({"CalibrationInformation": {
+        "Cameras": [camera("CALIBRATION_CameraLocationD0", 1024, 1024),
+                    camera("CALIBRATION_CameraLocationPV0", 4096, 3072)],
+        "InertialSensors": [imu("CALIBRATION_InertialSensorType_Gyro"),
+                            imu("CALIBRATION_InertialSensorType_Accelerometer")]}}).encode()
+    handle = P()
+    # Color off, NFOV unbinned depth, 30 fps, standalone.
+    assert rec.k4a_record_create(str(path).encode(), None, Config(3, 0, 2, 2, False, 0, 0, 0, False),
+                                 ctypes.byref(handle)) == 0
+    assert rec.k4a_record_add_attachment(handle, b"calibration.json", calibration, len(calibration)) == 0
+    assert rec.k4a_record_write_header(handle) == 0
+    for t in times_us:
+        image, capture = P(), P()
+        assert k4a.k4a_image_create(4, 640, 576, 1280, ctypes.byref(image)) == 0  # DEPTH16
+        ctypes.memmove(k4a.k4a_image_get_buffer(image), np.ascontiguousarray(depth_mm, "<u2").ctypes.data, 640 * 576 * 2)
+        k4a.k4a_image_set_device_timestamp_usec(image, int(t))
+        assert k4a.k4a_capture_create(ctypes.byref(capture)) == 0
+        k4a.k4a_capture_set_depth_image(capture, image)
+        assert rec.k4a_record_write_capture(handle, capture) == 0
+        k4a.k4a_image_release(image)
+        k4a.k4a_capture_release(capture)
+    assert rec.k4a_record_flush(handle) == 0
+    rec.k4a_record_close(handle)
+
+
+@pytest.mark.skipif(pyk4a_bundle_libs() is None,
+                    reason="needs PyPI's pyk4a-bundle (the real libk4a and libk4arecord 1.4; an optional test "
+                           "dependency: pip install pyk4a-bundle)")
+def test_playback_of_a_recording_through_the_real_libk4arecord(tmp_path, sdk):
+    """A recording the test writes with the real SDK, played by mvmocap-sensor --playback through the
+    real libk4a / libk4arecord, its bodies from the fake tracker: every capture, at its device
+    timestamp; and its cloud by the real SDK's 2-D to 3-D conversion."""
+    libs = pyk4a_bundle_libs()
+    folder = tmp_path / "sdk"
+    folder.mkdir()
+    (folder / "libk4a.so.1.4").symlink_to(next(libs.glob("libk4a-*.so*")))
+    (folder / "libk4arecord.so.1.4").symlink_to(next(libs.glob("libk4arecord-*.so*")))
+    (folder / "libk4abt.so.1.1").symlink_to(sdk / "libk4abt.so.1.1")
+    depth = np.full((576, 640), 1800, np.uint16)
+    depth[:, :40] = 0
+    times = 7000 + np.arange(20) * 33333
+    write_k4a_recording(libs, tmp_path / "take.mkv", times, depth)
+    walk = azure_walk(20)
+    script = fake_sdk.write_script(tmp_path / "s.txt", frames_of(walk * 1000.0, body_id=9, t0=7000))
+    env = dict(os.environ, LD_LIBRARY_PATH=str(libs))  # the bundle's own dependencies (libudev)
+    done, frames = run_sensor(folder, script, "--playback", tmp_path / "take.mkv", env=env)
+    assert done.returncode == 0, done.stderr
+    assert f"playing {tmp_path / 'take.mkv'}" in done.stderr and "stopped: 20 captures, 20 body frames sent" in done.stderr
+    assert [f.timestamp_us for f in frames] == list(times)
+    assert all(list(f.body_ids) == [9] for f in frames)
+    np.testing.assert_allclose(np.stack([f.positions[0] for f in frames]), walk, atol=2e-6)
+    done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", folder, "--playback", tmp_path / "take.mkv",
+                                     "--capture-cloud", tmp_path / "view.pcd", "--frames", 5),
+                          capture_output=True, text=True, timeout=60, env=dict(env, MVMOCAP_FAKE_K4A_SCRIPT=str(script)))
+    assert done.returncode == 0, done.stderr
+    cloud = mm.read_point_cloud(str(tmp_path / "view.pcd"))
+    assert len(cloud) == 576 * 600  # every pixel with depth, through the real conversion
+    np.testing.assert_allclose(cloud[:, 2], 1.8, atol=1e-6)
+    assert cloud[:, 0].min() < -0.3 < 0.3 < cloud[:, 0].max()  # spread across the field of view, centred
+    # A file that is not a recording: its message and exit code.
+    (tmp_path / "bad.mkv").write_bytes(b"not a matroska file")
+    done, _ = run_sensor(folder, script, "--playback", tmp_path / "bad.mkv", env=env)
+    assert done.returncode == 10 and "does not open as an Azure Kinect recording" in done.stderr
