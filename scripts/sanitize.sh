@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The C++ library, tools and unit tests built with AddressSanitizer + UndefinedBehaviorSanitizer
-# (build/asan): ctest, then the end-to-end tests with that sanitized mvmocap-server. Any memory
+# (build/asan): ctest, then the end-to-end tests with that sanitized mvmocap-server and
+# mvmocap-sensor. Any memory
 # error, undefined behaviour or leak fails the run. Run scripts/bootstrap.sh first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,5 +21,6 @@ ctest --test-dir build/asan --output-on-failure -j "$jobs"
 # The brief soak is a timing test (every frame fused in its instant under a 100k/s flood on two
 # cores): it runs against the regular build in the main test run; here the other hostile-traffic
 # tests take the sanitized server through the same paths.
-MVMOCAP_SERVER="$PWD/build/asan/mvmocap-server" .venv/bin/python -m pytest -q -k "not soak" \
-  tests/python/test_server_e2e.py tests/python/test_hardening.py tests/python/test_demo.py tests/python/test_cli.py
+MVMOCAP_SERVER="$PWD/build/asan/mvmocap-server" MVMOCAP_SENSOR="$PWD/build/asan/mvmocap-sensor" \
+  .venv/bin/python -m pytest -q -k "not soak" tests/python/test_server_e2e.py tests/python/test_hardening.py \
+  tests/python/test_demo.py tests/python/test_cli.py tests/python/test_sensor.py

@@ -50,15 +50,6 @@ void bind(const Library& lib, F& fn, const char* name) {
 
 }  // namespace
 
-Library::~Library() {
-  if (handle_ == nullptr) return;
-#ifdef _WIN32
-  FreeLibrary(static_cast<HMODULE>(handle_));
-#else
-  dlclose(handle_);
-#endif
-}
-
 bool Library::open(const std::string& name, const std::string& dir) {
   const std::string target = joined(dir, name);
 #ifdef _WIN32

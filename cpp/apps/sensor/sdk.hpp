@@ -32,13 +32,13 @@ struct Failure : std::runtime_error {
   int code;
 };
 
-/// A shared library found by name; unloaded on destruction.
+/// A shared library found by name. It stays loaded until the process ends: the SDKs' threads and
+/// their runtimes' (ONNX, CUDA) are not made to be unloaded before that.
 class Library {
  public:
   Library() = default;
   Library(const Library&) = delete;
   Library& operator=(const Library&) = delete;
-  ~Library();
   /// `name` in `dir` (if not empty), else by the loader's search. False (and `error()`) if absent.
   bool open(const std::string& name, const std::string& dir);
   void* symbol(const char* name) const;  // nullptr if absent
