@@ -1,8 +1,7 @@
 #!/usr/bin/env bash
 # The C++ library, tools and unit tests built with AddressSanitizer + UndefinedBehaviorSanitizer
 # (build/asan): ctest, then the end-to-end tests with that sanitized mvmocap-server and
-# mvmocap-sensor. Any memory
-# error, undefined behaviour or leak fails the run. Run scripts/bootstrap.sh first.
+# mvmocap-sensor. Any memory error, undefined behaviour or leak fails the run. Run scripts/bootstrap.sh first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
