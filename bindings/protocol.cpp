@@ -218,8 +218,11 @@ joint is tracked, more than the protocol's 8192 bytes, a key of the wrong size).
   py::class_<Rig>(m, "Rig", R"doc(
 The sensors of a capture set-up and their poses: ``rig.poses[sensor_id]`` is T_world_sensor.
 ``world`` is "reference" (the reference sensor's camera space) or "floor" (Y up, origin on the floor).
+``models`` names the skeleton model of sensors that send another model than the server's (a rig
+mixing Kinect v2 and Azure Kinect: their frames are mapped into the server's model by joint names).
 )doc")
-      .def(py::init([](const py::dict& poses, const std::string& world, int reference, const py::dict& sources) {
+      .def(py::init([](const py::dict& poses, const std::string& world, int reference, const py::dict& sources,
+                       const py::dict& models) {
              Rig r;
              r.world = world;
              r.reference = reference;
@@ -227,6 +230,11 @@ The sensors of a capture set-up and their poses: ``rig.poses[sensor_id]`` is T_w
                const int id = key.cast<int>();
                if (!poses.contains(key)) throw py::value_error("sources: sensor " + std::to_string(id) + " has no pose");
                r.sources[id] = value.cast<std::string>();
+             }
+             for (const auto& [key, value] : models) {
+               const int id = key.cast<int>();
+               if (!poses.contains(key)) throw py::value_error("models: sensor " + std::to_string(id) + " has no pose");
+               r.models[id] = value.cast<std::string>();
              }
              for (const auto& [key, value] : poses) {
                if (py::isinstance<PyTransform>(value)) {  // with the rms of the fit that made it
@@ -243,9 +251,13 @@ The sensors of a capture set-up and their poses: ``rig.poses[sensor_id]`` is T_w
                throw py::value_error(e.what());
              }
            }),
-           py::arg("poses"), py::arg("world") = "reference", py::arg("reference") = -1, py::arg("sources") = py::dict())
+           py::arg("poses"), py::arg("world") = "reference", py::arg("reference") = -1, py::arg("sources") = py::dict(),
+           py::arg("models") = py::dict())
       .def_readonly("world", &Rig::world)
       .def_readonly("sources", &Rig::sources, "{sensor id: the address its datagrams must come from}")
+      .def_readonly("models", &Rig::models,
+                    "{sensor id: its skeleton model (a built-in name or a model file)}; a sensor without one "
+                    "sends the server's model")
       .def_readonly("reference", &Rig::reference)
       .def_property_readonly("poses",
                              [](const Rig& r) {

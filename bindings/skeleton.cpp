@@ -66,6 +66,18 @@ JSON file with ``SkeletonModel.load(path)``.
 
   m.def("kinect_v2", &kinect_v2, "The Kinect v2 joint set: 25 joints in JointType order, rooted at SpineBase.");
   m.def("azure_kinect", &azure_kinect, "The Azure Kinect joint set: 32 joints in k4abt order, rooted at PELVIS.");
+  m.def(
+      "joint_mapping",
+      [](const SkeletonModel& from, const SkeletonModel& to) {
+        const std::vector<int> map = joint_mapping(from, to);
+        py::array_t<std::int64_t> out(static_cast<py::ssize_t>(map.size()));
+        for (std::size_t n = 0; n < map.size(); ++n) out.mutable_at(n) = map[n];
+        return out;
+      },
+      py::arg("from_model"), py::arg("to_model"),
+      R"doc(For each joint of ``to_model``, the joint of ``from_model`` at the same place of the body, or -1:
+(N_to,) int64. By name (case, '_' and '-' ignored), and Kinect v2's SpineBase, SpineMid and
+SpineShoulder as Azure Kinect's PELVIS, SPINE_NAVEL and SPINE_CHEST.)doc");
 }
 
 }  // namespace mvmocap::bindings

@@ -9,7 +9,7 @@ import numpy.typing
 import os
 import typing
 import typing_extensions
-__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MvmocapIOError', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
+__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MvmocapIOError', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'joint_mapping', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
 class MvmocapIOError(OSError):
     pass
 class TrackingState(enum.IntEnum):
@@ -504,16 +504,23 @@ class Rig:
     """
     The sensors of a capture set-up and their poses: ``rig.poses[sensor_id]`` is T_world_sensor.
     ``world`` is "reference" (the reference sensor's camera space) or "floor" (Y up, origin on the floor).
+    ``models`` names the skeleton model of sensors that send another model than the server's (a rig
+    mixing Kinect v2 and Azure Kinect: their frames are mapped into the server's model by joint names).
     """
     @staticmethod
     def load(path: str) -> Rig:
         ...
-    def __init__(self, poses: dict, world: str = 'reference', reference: typing.SupportsInt | typing.SupportsIndex = -1, sources: dict = {}) -> None:
+    def __init__(self, poses: dict, world: str = 'reference', reference: typing.SupportsInt | typing.SupportsIndex = -1, sources: dict = {}, models: dict = {}) -> None:
         ...
     def save(self, path: str) -> None:
         ...
     def to_json(self) -> str:
         ...
+    @property
+    def models(self) -> dict[int, str]:
+        """
+        {sensor id: its skeleton model (a built-in name or a model file)}; a sensor without one sends the server's model
+        """
     @property
     def poses(self) -> dict:
         """
@@ -973,6 +980,12 @@ def joint_angles(positions: typing.Any, states: typing.Any, model: SkeletonModel
     """
     Joint angles in degrees, one per ``model.angle_names``: positions (N, 3) or (F, N, 3), states
     (N,) or (F, N) -> (A,) or (F, A); NaN where a needed joint is NotTracked or the angle is undefined.
+    """
+def joint_mapping(from_model: SkeletonModel, to_model: SkeletonModel) -> numpy.typing.NDArray[numpy.int64]:
+    """
+    For each joint of ``to_model``, the joint of ``from_model`` at the same place of the body, or -1:
+    (N_to,) int64. By name (case, '_' and '-' ignored), and Kinect v2's SpineBase, SpineMid and
+    SpineShoulder as Azure Kinect's PELVIS, SPINE_NAVEL and SPINE_CHEST.
     """
 def kinect_v2() -> SkeletonModel:
     """

@@ -41,7 +41,7 @@ import numpy as np
 from . import _core, evaluate
 from .extras import require
 from .fileio import atomic_path, write_text_atomic
-from .formats import SkeletonTrack, read_ntu_skeleton, timeline
+from .formats import SkeletonTrack, model_of_joints, read_ntu_skeleton, timeline
 from .ntu import parse_name
 
 __all__ = ["LAYOUTS", "Sample", "find_samples", "calibrate_setup", "fuse_sample", "process_sample", "run",
@@ -146,11 +146,7 @@ def _read_tracks(sample: Sample) -> tuple[dict[int, SkeletonTrack], "_core.Skele
         tracks[sensor] = SkeletonTrack(times + offset, ids, pos, st, sensor)
     if not tracks:
         raise ValueError(f"{sample.files[0]}: no sensor frames in the recording")
-    joints = next(iter(tracks.values())).positions.shape[2]
-    model = _core.kinect_v2() if joints == 25 else _core.azure_kinect() if joints == 32 else None
-    if model is None:
-        raise ValueError(f"{sample.files[0]}: {joints} joints per body, neither Kinect v2 (25) nor Azure Kinect (32)")
-    return tracks, model
+    return tracks, model_of_joints(next(iter(tracks.values())).positions.shape[2], str(sample.files[0]))
 
 
 # ---------------------------------------------------------------------------------------------

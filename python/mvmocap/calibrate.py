@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
-from .formats import single_body
+from .formats import in_model, model_of_joints, single_body
 
 __all__ = ["Calibration", "RigCalibration", "calibrate_clouds", "calibrate_skeleton_rig", "fit_skeleton_rig",
            "takes_of_files", "capture_cloud", "read_depth_image", "read_pairs", "update_rig"]
@@ -106,16 +106,17 @@ def read_pairs(path) -> tuple[np.ndarray, np.ndarray]:
     return a[:, :3], a[:, 3:]
 
 
-def update_rig(path, reference: int, sensor: int, t_ref_sensor, floor_world=None) -> "_core.Rig":
+def update_rig(path, reference: int, sensor: int, t_ref_sensor, floor_world=None, models=None) -> "_core.Rig":
     """Adds (or replaces) `sensor` in the rig at `path` (created if missing) with the reference's
-    frame as world, or the floor-aligned world when `floor_world` (T_world_reference) is given."""
+    frame as world, or the floor-aligned world when `floor_world` (T_world_reference) is given;
+    `models` ({sensor id: model name}) sets those sensors' models."""
     path = Path(path)
-    poses, world, sources = {}, "reference", {}
+    poses, world, sources, known = {}, "reference", {}, {}
     if path.is_file():
         old = _core.Rig.load(str(path))
         if old.reference not in (-1, reference):
             raise ValueError(f"{path}: its reference sensor is {old.reference}, not {reference}")
-        poses, world, sources = dict(old.poses), old.world, dict(old.sources)
+        poses, world, sources, known = dict(old.poses), old.world, dict(old.sources), dict(old.models)
     t_world_ref = poses.get(reference, _core.Transform())
     if floor_world is not None:
         # A new floor-aligned world: every pose already in the rig moves with it.
@@ -124,7 +125,8 @@ def update_rig(path, reference: int, sensor: int, t_ref_sensor, floor_world=None
         t_world_ref, world = floor_world, "floor"
     poses[reference] = t_world_ref
     poses[sensor] = t_world_ref @ t_ref_sensor
-    rig = _core.Rig(poses, world=world, reference=reference, sources=sources)
+    known.update({s: m for s, m in (models or {}).items() if s in poses})
+    rig = _core.Rig(poses, world=world, reference=reference, sources=sources, models=known)
     rig.save(str(path))
     return rig
 
@@ -156,6 +158,7 @@ class RigCalibration:
     poses: dict            # sensor id -> T_reference_sensor (.rms: its fit's)
     report: dict
     warnings: list = field(default_factory=list)
+    models: dict = field(default_factory=dict)  # sensor id -> its model's name, when the sensors mix models
 
 
 #: How much a Tracked joint counts in the skeleton fit, by group (mvmocap.stats.GROUPS): 1/spread
@@ -456,21 +459,34 @@ def takes_of_files(paths) -> list[dict]:
 
 
 def calibrate_skeleton_rig(paths, inlier_threshold: float | None = None, model=None) -> RigCalibration:
-    """Every sensor of skeleton recordings (.rec, .skeleton, .csv; one take or several of one rig)
-    put into the first file's sensor's frame (`fit_skeleton_rig`). Each sensor's id comes from its
-    file, as `mvmocap replay` numbers them (an NTU camera number, a recording's sensor ids, a CSV's
-    sensor_id column; else the file's place in the list)."""
+    """Every sensor of skeleton recordings (.rec, .skeleton, .csv, Azure Kinect .json; one take or
+    several of one rig) put into the first file's sensor's frame (`fit_skeleton_rig`). Each sensor's
+    id comes from its file, as `mvmocap replay` numbers them (an NTU camera number, a recording's
+    sensor ids, a CSV's sensor_id column; else the file's place in the list). Sensors of different
+    models (Kinect v2 and Azure Kinect) are fitted on the joints both have (`mm.joint_mapping`), in
+    the first sensor's model; the result's `models` then names each sensor's."""
     takes = takes_of_files(paths)
     sensors = {s for t in takes for s in t}
     if len(sensors) < 2:
         raise ValueError("--skeletons: the recordings hold one sensor; a rig needs two or more")
-    joints = {t.positions.shape[2] for take in takes for t in take.values()}
-    if len(joints) > 1:
-        raise ValueError(f"--skeletons: the files mix skeleton models ({' and '.join(map(str, sorted(joints)))} joints)")
-    if model is None:
-        model = _core.azure_kinect() if joints == {32} else _core.kinect_v2()
+    models = {}
+    for take in takes:
+        for sensor, track in take.items():
+            own = model_of_joints(track.positions.shape[2], f"--skeletons: sensor {sensor}")
+            if models.setdefault(sensor, own).name != own.name:
+                raise ValueError(f"--skeletons: sensor {sensor} is {models[sensor].name} in one take and {own.name} "
+                                 "in another")
     first = next(iter(takes[0]))
-    return fit_skeleton_rig(takes, reference=first, model=model, inlier_threshold=inlier_threshold)
+    if model is None:
+        model = models[first]
+    mixed = len({m.name for m in models.values()}) > 1
+    if mixed:
+        takes = [{s: t if models[s].name == model.name else in_model(t, models[s], model) for s, t in take.items()}
+                 for take in takes]
+    result = fit_skeleton_rig(takes, reference=first, model=model, inlier_threshold=inlier_threshold)
+    if mixed:
+        result.models = {s: m.name for s, m in sorted(models.items())}
+    return result
 
 
 def calibrate_clouds(reference_cloud, sensor_cloud, pairs=None, floor: bool = False, **icp_options) -> Calibration:

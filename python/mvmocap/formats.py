@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["SkeletonTrack", "nearest_frames", "timeline", "single_body", "read_ntu_skeleton", "write_ntu_skeleton",
-           "read_skeleton_csv", "write_skeleton_csv", "read_azure_kinect_json"]
+           "read_skeleton_csv", "write_skeleton_csv", "read_azure_kinect_json", "model_of_joints", "in_model"]
 
 
 @dataclass
@@ -27,6 +27,33 @@ class SkeletonTrack:
     positions: np.ndarray
     states: np.ndarray
     sensor_id: int = 0
+
+
+def model_of_joints(joints: int, what: str = "the file"):
+    """The built-in model with this many joints: Kinect v2 (25) or Azure Kinect (32); ValueError
+    naming `what` otherwise."""
+    from . import _core
+
+    if joints == 25:
+        return _core.kinect_v2()
+    if joints == 32:
+        return _core.azure_kinect()
+    raise ValueError(f"{what}: {joints} joints per body, neither Kinect v2 (25) nor Azure Kinect (32)")
+
+
+def in_model(track: SkeletonTrack, from_model, to_model) -> SkeletonTrack:
+    """The track in another skeleton model's joints (`mm.joint_mapping`): a joint `from_model`
+    lacks is NotTracked (NaN positions)."""
+    from . import _core
+
+    mapping = _core.joint_mapping(from_model, to_model)
+    have = mapping >= 0
+    f, b = track.states.shape[:2]
+    positions = np.full((f, b, len(mapping), 3), np.nan)
+    states = np.zeros((f, b, len(mapping)), np.uint8)
+    positions[:, :, have] = track.positions[:, :, mapping[have]]
+    states[:, :, have] = track.states[:, :, mapping[have]]
+    return SkeletonTrack(track.times_us, track.body_ids, positions, states, track.sensor_id)
 
 
 def nearest_frames(times_us: np.ndarray, at_us: np.ndarray, tolerance_us: float) -> np.ndarray:

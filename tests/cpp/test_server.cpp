@@ -501,3 +501,58 @@ TEST(ServerSettings, ArgumentsReadAConfigFileAndTheirListsReplaceItsLists) {
   EXPECT_THROW(ServerSettings().apply_arguments({{"config", path + ".missing"}}), IoError);
   std::remove(path.c_str());
 }
+
+TEST(Engine, SensorsOfTwoModelsFuseIntoTheServersModelByJointNames) {
+  // Output Azure Kinect's 32 joints; sensor 0 sends them, sensor 1 (the rig says) Kinect v2's 25.
+  const SkeletonModel az = azure_kinect(), kv2 = kinect_v2();
+  ServerOptions o = Harness::make_options();
+  o.model = "azure_kinect";
+  o.rig = sensor_1_a_metre_along_x();
+  o.rig->models[1] = "kinect_v2";
+  Harness h(o);
+  const std::vector<int> of_kv2 = joint_mapping(az, kv2);  // per Kinect v2 joint, the Azure one
+  auto frame = [&](int sensor, std::uint32_t seq, int joints, double dx) {
+    Frame f;
+    f.sensor_id = static_cast<std::uint16_t>(sensor);
+    f.sequence = seq;
+    f.timestamp_us = seq * kPeriod;
+    f.joints = joints;
+    f.body_ids = {7};
+    for (int j = 0; j < joints; ++j) {
+      const int n = joints == 32 ? j : of_kv2[j];  // the same place of the body in both
+      f.positions.insert(f.positions.end(), {0.05 * n + dx, 1.0, 2.0});
+    }
+    f.states.assign(joints, 2);
+    return encode_frame(f);
+  };
+  for (std::uint32_t i = 0; i < 5; ++i) {
+    h.deliver(frame(0, i, 32, 0.0), i * kPeriod + 100);
+    h.deliver(frame(1, i, 25, -1.0 + 0.02), i * kPeriod + 200);  // 2 cm off, in its own frame
+  }
+  ASSERT_FALSE(h.fused.empty());
+  const Frame& f = h.fused.back();
+  ASSERT_EQ(f.joints, 32);
+  ASSERT_EQ(f.bodies(), 1);
+  for (int n = 0; n < 32; ++n) {
+    const bool shared = std::find(of_kv2.begin(), of_kv2.end(), n) != of_kv2.end();
+    // A joint both models have: the mean of the two; NOSE, eyes, ears, clavicles: sensor 0's alone.
+    EXPECT_NEAR(f.positions[3 * n], 0.05 * n + (shared ? 0.01 : 0.0), 1e-6) << az.joint_names()[n];
+    EXPECT_EQ(f.states[n], 2);
+  }
+  EXPECT_EQ(h.sensor(1).rejected, 0u);
+  // Sensor 1 sending 32 joints: not its model's; rejected, and said so naming it.
+  h.deliver(frame(1, 5, 32, -1.0), 5 * kPeriod + 200);
+  EXPECT_EQ(h.sensor(1).rejected, 1u);
+  EXPECT_TRUE(std::any_of(h.log.begin(), h.log.end(), [](const std::string& l) {
+    return l == "sensor 1: frames rejected (32 joints, its model 'kinect_v2' in the rig has 25)";
+  }));
+  // A rig model that does not load is named with its sensor.
+  ServerOptions bad = o;
+  bad.rig->models[1] = "no_such_model.json";
+  try {
+    Engine e(bad);
+    FAIL() << "a bad rig model was taken";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("rig: sensor 1's model: "), std::string::npos) << e.what();
+  }
+}

@@ -2,6 +2,7 @@
 #include <mvmocap/error.hpp>
 #include <mvmocap/skeleton.hpp>
 
+#include <algorithm>
 #include <fstream>
 #include <set>
 
@@ -93,4 +94,26 @@ TEST(Skeleton, MirrorJointsPairLeftAndRightByName) {
   for (int j = 0; j < m.num_joints(); ++j) EXPECT_EQ(mirror[mirror[j]], j);
   const std::vector<int> az = azure_kinect().mirror_joints();
   EXPECT_EQ(az[azure_kinect().index("KNEE_LEFT")], azure_kinect().index("KNEE_RIGHT"));
+}
+
+TEST(Skeleton, JointMappingPairsKinectV2AndAzureKinectByName) {
+  const SkeletonModel kv2 = kinect_v2(), az = azure_kinect();
+  const std::vector<int> to_az = joint_mapping(kv2, az);  // per Azure joint, its Kinect v2 joint
+  ASSERT_EQ(to_az.size(), 32u);
+  EXPECT_EQ(to_az[az.index("KNEE_LEFT")], kv2.index("KneeLeft"));
+  EXPECT_EQ(to_az[az.index("HANDTIP_RIGHT")], kv2.index("HandTipRight"));
+  EXPECT_EQ(to_az[az.index("PELVIS")], kv2.index("SpineBase"));
+  EXPECT_EQ(to_az[az.index("SPINE_NAVEL")], kv2.index("SpineMid"));
+  EXPECT_EQ(to_az[az.index("SPINE_CHEST")], kv2.index("SpineShoulder"));
+  for (const char* only : {"NOSE", "EYE_LEFT", "EAR_RIGHT", "CLAVICLE_LEFT", "CLAVICLE_RIGHT"})
+    EXPECT_EQ(to_az[az.index(only)], -1) << only;
+  EXPECT_EQ(std::count(to_az.begin(), to_az.end(), -1), 7);
+  const std::vector<int> to_kv2 = joint_mapping(az, kv2);  // every Kinect v2 joint has one, each once
+  ASSERT_EQ(to_kv2.size(), 25u);
+  for (int j = 0; j < 25; ++j) {
+    ASSERT_GE(to_kv2[j], 0) << kv2.joint_names()[j];
+    EXPECT_EQ(to_az[to_kv2[j]], j);
+  }
+  const std::vector<int> same = joint_mapping(az, az);
+  for (int j = 0; j < 32; ++j) EXPECT_EQ(same[j], j);
 }

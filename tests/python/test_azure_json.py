@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import calibrate, formats, synthetic
+from mvmocap import formats
 
 from conftest import azure_walk, serve_and_replay
 
@@ -85,12 +85,6 @@ def test_two_devices_calibrate_into_a_rig(tmp_path):
     assert "sensor 1 in sensor 0's frame" in done.stdout
     error = b_to_a.inverse() @ mm.Rig.load(str(tmp_path / "rig.json")).poses[1]
     assert np.linalg.norm(error.translation) < 0.02
-    # Files of two skeleton models cannot make one rig.
-    formats.write_skeleton_csv(tmp_path / "kv2.csv", [formats.SkeletonTrack(
-        np.arange(90) * 33333, np.zeros((90, 1), np.int64), synthetic.walking(90)[:, None],
-        np.full((90, 1, 25), 2, np.uint8), 5)], mm.kinect_v2().joint_names)
-    with pytest.raises(ValueError, match="mix skeleton models"):
-        calibrate.calibrate_skeleton_rig([tmp_path / "dev0.json", tmp_path / "kv2.csv"])
 
 
 def test_evaluate_measures_each_device_against_a_profile(tmp_path):

@@ -16,6 +16,11 @@ class Rig {
   /// Optional, per sensor: the source address its datagrams must come from, "IP" or "IP:PORT"
   /// (a server drops and counts datagrams of that sensor id from anywhere else).
   std::map<int, std::string> sources;
+  /// Optional, per sensor: its skeleton model, a built-in name ("kinect_v2", "azure_kinect") or a
+  /// model file (load() resolves a relative path against the rig's folder). A sensor without one
+  /// sends the server's model; with one, its frames are mapped into the server's model by joint
+  /// names (joint_mapping).
+  std::map<int, std::string> models;
 
   /// nullptr when the sensor is not in the rig.
   const Transform* pose(int sensor_id) const;
@@ -24,6 +29,7 @@ class Rig {
   void save(const std::string& path) const;
   /// IoError naming the file and what is wrong (bad JSON, missing keys, a matrix that is not rigid).
   static Rig from_json(const std::string& text, const std::string& origin = "rig");
+  /// Reads a rig file; a sensor's relative model path is taken from the rig's folder.
   static Rig load(const std::string& path);
 };
 

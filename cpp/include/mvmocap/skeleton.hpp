@@ -89,6 +89,12 @@ class SkeletonModel {
   std::vector<JointAngleDef> angles_;
 };
 
+/// For each joint of `to`, the joint of `from` at the same place of the body, or -1 where `from` has
+/// none: by name (case, '_' and '-' ignored: "HIP_LEFT" is "HipLeft"), and Kinect v2's SpineBase,
+/// SpineMid and SpineShoulder as Azure Kinect's PELVIS, SPINE_NAVEL and SPINE_CHEST. Kinect v2's
+/// 25 joints all have an Azure Kinect joint; NOSE, the eyes, ears and clavicles only Azure Kinect has.
+std::vector<int> joint_mapping(const SkeletonModel& from, const SkeletonModel& to);
+
 /// The Kinect v2 joint set: 25 joints in JointType order, rooted at SpineBase.
 SkeletonModel kinect_v2();
 /// The Azure Kinect joint set: 32 joints in k4abt order, rooted at PELVIS.

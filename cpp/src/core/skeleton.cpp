@@ -313,6 +313,26 @@ int SkeletonModel::angle_index(std::string_view angle_name) const {
   throw std::invalid_argument("unknown angle '" + std::string(angle_name) + "' in skeleton model '" + name_ + "'");
 }
 
+std::vector<int> joint_mapping(const SkeletonModel& from, const SkeletonModel& to) {
+  // One place of the body under two names: Kinect v2's spine joints and Azure Kinect's.
+  static const std::pair<const char*, const char*> kAliases[] = {
+      {"SpineBase", "PELVIS"}, {"SpineMid", "SPINE_NAVEL"}, {"SpineShoulder", "SPINE_CHEST"}};
+  std::map<std::string, int> by_name;
+  for (int j = 0; j < from.num_joints(); ++j) by_name.emplace(normalised(from.joint_names()[j]), j);
+  std::vector<int> out(static_cast<std::size_t>(to.num_joints()), -1);
+  for (int n = 0; n < to.num_joints(); ++n) {
+    const std::string name = normalised(to.joint_names()[n]);
+    auto it = by_name.find(name);
+    for (const auto& [a, b] : kAliases) {
+      if (it != by_name.end()) break;
+      if (name == normalised(a)) it = by_name.find(normalised(b));
+      else if (name == normalised(b)) it = by_name.find(normalised(a));
+    }
+    if (it != by_name.end()) out[static_cast<std::size_t>(n)] = it->second;
+  }
+  return out;
+}
+
 SkeletonModel kinect_v2() { return SkeletonModel::builtin("kinect_v2"); }
 SkeletonModel azure_kinect() { return SkeletonModel::builtin("azure_kinect"); }
 

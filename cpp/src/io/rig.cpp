@@ -1,10 +1,13 @@
 #include "mvmocap/rig.hpp"
 
+#include <algorithm>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
 #include "file_io.hpp"
 #include "mvmocap/error.hpp"
+#include "mvmocap/skeleton.hpp"
 
 namespace mvmocap {
 
@@ -26,6 +29,7 @@ std::string Rig::to_json() const {
     const auto source = sources.find(id);
     out += std::string(first ? "" : ",") + "\n    {\"id\": " + std::to_string(id) + ", \"rms\": " + number(t.rms()) +
            (source != sources.end() ? ", \"source\": " + json(source->second).dump() : std::string()) +
+           (models.count(id) ? ", \"model\": " + json(models.at(id)).dump() : std::string()) +
            ", \"T_world_sensor\": [";
     for (int r = 0; r < 4; ++r) {
       out += std::string(r ? ",\n" : "\n") + "      [";
@@ -90,6 +94,11 @@ Rig Rig::from_json(const std::string& text, const std::string& origin) try {
         throw bad(at + ": \"source\" must be an address string, \"IP\" or \"IP:PORT\"");
       rig.sources[id] = s["source"].get<std::string>();
     }
+    if (s.contains("model")) {
+      if (!s["model"].is_string() || s["model"].get<std::string>().empty())
+        throw bad(at + ": \"model\" must be a skeleton model's name (\"kinect_v2\", \"azure_kinect\") or file");
+      rig.models[id] = s["model"].get<std::string>();
+    }
   }
   if (rig.reference >= 0 && !rig.sensors.count(rig.reference))
     throw bad("reference sensor " + std::to_string(rig.reference) + " is not among the sensors");
@@ -98,6 +107,14 @@ Rig Rig::from_json(const std::string& text, const std::string& origin) try {
   throw IoError(origin + ": a value of the wrong kind: " + e.what());
 }
 
-Rig Rig::load(const std::string& path) { return from_json(detail::read_text_file(path, "rig"), "'" + path + "'"); }
+Rig Rig::load(const std::string& path) {
+  Rig rig = from_json(detail::read_text_file(path, "rig"), "'" + path + "'");
+  const auto builtin = SkeletonModel::builtin_names();
+  const std::filesystem::path folder = std::filesystem::path(path).parent_path();
+  for (auto& [id, model] : rig.models)
+    if (std::find(builtin.begin(), builtin.end(), model) == builtin.end() && std::filesystem::path(model).is_relative())
+      model = (folder / model).string();
+  return rig;
+}
 
 }  // namespace mvmocap

@@ -73,8 +73,8 @@ constexpr std::int64_t kReplaySlackUs = 1000000;
 
 }  // namespace
 
-Admission::Admission(const ServerOptions& options, int model_joints, std::string model_name)
-    : options_(options), joints_(model_joints), model_name_(std::move(model_name)), strict_(!options.keys.empty()) {
+Admission::Admission(const ServerOptions& options, const SensorModels& models)
+    : options_(options), models_(models), strict_(!options.keys.empty()) {
   if (options_.rig)
     for (const auto& [id, text] : options_.rig->sources) {
       if (!options_.rig->pose(id))
@@ -153,10 +153,13 @@ Admission::Admitted Admission::admit(const Frame& frame, const std::uint8_t* dat
     }
   }
   if (fresh) log.push_back("sensor " + std::to_string(id) + " joined");
-  if (frame.joints != joints_) {
+  const SensorModel& model = models_.of(id);
+  if (frame.joints != model.joints) {
+    const bool own = options_.rig && options_.rig->models.count(id);
     if (s.stats.rejected++ == 0)
       log.push_back("sensor " + std::to_string(id) + ": frames rejected (" + std::to_string(frame.joints) +
-                    " joints, the model '" + model_name_ + "' has " + std::to_string(joints_) + ")");
+                    " joints, " + (own ? "its model '" : "the model '") + model.name + "'" + (own ? " in the rig" : "") +
+                    " has " + std::to_string(model.joints) + ")");
     return {};
   }
   return {&s, fresh};

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "mvmocap/engine.hpp"
+#include "server/sensor_models.hpp"
 #include "server/sensors.hpp"
 
 namespace mvmocap::detail {
@@ -15,7 +16,7 @@ namespace mvmocap::detail {
 class Admission {
  public:
   /// Reads the rig's source pins (std::invalid_argument for one that is no address).
-  Admission(const ServerOptions& options, int model_joints, std::string model_name);
+  Admission(const ServerOptions& options, const SensorModels& models);
 
   /// A datagram that did not decode: counted for its sensor when its header names a known one.
   void malformed(const std::uint8_t* data, std::size_t size, SensorTable& sensors, EngineCounters& counters) const;
@@ -39,8 +40,7 @@ class Admission {
 
  private:
   const ServerOptions& options_;
-  int joints_;
-  std::string model_name_;
+  const SensorModels& models_;  // each sensor's joint count
   bool strict_;  // keys given: signed datagrams only, strict replay window
   std::map<int, SourceAddress> sources_;
   bool allowed(int id) const;

@@ -15,6 +15,7 @@
 #include "server/fusion_output.hpp"
 #include "server/grouping.hpp"
 #include "server/profile_learner.hpp"
+#include "server/sensor_models.hpp"
 #include "server/sensors.hpp"
 
 namespace mvmocap {
@@ -38,6 +39,7 @@ struct Engine::Impl {
   std::int64_t timeout = 0, offset_window = 0;
   SensorTable sensors;
   EngineCounters counters;
+  SensorModels models;  // each sensor's skeleton model, mapped into `model`
   Admission admission;
   Grouper grouper;
   Tracks tracks;
@@ -55,7 +57,8 @@ struct Engine::Impl {
       : opt(validated(std::move(o))),
         model(SkeletonModel::named(opt.model)),
         wall_minus_server(wall),
-        admission(opt, model.num_joints(), model.name()),
+        models(model, opt.rig),
+        admission(opt, models),
         grouper(opt, sensors),
         tracks(opt.association_distance_m),
         builder(model.num_joints()) {
@@ -105,6 +108,7 @@ struct Engine::Impl {
       }
     }
     if (!admission.in_sequence(s, scratch, out.log)) return;
+    models.to_output(models.of(id), scratch);
     ++s.stats.received;
     s.last_arrival = now;
     grouper.arrived(now);

@@ -75,6 +75,9 @@ def run(args) -> int:
     print(f"sensor {sensor} in sensor {reference}'s frame: rotated {angle:.1f} deg, "
           f"moved {np.linalg.norm(t.translation):.3f} m (fitness {report['fitness']:.2f}, inlier RMSE "
           f"{report['rmse_m'] * 1000:.1f} mm)")
+    if result.models:
+        print("sensor models (fitted on the joints they share; the rig names each): " +
+              ", ".join(f"{s} {m}" for s, m in result.models.items()))
     print(f"rig written to {args.out} (world: {rig.world})")
     for w in result.warnings:
         print(f"warning: the calibration looks wrong: {w}", file=sys.stderr)
@@ -90,8 +93,10 @@ def run_skeletons(args) -> int:
     result = calibrate.calibrate_skeleton_rig(args.skeletons, inlier_threshold=args.inlier_threshold)
     for sensor, t in result.poses.items():
         if sensor != result.reference:
-            rig = calibrate.update_rig(args.out, result.reference, sensor, t)
+            rig = calibrate.update_rig(args.out, result.reference, sensor, t, models=result.models)
     report = {**result.report, "rig": args.out, "world": rig.world, "warnings": result.warnings}
+    if result.models:
+        report["models"] = {str(s): m for s, m in result.models.items()}
     for sensor, row in report["sensors"].items():
         t = result.poses[int(sensor)]
         row.update(rotation_deg=float(np.degrees(np.arccos(np.clip((np.trace(t.rotation) - 1) / 2, -1, 1)))),
@@ -108,6 +113,9 @@ def run_skeletons(args) -> int:
               f"reference's; time offset {offsets} ms)")
     worst = sorted(report["per_joint_median_mm"].items(), key=lambda kv: -kv[1])[:3]
     print("joints farthest apart (median): " + ", ".join(f"{name} {mm:.0f} mm" for name, mm in worst))
+    if result.models:
+        print("sensor models (fitted on the joints they share; the rig names each): " +
+              ", ".join(f"{s} {m}" for s, m in result.models.items()))
     print(f"rig written to {args.out} (world: {rig.world})")
     for w in result.warnings:
         print(f"warning: the calibration looks wrong: {w}", file=sys.stderr)
