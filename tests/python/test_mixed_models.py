@@ -138,3 +138,65 @@ def test_calibrate_skeletons_across_models_writes_each_sensor_s_model(tmp_path):
     error = T_0_1.inverse() @ rig.poses[1]
     assert np.linalg.norm(error.translation) < 0.02
     assert np.degrees(np.arccos(np.clip((np.trace(error.rotation) - 1) / 2, -1, 1))) < 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.e2e
+def test_a_kinect_v2_client_and_an_azure_kinect_through_mvmocap_sensor(tmp_path):
+    """The mixed rig as it runs: a Kinect v2 PC's client (`mm.SensorClient`) and an Azure Kinect
+    PC's `mvmocap-sensor` (over the tests' fake SDK), one person standing, into the real server.
+    Both capture at the same moments (the fake's epoch): the server groups only frames captured
+    within --sync-window of each other."""
+    import os
+    import signal
+    import threading
+    import time
+
+    import fake_sdk
+
+    if fake_sdk.CC is None:
+        pytest.skip("needs a C compiler (cc or gcc) to build the fake SDK")
+    sdk = fake_sdk.build(tmp_path / "sdk")
+    frames = 90
+    kv2, azure = views(1)
+    T_world_1 = fake_sdk.k4a_pose(T_0_1)  # the Azure Kinect's own axes
+    epoch = time.monotonic_ns() + 1_500_000_000
+    script = fake_sdk.write_script(tmp_path / "s.txt", [
+        ("frame", 1000 + i * 33333, [(5, fake_sdk.camera_mm(T_world_1, azure[0]), np.full(32, 2))])
+        for i in range(frames)], epoch_ns=epoch)
+    mm.Rig({0: mm.Transform(), 1: T_world_1}, reference=0, models={0: "kinect_v2", 1: "azure_kinect"}).save(
+        str(tmp_path / "rig.json"))
+    server = subprocess.Popen([str(mm.net.server_binary()), "--listen", "127.0.0.1:0", "--rig", str(tmp_path / "rig.json"),
+                               "--model", "azure_kinect", "--method", "state", "--record", str(tmp_path / "out.rec")],
+                              stderr=subprocess.PIPE, text=True)
+
+    def kinect_v2_pc(port):
+        with mm.SensorClient("127.0.0.1", int(port), 0) as client:
+            for i in range(frames):
+                due = epoch + i * 33_333_000
+                time.sleep(max(0.0, (due - time.monotonic_ns()) / 1e9))
+                client.send(kv2, np.full((1, 25), 2, np.uint8), timestamp_us=due // 1000)
+
+    try:
+        port = server.stderr.readline().split("listening on 127.0.0.1:")[1].split()[0]
+        sensor = subprocess.Popen([mm.net.native_binary("mvmocap-sensor"), "--source", "k4a", "--sdk-dir", str(sdk),
+                                   "--to", f"127.0.0.1:{port}", "--sensor-id", "1", "--frames", str(frames)],
+                                  stderr=subprocess.PIPE, text=True,
+                                  env=dict(os.environ, MVMOCAP_FAKE_K4A_SCRIPT=str(script)))
+        client = threading.Thread(target=kinect_v2_pc, args=(port,))
+        client.start()
+        client.join(timeout=60)
+        _, err = sensor.communicate(timeout=60)
+        assert sensor.returncode == 0, err
+        time.sleep(0.3)
+    finally:
+        server.send_signal(signal.SIGINT)
+        _, err = server.communicate(timeout=20)
+    assert server.returncode == 0, err
+    assert "rejected 0" in err
+    _, _, positions, _ = mm.read_recording(tmp_path / "out.rec").stack()
+    assert len(positions) >= frames - 3
+    # The two sensors' mean where both models have the joint; the face and clavicles the Azure
+    # Kinect's alone. (The first frames may come before both sensors have joined.)
+    np.testing.assert_allclose(positions[3:, 0], np.repeat(expected(kv2, azure, AZURE), len(positions) - 3, 0),
+                               atol=2e-4)

@@ -141,7 +141,7 @@ def test_what_it_sends_is_the_tracker_s_bodies_in_metres_with_states_confidence_
             continue
         assert f.sensor_id == 4 and list(f.body_ids) == [77]
         np.testing.assert_array_equal(f.states[0], states)
-        np.testing.assert_allclose(f.confidence[0], levels[0] / 3.0, atol=1e-6)
+        np.testing.assert_allclose(f.confidence[0], np.minimum(levels[0], 2) / 2.0, atol=1e-6)
         seen = states > 0
         np.testing.assert_allclose(f.positions[0][seen], walk[k][seen], atol=2e-6)  # float32 mm -> m
         assert np.isnan(f.positions[0][~seen]).all()  # NotTracked: no position

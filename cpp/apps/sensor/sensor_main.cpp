@@ -39,9 +39,9 @@ constexpr const char* kHelp = R"help(usage: mvmocap-sensor --source k4a [--devic
 Reads the bodies of an Azure Kinect DK or Orbbec Femto (through Orbbec's K4A wrapper) from
 Microsoft's Body Tracking SDK 1.1 and streams them to mvmocap-server over UDP: 32 joints in
 k4abt order (model azure_kinect), metres in the depth camera's axes (x right, y down, z forward),
-confidence NONE as NotTracked, LOW as Inferred, MEDIUM and HIGH as Tracked, the level / 3 as the
-per-joint confidence, k4abt's body ids as tracking ids, the capture's system timestamp (this
-PC's clock; the device timestamp for --playback) in microseconds.
+confidence NONE as NotTracked, LOW as Inferred, MEDIUM and HIGH as Tracked (and as per-joint
+confidence NONE 0, LOW 0.5, MEDIUM and HIGH 1), k4abt's body ids as tracking ids, the capture's
+system timestamp (this PC's clock; the device timestamp for --playback) in microseconds.
 
 The SDKs are loaded when it starts: libk4a.so.1.4 (k4a.dll), libk4arecord.so.1.4 (k4arecord.dll)
 for --playback, libk4abt.so.1.1 (k4abt.dll), by the dynamic loader's search (LD_LIBRARY_PATH /
@@ -381,7 +381,9 @@ struct Stream {
           states[at] = level == k4a::CONFIDENCE_NONE  ? MVM_NOT_TRACKED
                        : level == k4a::CONFIDENCE_LOW ? MVM_INFERRED
                                                       : MVM_TRACKED;
-          confidence[at] = static_cast<float>(level) / 3.0f;
+          // MEDIUM, the best the SDK gives, weighs as much as a Kinect v2's Tracked joint (which
+          // carries no confidence: 1); LOW half of that, on top of its Inferred state.
+          confidence[at] = static_cast<float>(std::min(level, 2)) / 2.0f;
           const bool usable = std::isfinite(joint.position.x) && std::isfinite(joint.position.y) &&
                               std::isfinite(joint.position.z) && level != k4a::CONFIDENCE_NONE;
           if (!usable) states[at] = MVM_NOT_TRACKED;

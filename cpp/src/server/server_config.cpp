@@ -93,7 +93,7 @@ const std::vector<Entry>& table() {
          s.options.stats_json = v == "json";
        },
        [](const S& s) { return std::string(s.options.stats_json ? "json" : "text"); }},
-      {option("sync-window", "MS", "frames captured within this of each other are one frame"),
+      {option("sync-window", "MS", "frames captured within this of each other are one frame (sensors not synchronised: about the frame interval, 33 at 30 fps)"),
        [](S& s, K k, K v) { s.options.sync_window_ms = number(k, v); },
        [](const S& s) { return text_of(s.options.sync_window_ms); }},
       {option("max-wait", "MS", "how long a frame waits for a late sensor"),
