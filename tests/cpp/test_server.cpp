@@ -452,7 +452,8 @@ TEST(ServerSettings, TheOptionTableDrivesHelpConfigAndApply) {
     ServerSettings b;
     EXPECT_NO_THROW(b.apply_config("{\"" + key + "\": \"" + o.default_value + "\"}", "test")) << o.name;
   }
-  EXPECT_NE(help.find("--sync-window MS          frames captured within this of each other are one frame (default 12)"),
+  EXPECT_NE(help.find("--sync-window MS          frames captured within this of each other are one frame (sensors not\n"
+                      "                            synchronised: about the frame interval, 33 at 30 fps) (default 12)"),
             std::string::npos);
   ServerSettings s;
   s.apply("sync-window", "7.5");
