@@ -1,3 +1,4 @@
+import contextlib
 import glob
 
 import numpy as np
@@ -65,29 +66,46 @@ def azure_walk(frames=60, cadence_hz=0.9) -> np.ndarray:
     return out
 
 
+class RunningServer:
+    port: str
+    log: str = ""  # its stderr, once it has stopped
+
+
+@contextlib.contextmanager
+def running_server(*args, native=False):
+    """`mvmocap serve --listen 127.0.0.1:0 ARGS` (with `native`, the mvmocap-server binary itself),
+    as a user starts it: yields it with .port once it listens; on leaving, SIGINT, a clean exit
+    asserted, and its stderr in .log."""
+    import signal
+    import subprocess
+    import sys
+
+    command = [mm.net.server_binary()] if native else [sys.executable, "-m", "mvmocap.cli", "serve"]
+    server = subprocess.Popen([*command, "--listen", "127.0.0.1:0", *map(str, args)], stderr=subprocess.PIPE, text=True)
+    running = RunningServer()
+    try:
+        line = server.stderr.readline()
+        assert "listening on 127.0.0.1:" in line, line
+        running.port = line.split("listening on 127.0.0.1:")[1].split()[0]
+        yield running
+    finally:
+        server.send_signal(signal.SIGINT)
+        _, running.log = server.communicate(timeout=20)
+    assert server.returncode == 0, running.log
+
+
 def serve_and_replay(server_args, replay_args, timeout=60):
     """`mvmocap serve --listen 127.0.0.1:0 SERVER_ARGS`, then `mvmocap replay REPLAY_ARGS --to` it,
     then SIGINT: as a user runs them. Returns replay's stdout; asserts both exit cleanly."""
-    import signal
     import subprocess
     import sys
     import time
 
-    exe = [sys.executable, "-m", "mvmocap.cli"]
-    server = subprocess.Popen([*exe, "serve", "--listen", "127.0.0.1:0", *server_args], stderr=subprocess.PIPE,
-                              text=True)
-    try:
-        line = server.stderr.readline()
-        assert "listening on 127.0.0.1:" in line, line
-        port = line.split("listening on 127.0.0.1:")[1].split()[0]
-        done = subprocess.run([*exe, "replay", *replay_args, "--to", f"127.0.0.1:{port}", "--quiet"],
-                              capture_output=True, text=True, timeout=timeout)
+    with running_server(*server_args) as server:
+        done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "replay", *replay_args, "--to",
+                               f"127.0.0.1:{server.port}", "--quiet"], capture_output=True, text=True, timeout=timeout)
         assert done.returncode == 0, done.stderr
         time.sleep(0.2)
-    finally:
-        server.send_signal(signal.SIGINT)
-        _, err = server.communicate(timeout=10)
-    assert server.returncode == 0, err
     return done.stdout
 
 

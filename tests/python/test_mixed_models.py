@@ -12,7 +12,7 @@ import pytest
 import mvmocap as mm
 from mvmocap import formats, synthetic
 
-from conftest import azure_walk, serve_and_replay
+from conftest import azure_walk, running_server, serve_and_replay
 from test_azure_json import write_offline_json
 
 KV2, AZURE = mm.kinect_v2(), mm.azure_kinect()
@@ -111,19 +111,12 @@ def test_a_kinect_v2_and_an_azure_kinect_fuse_into_either_model(tmp_path, output
 def test_a_sensor_sending_another_model_than_the_rig_says_is_rejected_and_named(tmp_path):
     write_mixed_take(tmp_path, frames=10)
     mm.Rig({0: mm.Transform(), 1: T_0_1}, reference=0, models={1: "kinect_v2"}).save(str(tmp_path / "rig.json"))
-    server = subprocess.Popen([str(mm.net.server_binary()), "--listen", "127.0.0.1:0", "--rig",
-                               str(tmp_path / "rig.json")], stderr=subprocess.PIPE, text=True)
-    try:
-        port = server.stderr.readline().split("listening on 127.0.0.1:")[1].split()[0]
+    with running_server("--rig", tmp_path / "rig.json", native=True) as server:
         done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "replay", str(tmp_path / "kv2.csv"),
-                               str(tmp_path / "azure.json"), "--to", f"127.0.0.1:{port}", "--quiet"],
+                               str(tmp_path / "azure.json"), "--to", f"127.0.0.1:{server.port}", "--quiet"],
                               capture_output=True, text=True, timeout=60)
         assert done.returncode == 0, done.stderr
-    finally:
-        server.send_signal(2)
-        _, err = server.communicate(timeout=20)
-    assert server.returncode == 0, err
-    assert "sensor 1: frames rejected (32 joints, its model 'kinect_v2' in the rig has 25)" in err
+    assert "sensor 1: frames rejected (32 joints, its model 'kinect_v2' in the rig has 25)" in server.log
 
 
 def test_calibrate_skeletons_across_models_writes_each_sensor_s_model(tmp_path):
@@ -148,7 +141,6 @@ def test_a_kinect_v2_client_and_an_azure_kinect_through_mvmocap_sensor(tmp_path)
     Both capture at the same moments (the fake's epoch): the server groups only frames captured
     within --sync-window of each other."""
     import os
-    import signal
     import threading
     import time
 
@@ -166,10 +158,6 @@ def test_a_kinect_v2_client_and_an_azure_kinect_through_mvmocap_sensor(tmp_path)
         for i in range(frames)], epoch_ns=epoch)
     mm.Rig({0: mm.Transform(), 1: T_world_1}, reference=0, models={0: "kinect_v2", 1: "azure_kinect"}).save(
         str(tmp_path / "rig.json"))
-    server = subprocess.Popen([str(mm.net.server_binary()), "--listen", "127.0.0.1:0", "--rig", str(tmp_path / "rig.json"),
-                               "--model", "azure_kinect", "--method", "state", "--record", str(tmp_path / "out.rec")],
-                              stderr=subprocess.PIPE, text=True)
-
     def kinect_v2_pc(port):
         with mm.SensorClient("127.0.0.1", int(port), 0) as client:
             for i in range(frames):
@@ -177,23 +165,19 @@ def test_a_kinect_v2_client_and_an_azure_kinect_through_mvmocap_sensor(tmp_path)
                 time.sleep(max(0.0, (due - time.monotonic_ns()) / 1e9))
                 client.send(kv2, np.full((1, 25), 2, np.uint8), timestamp_us=due // 1000)
 
-    try:
-        port = server.stderr.readline().split("listening on 127.0.0.1:")[1].split()[0]
+    with running_server("--rig", tmp_path / "rig.json", "--model", "azure_kinect", "--method", "state", "--record",
+                        tmp_path / "out.rec", native=True) as server:
         sensor = subprocess.Popen([mm.net.native_binary("mvmocap-sensor"), "--source", "k4a", "--sdk-dir", str(sdk),
-                                   "--to", f"127.0.0.1:{port}", "--sensor-id", "1", "--frames", str(frames)],
+                                   "--to", f"127.0.0.1:{server.port}", "--sensor-id", "1", "--frames", str(frames)],
                                   stderr=subprocess.PIPE, text=True,
                                   env=dict(os.environ, MVMOCAP_FAKE_K4A_SCRIPT=str(script)))
-        client = threading.Thread(target=kinect_v2_pc, args=(port,))
+        client = threading.Thread(target=kinect_v2_pc, args=(server.port,))
         client.start()
         client.join(timeout=60)
         _, err = sensor.communicate(timeout=60)
         assert sensor.returncode == 0, err
         time.sleep(0.3)
-    finally:
-        server.send_signal(signal.SIGINT)
-        _, err = server.communicate(timeout=20)
-    assert server.returncode == 0, err
-    assert "rejected 0" in err
+    assert "rejected 0" in server.log
     _, _, positions, _ = mm.read_recording(tmp_path / "out.rec").stack()
     assert len(positions) >= frames - 3
     # The two sensors' mean where both models have the joint; the face and clavicles the Azure

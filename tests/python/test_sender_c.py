@@ -19,6 +19,8 @@ import pytest
 
 import mvmocap as mm
 
+from conftest import running_server
+
 ROOT = Path(__file__).resolve().parents[2]
 SOURCES = [ROOT / "cpp" / "src" / "sender" / "sender.c", ROOT / "cpp" / "src" / "sender" / "digest.c"]
 EXAMPLE = ROOT / "examples" / "sender_c" / "send_body.c"
@@ -183,24 +185,15 @@ def test_no_socket_left_gives_its_error_code(tmp_path, lib):
 def run_example(command, folder, server_key=None, key=None, env=None, timeout=120):
     """The real server (mvmocap serve; with `server_key`, sensor 1's key) and the example program
     sending 30 frames to it (signed with `key`): the recording's fused positions."""
-    exe = [sys.executable, "-m", "mvmocap.cli", "serve", "--listen", "127.0.0.1:0", "--method", "average",
-           "--record", str(folder / "out.rec")]
+    args = ["--method", "average", "--record", folder / "out.rec"]
     if server_key is not None:
         mm.write_key_file(str(folder / "keys.txt"), {1: server_key})
-        exe += ["--keys", str(folder / "keys.txt")]
-    server = subprocess.Popen(exe, stderr=subprocess.PIPE, text=True)
-    try:
-        line = server.stderr.readline()
-        assert "listening on 127.0.0.1:" in line, line
-        port = line.split("listening on 127.0.0.1:")[1].split()[0]
-        args = [*command, "127.0.0.1", port, "1", "30"] + ([key.hex()] if key is not None else [])
-        done = subprocess.run(args, capture_output=True, text=True, timeout=timeout, env=env)
+        args += ["--keys", folder / "keys.txt"]
+    with running_server(*args) as server:
+        sender = [*command, "127.0.0.1", server.port, "1", "30"] + ([key.hex()] if key is not None else [])
+        done = subprocess.run(sender, capture_output=True, text=True, timeout=timeout, env=env)
         assert done.returncode == 0, done.stderr
         assert "sent 30 frames of sensor 1" in done.stdout
-    finally:
-        server.send_signal(2)
-        _, err = server.communicate(timeout=20)
-    assert server.returncode == 0, err
     rec = mm.read_recording(folder / "out.rec")
     return rec.stack()[2] if rec.frames else np.zeros((0, 1, 25, 3))
 

@@ -19,7 +19,7 @@ import mvmocap as mm
 from mvmocap import sim
 
 import fake_sdk
-from conftest import azure_walk
+from conftest import azure_walk, running_server
 
 pytestmark = pytest.mark.skipif(fake_sdk.CC is None, reason="needs a C compiler (cc or gcc) to build the fake SDK")
 AZURE = mm.azure_kinect()
@@ -286,15 +286,11 @@ def test_two_sensors_through_the_real_server_fuse_into_the_scripted_bodies(tmp_p
             events[20:20] = [("timeout",), ("timeout",)]
         scripts.append(fake_sdk.write_script(tmp_path / f"s{k}.txt", events, epoch_ns=epoch))
 
-    server = subprocess.Popen([mm.net.server_binary(), "--listen", "127.0.0.1:0", "--model", "azure_kinect", "--rig",
-                               str(tmp_path / "rig.json"), "--method", "state", "--record", str(tmp_path / "out.rec")],
-                              stderr=subprocess.PIPE, text=True)
-    try:
-        line = server.stderr.readline()
-        port = line.split("listening on 127.0.0.1:")[1].split()[0]
+    with running_server("--model", "azure_kinect", "--rig", tmp_path / "rig.json", "--method", "state", "--record",
+                        tmp_path / "out.rec", native=True) as server:
         sensors = []
         for k, script in enumerate(scripts):
-            cmd = sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--to", f"127.0.0.1:{port}", "--sensor-id", k,
+            cmd = sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--to", f"127.0.0.1:{server.port}", "--sensor-id", k,
                              "--frames", frames, "--report", tmp_path / f"r{k}.json")
             if k == 1:  # as a user of the Python package starts it
                 cmd = [sys.executable, "-m", "mvmocap.cli", "sensor", *cmd[1:]]
@@ -304,11 +300,7 @@ def test_two_sensors_through_the_real_server_fuse_into_the_scripted_bodies(tmp_p
             _, err = p.communicate(timeout=60)
             assert p.returncode == 0, err
         time.sleep(0.3)
-    finally:
-        server.send_signal(signal.SIGINT)
-        _, err = server.communicate(timeout=20)
-    assert server.returncode == 0, err
-    assert "rejected 0" in err and "malformed 0" in err
+    assert "rejected 0" in server.log and "malformed 0" in server.log
     for k in range(2):
         report = json.loads((tmp_path / f"r{k}.json").read_text())
         assert report["sent"] == frames and report["dropped"] == 0

@@ -75,9 +75,6 @@ def run(args) -> int:
     print(f"sensor {sensor} in sensor {reference}'s frame: rotated {angle:.1f} deg, "
           f"moved {np.linalg.norm(t.translation):.3f} m (fitness {report['fitness']:.2f}, inlier RMSE "
           f"{report['rmse_m'] * 1000:.1f} mm)")
-    if result.models:
-        print("sensor models (fitted on the joints they share; the rig names each): " +
-              ", ".join(f"{s} {m}" for s, m in result.models.items()))
     print(f"rig written to {args.out} (world: {rig.world})")
     for w in result.warnings:
         print(f"warning: the calibration looks wrong: {w}", file=sys.stderr)
