@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages mvmocap builds against; with --test also those only the tests
 # use (Chromium for the web viewer test, Blender for the BVH import test, clang and its sanitizer
-# runtime for the fuzzers, mingw-w64 and wine to build the C sender for Windows and run it).
+# runtime for the fuzzers, mingw-w64 and wine to build the C sender and mvmocap-sensor for Windows
+# and run them).
 # Idempotent: does nothing when all are present. Needs root (or sudo).
 set -euo pipefail
 
@@ -12,7 +13,7 @@ packages=(
   nlohmann-json3-dev libgtest-dev libssl-dev
 )
 case "${1:-}" in
-  --test) packages+=(chromium blender clang libclang-rt-14-dev gcc-mingw-w64-x86-64 wine wine64) ;;
+  --test) packages+=(chromium blender clang libclang-rt-14-dev gcc-mingw-w64-x86-64 g++-mingw-w64-x86-64 wine wine64) ;;
   "") ;;
   *) echo "usage: $0 [--test]" >&2; exit 2 ;;
 esac

@@ -7,7 +7,9 @@ target_link_libraries(mvmocap-capture PRIVATE mvmocap_calib)
 # mvmocap-sensor loads the Azure Kinect SDKs at run time (sensor/sdk.cpp): building needs none of them.
 find_package(Threads REQUIRED)
 add_executable(mvmocap-sensor sensor/sensor_main.cpp sensor/sdk.cpp sensor/cloud.cpp)
-target_link_libraries(mvmocap-sensor PRIVATE mvmocap_sender_static mvmocap_io Threads::Threads ${CMAKE_DL_LIBS})
+# It needs the C sender alone (no Eigen, OpenSSL or PCL), so that it builds wherever the SDKs run.
+target_link_libraries(mvmocap-sensor PRIVATE mvmocap_sender_static Threads::Threads ${CMAKE_DL_LIBS})
+target_include_directories(mvmocap-sensor PRIVATE ${MVMOCAP_GENERATED_INCLUDE})
 set(MVMOCAP_APPS mvmocap-server mvmocap-capture mvmocap-sensor)
 foreach(app ${MVMOCAP_APPS})
   target_compile_options(${app} PRIVATE ${MVMOCAP_WARNINGS})

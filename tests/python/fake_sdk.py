@@ -4,6 +4,7 @@ bodies in a sensor's camera frame. Used by tests/python/test_sensor.py and bench
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -15,6 +16,8 @@ import mvmocap as mm
 ROOT = Path(__file__).resolve().parents[2]
 SOURCE = ROOT / "tests" / "fake_k4a"
 CC = shutil.which("cc") or shutil.which("gcc")
+# Debian's mingw-w64 with POSIX threads (std::thread), for the Windows build.
+MINGW_CC, MINGW_CXX = shutil.which("x86_64-w64-mingw32-gcc-posix"), shutil.which("x86_64-w64-mingw32-g++-posix")
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC", "-shared", "-fvisibility=hidden"]
 
 # Kinect axes (x left, y up, z forward: mm.depthsim.look_at) to the Azure Kinect depth camera's
@@ -85,3 +88,39 @@ def write_script(path: Path, events, *, devices=("000000000001",), queue=3, proc
             raise ValueError(f"unknown event {event[0]!r}")
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _run(*args) -> None:
+    done = subprocess.run([*map(str, args)], capture_output=True, text=True, timeout=300)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr)
+
+
+def build_windows(folder: Path) -> Path:
+    """mvmocap-sensor.exe cross-compiled for Windows with mingw-w64 (its sources and the C sender's,
+    statically linked), and the fake SDK as k4a.dll and k4abt.dll in sdk/, k4abt.dll of 1.0 (no
+    k4abt_frame_get_system_timestamp_nsec) in sdk-1.0/. Returns the .exe."""
+    include = folder / "include" / "mvmocap"
+    include.mkdir(parents=True, exist_ok=True)
+    version = re.search(r"project\(mvmocap VERSION ([0-9.]+)", (ROOT / "CMakeLists.txt").read_text()).group(1)
+    (include / "version.hpp").write_text((ROOT / "cmake" / "version.hpp.in").read_text()
+                                         .replace("@PROJECT_VERSION@", version)
+                                         .replace("@MVMOCAP_WITH_PCL_BOOL@", "false")
+                                         .replace("@MVMOCAP_WITH_OPENNI2_BOOL@", "false"))
+    objects = []
+    for source in sorted((ROOT / "cpp" / "src" / "sender").glob("*.c")):
+        objects.append(folder / (source.stem + ".o"))
+        _run(MINGW_CC, "-std=c99", "-O2", f"-I{ROOT / 'cpp' / 'include'}", "-c", source, "-o", objects[-1])
+    exe = folder / "mvmocap-sensor.exe"
+    _run(MINGW_CXX, "-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{ROOT / 'cpp' / 'include'}",
+         f"-I{folder / 'include'}", *sorted((ROOT / "cpp" / "apps" / "sensor").glob("*.cpp")), *objects, "-static",
+         "-lws2_32", "-o", exe)
+    threads = ["-static-libgcc", "-Wl,-Bstatic", "-lpthread", "-Wl,-Bdynamic"]
+    for name, defines in (("sdk", []), ("sdk-1.0", ["-DFAKE_BT_1_0"])):
+        sdk = folder / name
+        sdk.mkdir(exist_ok=True)
+        _run(MINGW_CC, "-std=c99", "-O2", "-shared", "-o", sdk / "k4a.dll", SOURCE / "fake_k4a.c",
+             f"-Wl,--out-implib,{sdk / 'libk4a.dll.a'}", *threads)
+        _run(MINGW_CC, "-std=c99", "-O2", "-shared", *defines, "-o", sdk / "k4abt.dll", SOURCE / "fake_k4abt.c",
+             f"-L{sdk}", "-lk4a", *threads)
+    return exe

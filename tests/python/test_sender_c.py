@@ -22,7 +22,7 @@ import mvmocap as mm
 from conftest import running_server
 
 ROOT = Path(__file__).resolve().parents[2]
-SOURCES = [ROOT / "cpp" / "src" / "sender" / "sender.c", ROOT / "cpp" / "src" / "sender" / "digest.c"]
+SOURCES = sorted((ROOT / "cpp" / "src" / "sender").glob("*.c"))
 EXAMPLE = ROOT / "examples" / "sender_c" / "send_body.c"
 CC = shutil.which("cc") or shutil.which("gcc")
 MINGW = shutil.which("x86_64-w64-mingw32-gcc")
@@ -61,11 +61,13 @@ def lib(tmp_path_factory):
     c.mvm_sender_sequence.restype = ctypes.c_uint32
     c.mvm_sender_sequence.argtypes = [ctypes.c_void_p]
     c.mvm_sender_close.argtypes = [ctypes.c_void_p]
+    c.mvm_read_key_file.argtypes = [ctypes.c_char_p, ctypes.c_uint16, ctypes.c_void_p, ctypes.POINTER(ctypes.c_size_t),
+                                    ctypes.c_char_p, ctypes.c_size_t]
     return c
 
 
 CODES = {"MVM_OK": 0, "MVM_EINVAL": 1, "MVM_ETOOBIG": 2, "MVM_EBUFFER": 3, "MVM_EKEY": 4, "MVM_ERESOLVE": 5,
-         "MVM_ESOCKET": 6, "MVM_ESEND": 7, "MVM_ENOMEM": 8}
+         "MVM_ESOCKET": 6, "MVM_ESEND": 7, "MVM_ENOMEM": 8, "MVM_EFILE": 9}
 
 
 def test_the_header_s_error_codes_are_the_documented_ones():
@@ -180,6 +182,39 @@ def test_no_socket_left_gives_its_error_code(tmp_path, lib):
     assert done.returncode == 0, done.stderr
     code, message = done.stdout.split(" ", 1)
     assert int(code) == CODES["MVM_ESOCKET"] and message.startswith("socket:")
+
+
+def read_key(lib, path, sensor):
+    """mvm_read_key_file through ctypes: (code, key bytes, error text)."""
+    key, size, error = ctypes.create_string_buffer(64), ctypes.c_size_t(0), ctypes.create_string_buffer(512)
+    code = lib.mvm_read_key_file(str(path).encode(), sensor, key, ctypes.byref(size), error, len(error))
+    return code, key.raw[:size.value], error.value.decode()
+
+
+@pytest.mark.parametrize("line, message", [
+    ("3", "line 3: expected '<sensor id> <key as hex>'"),
+    ("x " + "ab" * 16, "line 3: sensor id 'x' is not an integer 0..65534"),
+    ("70000 " + "ab" * 16, "line 3: sensor id '70000' is not an integer 0..65534"),
+    ("0 " + "cd" * 16, "line 3: sensor 0 has a key already"),
+    ("3 " + "ab" * 15, "line 3: sensor 3: 30 hex digits (a key is 32 to 128, an even number)"),
+    ("3 " + "zz" * 16, "line 3: sensor 3: 'z' is not a hex digit"),
+    ("3 " + "ab" * 16 + " more", "line 3: expected '<sensor id> <key as hex>'"),
+])
+def test_the_key_file_reader_takes_what_the_server_takes(tmp_path, lib, line, message):
+    keys = {0: bytes(range(32)), 7: bytes(range(100, 164))}
+    mm.write_key_file(str(tmp_path / "keys.txt"), keys)  # as `mvmocap keys` writes them
+    for sensor, key in keys.items():
+        assert read_key(lib, tmp_path / "keys.txt", sensor) == (CODES["MVM_OK"], key, "")
+    code, _, error = read_key(lib, tmp_path / "keys.txt", 3)
+    assert code == CODES["MVM_EKEY"] and error.endswith("has no key for sensor 3")
+    assert read_key(lib, tmp_path / "none.txt", 0)[0] == CODES["MVM_EFILE"]
+    # A bad line: refused, naming it, as the server's reader (mm.read_key_file) refuses it.
+    head = (tmp_path / "keys.txt").read_text().splitlines()[:2]  # its comment and sensor 0's line
+    (tmp_path / "bad.txt").write_text("\n".join([*head, line, "# a comment", ""]))
+    code, _, error = read_key(lib, tmp_path / "bad.txt", 0)
+    assert code == CODES["MVM_EKEY"] and message in error, error
+    with pytest.raises((OSError, ValueError)):
+        mm.read_key_file(str(tmp_path / "bad.txt"))
 
 
 def run_example(command, folder, server_key=None, key=None, env=None, timeout=120):

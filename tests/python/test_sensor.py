@@ -5,6 +5,7 @@ code; the depth cloud of --capture-cloud. No Azure Kinect or Femto is attached t
 
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -484,3 +485,40 @@ def test_playback_of_a_recording_through_the_real_libk4arecord(tmp_path, sdk):
     (tmp_path / "bad.mkv").write_bytes(b"not a matroska file")
     done, _ = run_sensor(folder, script, "--playback", tmp_path / "bad.mkv", env=env)
     assert done.returncode == 10 and "does not open as an Azure Kinect recording" in done.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(fake_sdk.MINGW_CXX is None or shutil.which("wine") is None,
+                    reason="needs Debian's mingw-w64 with POSIX threads (g++-mingw-w64-x86-64) and wine")
+def test_the_windows_build_loads_the_dlls_and_streams_under_wine(tmp_path):
+    """mvmocap-sensor.exe, cross-compiled with mingw-w64, run under wine: it loads k4a.dll and
+    k4abt.dll (the fake SDK, built for Windows) from --sdk-dir with LoadLibrary and streams to a
+    UDP socket on 127.0.0.1; a missing k4abt.dll and Body Tracking 1.0 are named as on Linux."""
+    exe = fake_sdk.build_windows(tmp_path / "win")
+    assert exe.read_bytes()[:2] == b"MZ"
+    windows = lambda p: "Z:" + str(p).replace("/", "\\")  # wine's drive for the Unix root
+    walk = azure_walk(20)
+    script = fake_sdk.write_script(tmp_path / "s.txt", frames_of(walk * 1000.0, body_id=3))
+    env = dict(os.environ, WINEPREFIX=str(tmp_path / "wineprefix"), WINEDEBUG="-all",
+               WINEDLLOVERRIDES="mscoree,mshtml=", MVMOCAP_FAKE_K4A_SCRIPT=windows(script))
+
+    def run(sdk_dir, *args):
+        rx = Receiver()
+        done = subprocess.run(["wine", str(exe), "--source", "k4a", "--sdk-dir", windows(sdk_dir), "--to",
+                               f"127.0.0.1:{rx.port}", "--sensor-id", "2", *map(str, args)],
+                              capture_output=True, text=True, timeout=300, env=env)
+        return done, rx.frames()
+
+    done, frames = run(tmp_path / "win" / "sdk", "--frames", 20, "--report", windows(tmp_path / "r.json"))
+    assert done.returncode == 0, done.stderr
+    assert "stopped: 20 captures, 20 body frames sent" in done.stderr
+    assert len(frames) == 20 and all(list(f.body_ids) == [3] for f in frames)
+    np.testing.assert_allclose(np.stack([f.positions[0] for f in frames]), walk, atol=2e-6)
+    assert np.all(np.diff([f.timestamp_us for f in frames]) > 20000)
+    assert json.loads((tmp_path / "r.json").read_text())["sent"] == 20
+    (tmp_path / "k4a-only").mkdir()
+    shutil.copy(tmp_path / "win" / "sdk" / "k4a.dll", tmp_path / "k4a-only")
+    done, _ = run(tmp_path / "k4a-only", "--frames", 1)
+    assert done.returncode == 3 and "k4abt.dll not found" in done.stderr and "--sdk-dir or PATH" in done.stderr
+    done, _ = run(tmp_path / "win" / "sdk-1.0", "--frames", 1)
+    assert done.returncode == 5 and "no k4abt_frame_get_system_timestamp_nsec) is not supported" in done.stderr

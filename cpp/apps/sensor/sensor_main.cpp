@@ -5,7 +5,6 @@
 #include "cloud.hpp"
 #include "sdk.hpp"
 
-#include <mvmocap/auth.hpp>
 #include <mvmocap/sender.h>
 #include <mvmocap/version.hpp>
 
@@ -18,7 +17,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
-#include <map>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -511,15 +509,14 @@ void nap(double seconds) {
 
 std::vector<std::uint8_t> key_of(const Options& o) {
   if (o.keys.empty()) return {};
-  std::map<int, AuthKey> keys;
-  try {
-    keys = load_key_file(o.keys);
-  } catch (const std::exception& e) {
-    throw usage(std::string("--keys: ") + e.what());
-  }
-  const auto it = keys.find(o.sensor_id);
-  if (it == keys.end()) throw usage("--keys: " + o.keys + " has no key for sensor " + std::to_string(o.sensor_id));
-  return it->second.bytes();
+  std::vector<std::uint8_t> key(MVM_MAX_KEY);
+  std::size_t size = 0;
+  char why[512];
+  if (mvm_read_key_file(o.keys.c_str(), static_cast<std::uint16_t>(o.sensor_id), key.data(), &size, why,
+                        sizeof why) != MVM_OK)
+    throw usage(std::string("--keys: ") + why);
+  key.resize(size);
+  return key;
 }
 
 void write_report(const Options& o, Counts& c, double p50, double p99) {

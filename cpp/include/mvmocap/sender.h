@@ -48,11 +48,13 @@ extern "C" {
 #define MVM_ESOCKET 6  /* the socket could not be made (or, on Windows, Winsock started) */
 #define MVM_ESEND 7    /* the system did not send the datagram (e.g. no route, a full buffer) */
 #define MVM_ENOMEM 8   /* out of memory */
+#define MVM_EFILE 9    /* mvm_read_key_file: the key file does not open or read */
 
 /* The protocol's limits. */
 #define MVM_MAX_BODIES 16
 #define MVM_MAX_JOINTS 64
 #define MVM_MAX_DATAGRAM 8192
+#define MVM_MAX_KEY 64
 #define MVM_FUSED_SENSOR_ID 65535 /* reserved for a server's fused frames: not a sensor's */
 
 /* Tracking states, Kinect v2's TrackingState values. */
@@ -97,6 +99,14 @@ MVM_API uint32_t mvm_sender_sequence(const mvm_sender *s);
 
 /* Closes the socket and frees the sender (NULL: nothing). Returns MVM_OK. */
 MVM_API int mvm_sender_close(mvm_sender *s);
+
+/* Sensor sensor_id's key from a key file (`mvmocap keys` writes one: a line "<sensor id> <key as 32
+ * to 128 hex digits>" per sensor; blank lines and '#' comments ignored) into key[0, *key_len) (room
+ * for MVM_MAX_KEY bytes), for mvm_sender_open. Every line is checked as the server checks it.
+ * MVM_EFILE: the file does not open or read; MVM_EKEY: a bad line, or no key for the sensor;
+ * MVM_EINVAL: a NULL argument. error: NULL, or error_size bytes for the reason (naming the line). */
+MVM_API int mvm_read_key_file(const char *path, uint16_t sensor_id, uint8_t *key, size_t *key_len, char *error,
+                              size_t error_size);
 
 /* An error code in words. */
 MVM_API const char *mvm_strerror(int code);

@@ -1,8 +1,8 @@
 # mvmocap::sender: the embeddable sender (mvmocap/sender.h) for applications with a tracker of their
 # own. C99 and nothing but the C library and the system's sockets (ws2_32 on Windows): shared
 # (mvmocap::sender) and static (mvmocap::sender_static), whatever BUILD_SHARED_LIBS says.
-mvmocap_add_component(sender SHARED sender.c digest.c)
-add_library(mvmocap_sender_static STATIC sender.c digest.c)
+mvmocap_add_component(sender SHARED sender.c digest.c key_file.c)
+add_library(mvmocap_sender_static STATIC sender.c digest.c key_file.c)
 add_library(mvmocap::sender_static ALIAS mvmocap_sender_static)
 target_include_directories(mvmocap_sender_static
   PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/cpp/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

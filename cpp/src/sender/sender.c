@@ -339,6 +339,7 @@ const char *mvm_strerror(int code) {
     case MVM_ESOCKET: return "the socket could not be made";
     case MVM_ESEND: return "the datagram was not sent";
     case MVM_ENOMEM: return "out of memory";
+    case MVM_EFILE: return "the key file does not open or read";
     default: return "unknown error code";
   }
 }
