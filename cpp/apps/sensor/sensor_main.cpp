@@ -391,9 +391,11 @@ struct Stream {
         }
         ++kept;
       }
-      const std::int64_t t_us = device_time
-                                    ? static_cast<std::int64_t>(bt.frame_get_device_timestamp_usec(frame))
-                                    : static_cast<std::int64_t>(bt.frame_get_system_timestamp_nsec(frame) / 1000);
+      // The system timestamp (this PC's clock); the device's where there is none (a recording, or
+      // a wrapper that leaves it 0).
+      const std::uint64_t system_ns = device_time ? 0 : bt.frame_get_system_timestamp_nsec(frame);
+      const std::int64_t t_us = system_ns != 0 ? static_cast<std::int64_t>(system_ns / 1000)
+                                               : static_cast<std::int64_t>(bt.frame_get_device_timestamp_usec(frame));
       const int rc = mvm_sender_send(sender, t_us, kept, k4a::kJointCount, ids.data(), positions.data(),
                                      states.data(), confidence.data());
       const auto t1 = Clock::now();
