@@ -211,6 +211,16 @@ def test_a_missing_or_wrong_sdk_is_named_with_its_exit_code(tmp_path, tmp_path_f
         assert "libk4abt.so.1.0) is not supported: its tracker configuration differs from 1.1's" in done.stderr
 
 
+def test_the_sdk_is_found_through_ld_library_path_without_sdk_dir(tmp_path, sdk):
+    rx = Receiver()
+    script = fake_sdk.write_script(tmp_path / "s.txt", frames_of(azure_walk(3) * 1000.0))
+    env = dict(os.environ, LD_LIBRARY_PATH=str(sdk), MVMOCAP_FAKE_K4A_SCRIPT=str(script))
+    done = subprocess.run(sensor_cmd("--source", "k4a", "--to", f"127.0.0.1:{rx.port}", "--sensor-id", 1, "--frames", 3),
+                          capture_output=True, text=True, timeout=60, env=env)
+    assert done.returncode == 0, done.stderr
+    assert len(rx.frames()) == 3
+
+
 def test_no_sdk_at_all(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "LD_LIBRARY_PATH"}
     done, _ = run_sensor(tmp_path, tmp_path / "none.txt", "--frames", 1, env=env)
