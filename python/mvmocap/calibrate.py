@@ -479,12 +479,10 @@ def calibrate_skeleton_rig(paths, inlier_threshold: float | None = None, model=N
     first = next(iter(takes[0]))
     if model is None:
         model = models[first]
-    mixed = len({m.name for m in models.values()}) > 1
-    if mixed:
-        takes = [{s: t if models[s].name == model.name else in_model(t, models[s], model) for s, t in take.items()}
-                 for take in takes]
+    takes = [{s: t if models[s].name == model.name else in_model(t, models[s], model) for s, t in take.items()}
+             for take in takes]
     result = fit_skeleton_rig(takes, reference=first, model=model, inlier_threshold=inlier_threshold)
-    if mixed:
+    if len({m.name for m in models.values()}) > 1:
         result.models = {s: m.name for s, m in sorted(models.items())}
     return result
 
