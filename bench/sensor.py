@@ -19,6 +19,7 @@ Run: .venv/bin/python bench/sensor.py   (about a minute)
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import socket
 import subprocess
@@ -94,8 +95,7 @@ def in_program(sdk: Path, port: int, bodies: int, key_file: Path | None, folder:
             f"127.0.0.1:{port}", "--sensor-id", "3", "--frames", str(CAPTURES), "--status", "0", "--report", str(report)]
     if key_file is not None:
         args += ["--keys", str(key_file)]
-    subprocess.run(args, check=True, capture_output=True, env={"MVMOCAP_FAKE_K4A_SCRIPT": str(script),
-                                                               "PATH": "/usr/bin:/bin"})
+    subprocess.run(args, check=True, capture_output=True, env=dict(os.environ, MVMOCAP_FAKE_K4A_SCRIPT=str(script)))
     latency = json.loads(report.read_text())["latency_us"]
     return latency["median"], latency["p99"]
 

@@ -25,12 +25,14 @@ FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC"
 KINECT_TO_K4A = np.diag([-1.0, -1.0, 1.0])
 
 
-def _cc(out: Path, source: str, soname: str, *extra: str) -> Path:
-    done = subprocess.run([CC, *FLAGS, f"-Wl,-soname,{soname}", "-o", str(out), str(SOURCE / source), *extra],
-                          capture_output=True, text=True, timeout=120)
+def _run(*args) -> None:
+    done = subprocess.run([*map(str, args)], capture_output=True, text=True, timeout=300)
     if done.returncode != 0:
         raise RuntimeError(done.stderr)
-    return out
+
+
+def _cc(out: Path, source: str, soname: str, *extra: str) -> None:
+    _run(CC, *FLAGS, f"-Wl,-soname,{soname}", "-o", out, SOURCE / source, *extra)
 
 
 def build(folder: Path, tracker: str = "1.1") -> Path:
@@ -88,12 +90,6 @@ def write_script(path: Path, events, *, devices=("000000000001",), queue=3, proc
             raise ValueError(f"unknown event {event[0]!r}")
     path.write_text("\n".join(lines) + "\n")
     return path
-
-
-def _run(*args) -> None:
-    done = subprocess.run([*map(str, args)], capture_output=True, text=True, timeout=300)
-    if done.returncode != 0:
-        raise RuntimeError(done.stderr)
 
 
 def build_windows(folder: Path) -> Path:

@@ -32,10 +32,13 @@ std::string joined(const std::string& dir, const std::string& name) {
   return (last == '/' || last == '\\') ? dir + name : dir + "/" + name;
 }
 
+Failure not_found(const Library& lib, const char* name, const char* what) {
+  return Failure(kNoLibrary, std::string(name) + " not found (" + what + "; install it, or give its folder with " +
+                                 "--sdk-dir or " + kSearch + "): " + lib.error());
+}
+
 void open_or_fail(Library& lib, const char* name, const std::string& dir, const char* what) {
-  if (lib.open(name, dir)) return;
-  throw Failure(kNoLibrary, std::string(name) + " not found (" + what + "; install it, or give its folder with " +
-                                "--sdk-dir or " + kSearch + "): " + lib.error());
+  if (!lib.open(name, dir)) throw not_found(lib, name, what);
 }
 
 // Resolves `name` into `fn`, or fails naming the library and the function.
@@ -128,9 +131,7 @@ void load(K4abt& s, const std::string& dir) {
       throw Failure(kUnsupportedSdk, std::string("Body Tracking SDK 1.0.x (") + old.path() +
                                          ") is not supported: its tracker configuration differs from 1.1's; "
                                          "install Body Tracking 1.1.x (" + kK4abt + ")");
-    throw Failure(kNoLibrary, std::string(kK4abt) + " not found (the Azure Kinect Body Tracking SDK 1.1.x; " +
-                                  "install it, or give its folder with --sdk-dir or " + kSearch + "): " +
-                                  s.lib.error());
+    throw not_found(s.lib, kK4abt, "the Azure Kinect Body Tracking SDK 1.1.x");
   }
   // 1.1 added the system timestamp of a body frame; without it the library is 1.0.x, whose
   // k4abt_tracker_create takes a smaller struct by value: calling it would be undefined.

@@ -301,8 +301,6 @@ struct Camera {
 
 // ---- streaming -------------------------------------------------------------------------------
 
-enum class End { kStopped, kLimit, kLost, kEndOfFile };
-
 struct Counts {
   std::atomic<long> captures{0}, dropped{0}, timeouts{0}, enqueued{0}, results{0}, sent{0}, send_errors{0};
   std::atomic<int> bodies{0};
@@ -426,33 +424,31 @@ struct Stream {
     return tracker;
   }
 
-  // One opened camera until it is lost, the recording ends, the limit is reached or a signal.
-  End run(Camera& cam) {
+  // One opened camera until it is lost (true), the recording ends, the limit is reached or a signal.
+  bool run(Camera& cam) {
     const bool from_file = cam.playback != nullptr;
     k4a::tracker_t tracker = start_tracker(cam.calibration);
     std::atomic<bool> done{false};
     std::thread results([&] { send_results(tracker, done, from_file); });
-    End end = End::kStopped;
+    // The results still in the tracker are sent, then it stops: on every way out.
+    const auto stop_tracker = [&] {
+      done = true;
+      results.join();
+      bt.tracker_shutdown(tracker);
+      bt.tracker_destroy(tracker);
+    };
+    bool lost = false;
     std::uint64_t first_us = 0;
     Clock::time_point first_at{};
     while (!g_stop.load()) {
-      if (limit_reached()) {
-        end = End::kLimit;
-        break;
-      }
+      if (limit_reached()) break;
       status();
       k4a::capture_t capture = nullptr;
       if (from_file) {
         const k4a::stream_result_t r = cam.record->playback_get_next_capture(cam.playback, &capture);
-        if (r == k4a::STREAM_EOF) {
-          end = End::kEndOfFile;
-          break;
-        }
+        if (r == k4a::STREAM_EOF) break;
         if (r != k4a::STREAM_SUCCEEDED) {
-          done = true;
-          results.join();
-          bt.tracker_shutdown(tracker);
-          bt.tracker_destroy(tracker);
+          stop_tracker();
           throw Failure(kPlayback, "--playback: " + o.playback + " does not read past capture " +
                                        std::to_string(counts.captures.load()));
         }
@@ -477,7 +473,7 @@ struct Stream {
           continue;
         }
         if (r != k4a::WAIT_SUCCEEDED) {
-          end = End::kLost;
+          lost = true;
           break;
         }
       }
@@ -488,18 +484,12 @@ struct Stream {
       if (q == k4a::WAIT_SUCCEEDED) counts.enqueued.fetch_add(1);
       else if (q == k4a::WAIT_TIMEOUT) counts.dropped.fetch_add(1);
       else {
-        done = true;
-        results.join();
-        bt.tracker_shutdown(tracker);
-        bt.tracker_destroy(tracker);
+        stop_tracker();
         throw Failure(kRuntime, "the body tracker failed (k4abt_tracker_enqueue_capture)");
       }
     }
-    done = true;  // the results still in the tracker are sent, then it stops
-    results.join();
-    bt.tracker_shutdown(tracker);
-    bt.tracker_destroy(tracker);
-    return end;
+    stop_tracker();
+    return lost;
   }
 };
 
@@ -582,7 +572,7 @@ int stream(const Options& o) {
                  opened.empty() ? std::to_string(o.device).c_str() : opened.c_str(), o.host.c_str(), o.port,
                  key.empty() ? "unsigned" : "signed");
     std::fflush(stderr);
-    while (s.run(cam) == End::kLost && !g_stop.load()) {
+    while (s.run(cam) && !g_stop.load()) {
       cam.close();
       const auto lost_at = Clock::now();
       double backoff = 0.5;
