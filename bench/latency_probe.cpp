@@ -4,8 +4,8 @@
 // Usage: mvmocap-latency-probe SERVER_PORT LISTEN_PORT SENSORS BODIES FPS FRAMES
 //
 // The floor of this machine: `mvmocap-latency-probe reflect LISTEN_PORT REPLY_PORT SENSORS SPIN`
-// stands in for the server: it answers every SENSORS-th datagram with one of a fused frame's size
-// at once, with no fusion at all, sleeping in poll() (SPIN 0) or busy-polling (SPIN 1) as the
+// stands in for the server: it answers every SENSORS-th datagram at once by sending it back (a
+// frame of the same bodies and timestamp as the fused one), with no fusion at all, sleeping in poll() (SPIN 0) or busy-polling (SPIN 1) as the
 // server does. It ends after 3 s without a datagram.
 #include <mvmocap/protocol.hpp>
 #include <mvmocap/skeleton.hpp>
@@ -45,13 +45,22 @@ int bound_socket(int port) {
   return sock;
 }
 
+// The frame index a fused datagram answers, from its timestamp (frame f is captured at
+// wall0 + f / fps), or -1 for a datagram that is not a frame.
+long long frame_of(const std::uint8_t* data, std::size_t size, long long wall0, double fps) {
+  mvmocap::Frame fused;
+  std::string reason;
+  if (!mvmocap::decode_frame(data, size, fused, reason)) return -1;
+  return std::llround(static_cast<double>(fused.timestamp_us - wall0) * fps / 1e6);
+}
+
 int reflect(int listen_port, int reply_port, int sensors, bool spin) {
   const int sock = bound_socket(listen_port);
   if (sock < 0) return 1;
   sockaddr_in reply = loopback(reply_port);
   std::printf("ready\n");
   std::fflush(stdout);
-  std::vector<std::uint8_t> buffer(65536), answer(894, 0);  // a fused frame of 2 bodies x 25 joints
+  std::vector<std::uint8_t> buffer(65536);
   long long count = 0;
   auto last = std::chrono::steady_clock::now();
   for (;;) {
@@ -67,7 +76,8 @@ int reflect(int listen_port, int reply_port, int sensors, bool spin) {
     }
     last = now;
     if (++count % sensors == 0)
-      ::sendto(sock, answer.data(), answer.size(), 0, reinterpret_cast<sockaddr*>(&reply), sizeof reply);
+      ::sendto(sock, buffer.data(), static_cast<std::size_t>(got), 0, reinterpret_cast<sockaddr*>(&reply),
+               sizeof reply);
   }
   std::printf("{\"datagrams\": %lld}\n", count);
   return 0;
@@ -93,7 +103,7 @@ int main(int argc, char** argv) {
                          std::chrono::system_clock::now().time_since_epoch()).count();
   const auto start = clock::now();
   std::vector<double> latencies;
-  int missing = 0;
+  int missing = 0, stale = 0;
   std::vector<std::uint8_t> buffer(65536);
   for (int f = 0; f < frames; ++f) {
     const auto due = start + std::chrono::microseconds(static_cast<long long>(f * 1e6 / fps));
@@ -117,10 +127,13 @@ int main(int argc, char** argv) {
     for (;;) {
       const ssize_t got = ::recv(recv_sock, buffer.data(), buffer.size(), MSG_DONTWAIT);
       const auto now = clock::now();
-      if (got > 0) {
+      // Only this frame's fused datagram counts: one of an earlier frame (fused late, or a second
+      // output for it) would time the wrong frame. Its timestamp names the frame it fused.
+      if (got > 0 && frame_of(buffer.data(), static_cast<std::size_t>(got), wall0, fps) == f) {
         latencies.push_back(std::chrono::duration<double, std::micro>(now - sent).count());
         break;
       }
+      if (got > 0) ++stale;
       if (now - sent > std::chrono::milliseconds(500)) {
         ++missing;
         break;
@@ -129,6 +142,6 @@ int main(int argc, char** argv) {
   }
   std::string list;
   for (double l : latencies) list += (list.empty() ? "" : ",") + std::to_string(l);
-  std::printf("{\"missing\": %d, \"latencies_us\": [%s]}\n", missing, list.c_str());
+  std::printf("{\"missing\": %d, \"stale\": %d, \"latencies_us\": [%s]}\n", missing, stale, list.c_str());
   return 0;
 }

@@ -9,10 +9,11 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
+from .formats import model_of_joints, single_body
 
 __all__ = ["LEG_BONES", "BOTH_LEGS", "mpjpe_mm", "bone_error_mm", "jitter_mm_s2", "disagreement_mm", "bone_spread_mm",
            "distance_to_views_mm", "coverage", "recording_views", "compare_methods", "recording_report",
-           "tracks_report"]
+           "tracks_report", "profile_in"]
 
 #: The paper's Fig. 10 pair: the right thigh and shin.
 LEG_BONES = (("HipRight", "KneeRight"), ("KneeRight", "AnkleRight"))
@@ -30,6 +31,12 @@ def mpjpe_mm(positions: np.ndarray, truth: np.ndarray, per_joint: bool = False):
 def bone_error_mm(positions: np.ndarray, model, profile, bones=None, per_bone: bool = False):
     """Mean |length - the profile's length| over frames for (parent, child) bones (names or
     indices; default: every bone), mm; per_bone: a dict bone -> (mean, spread over time)."""
+    if positions.shape[-2] != model.num_joints:
+        raise ValueError(f"positions: {positions.shape[-2]} joints per body, but the model '{model.name}' has "
+                         f"{model.num_joints}")
+    if profile.model.name != model.name:
+        raise ValueError(f"profile: a profile of '{profile.model.name}' for positions of '{model.name}' "
+                         "(mvmocap.evaluate.profile_in maps one into the other)")
     bones = model.bones if bones is None else [
         (model.index(a) if isinstance(a, str) else a, model.index(b) if isinstance(b, str) else b) for a, b in bones]
     out = {}
@@ -105,7 +112,8 @@ def recording_views(rec, rig, tolerance_ms: float | None = None):
     frame, each sensor's frame captured closest to it, within `tolerance_ms` (default: 0.45 of the
     median fused frame interval, so that a frame can only match its own instant), enters, moved by
     the rig's pose; of several bodies, the one whose centre is nearest the fused body 0's. A sensor
-    that has no frame there, or is not in the rig, enters as NotTracked."""
+    that has no frame there, or is not in the rig, enters as NotTracked; one of another skeleton
+    model than the fused frames (the rig's, or its joint count's) on the joints both name alike."""
     fused = [f for f in rec.frames if f.sensor_id == _core.FUSED_SENSOR_ID]
     sensors = sorted({f.sensor_id for f in rec.frames if f.sensor_id != _core.FUSED_SENSOR_ID and f.sensor_id in rig.poses})
     if not fused or not sensors:
@@ -119,12 +127,20 @@ def recording_views(rec, rig, tolerance_ms: float | None = None):
     else:
         half = 0.45 * float(np.median(np.diff(times))) if len(times) > 1 else 6000.0
     poses = rig.poses
+    fused_model = _sensor_model(rec, _core.FUSED_SENSOR_ID, rig)
     for k, sensor in enumerate(sensors):
         own = [(r, f) for r, f in zip(rec.received_us, rec.frames) if f.sensor_id == sensor]
         offset = min(int(r) - f.timestamp_us for r, f in own)
+        # A sensor of another model than the fused frames' enters on the joints they share (by name).
+        mapping = _core.joint_mapping(_sensor_model(rec, sensor, rig), fused_model)
+        shared = mapping >= 0
         for received, f in own:
-            if f.positions.shape[0] == 0 or f.positions.shape[1] != n:
+            fp, fs = f.positions, f.states
+            if fp.shape[0] == 0:
                 continue
+            if fp.shape[1] != n:
+                fp, fs = np.full((len(fp), n, 3), np.nan), np.zeros((len(fs), n), np.uint8)
+                fp[:, shared], fs[:, shared] = f.positions[:, mapping[shared]], f.states[:, mapping[shared]]
             i = int(np.searchsorted(times, f.timestamp_us + offset))
             near = [j for j in (i - 1, i) if 0 <= j < len(times) and abs(times[j] - f.timestamp_us - offset) <= half]
             if not near:
@@ -133,14 +149,14 @@ def recording_views(rec, rig, tolerance_ms: float | None = None):
             target = fused[j]
             if target.positions.shape[0] == 0:
                 continue
-            world = poses[sensor].apply(f.positions.reshape(-1, 3)).reshape(f.positions.shape)
+            world = poses[sensor].apply(fp.reshape(-1, 3)).reshape(fp.shape)
             centre = np.nanmean(np.where(target.states[0][:, None] > 0, target.positions[0], np.nan), axis=0)
-            tracked = f.states > 0
+            tracked = fs > 0
             centres = np.array([np.nanmean(np.where(tracked[b][:, None], world[b], np.nan), axis=0) if tracked[b].any()
                                 else np.full(3, np.inf) for b in range(len(world))])
             b = int(np.argmin(np.linalg.norm(centres - centre, axis=1)))
             positions[j, k] = world[b]
-            states[j, k] = f.states[b]
+            states[j, k] = fs[b]
     return positions, states, sensors
 
 
@@ -207,15 +223,49 @@ def _bones_row(positions: np.ndarray, model, profile, fps: float) -> dict:
                 "jitter_mm_s2": jitter_mm_s2(positions, fps)}
 
 
-def recording_report(rec, model, profile, fps: float = 30.0, rig=None) -> dict:
+def profile_in(profile, model):
+    """The profile in another skeleton model: each of `model`'s bones takes the length of the
+    profile's bone between the joints of the same names (`mm.joint_mapping`), NaN where the
+    profile's model has no such bone. The profile itself when its model is `model`."""
+    if profile.model.name == model.name:
+        return profile
+    mapping = _core.joint_mapping(profile.model, model)  # model's joint -> the profile model's, or -1
+    theirs = set(profile.model.bones)
+    lengths = np.full(model.num_joints, np.nan)
+    for parent, child in model.bones:
+        if mapping[parent] >= 0 and (int(mapping[parent]), int(mapping[child])) in theirs:
+            lengths[child] = profile.bone_lengths[mapping[child]]
+    return _core.BodyProfile(model, lengths)
+
+
+def _sensor_model(rec, sensor: int, rig=None):
+    """A sensor's (or the fused frames') skeleton model in a recording: the rig's, where it names
+    one, else the built-in model of its frames' joint count (ValueError naming the sensor)."""
+    name = "the fused frames" if sensor == _core.FUSED_SENSOR_ID else f"sensor {sensor}"
+    if rig is not None and sensor in rig.models:
+        return _core.SkeletonModel.named(rig.models[sensor])
+    joints = next(f.positions.shape[1] for f in rec.frames if f.sensor_id == sensor)
+    return model_of_joints(joints, f"recording, {name}")
+
+
+def recording_report(rec, profile, fps: float = 30.0, rig=None) -> dict:
     """A recording measured without ground truth: the fused body's and each sensor's bone lengths
     against the profile (mean error, the leg bones' spread over time) and jitter, per row ("fused",
-    "sensor k"); with the rig, also how far the sensors' views of the fused person lie apart (mm)."""
+    "sensor k"); with the rig, also how far the sensors' views of the fused person lie apart (mm).
+    Each row in its own skeleton model (its joint count, or the rig's model), the profile mapped
+    into it by joint names; a sensor that never saw a body gets a row of NaNs."""
     rows = {}
     for sensor in sorted(set(rec.sensor_ids.tolist())):
         _, _, positions, _ = rec.stack(sensor)
         name = "fused" if sensor == _core.FUSED_SENSOR_ID else f"sensor {sensor}"
-        rows[name] = _bones_row(positions[:, 0], model, profile, fps)
+        model = _sensor_model(rec, sensor, rig)
+        if positions.shape[1]:
+            rows[name] = {"model": model.name, **_bones_row(positions[:, 0], model, profile_in(profile, model), fps)}
+        else:
+            nan = float("nan")
+            rows[name] = {"model": model.name, "frames": int(len(positions)), "bone_error_mm": nan,
+                          "leg_bone_error_mm": nan, "leg_bone_spread_mm": nan, "jitter_mm_s2": nan,
+                          "note": "never saw a body"}
     report = {"ground_truth": False, "methods": rows}
     if rig is not None:
         views, view_states, sensors = recording_views(rec, rig)
@@ -224,13 +274,13 @@ def recording_report(rec, model, profile, fps: float = 30.0, rig=None) -> dict:
     return report
 
 
-def tracks_report(tracks, model, profile, fps: float = 30.0) -> dict:
+def tracks_report(tracks, profile, fps: float = 30.0) -> dict:
     """Skeleton files' sensors (SkeletonTracks: NTU, CSV, Azure Kinect JSON) measured as
     `recording_report` measures a recording's, each sensor's body where it sees exactly one."""
-    from .formats import single_body
-
     rows = {}
     for t in tracks:
         pos, st = single_body(t)
-        rows[f"sensor {t.sensor_id}"] = _bones_row(np.where(st[..., None] > 0, pos, np.nan), model, profile, fps)
+        model = model_of_joints(pos.shape[1], f"sensor {t.sensor_id}")
+        rows[f"sensor {t.sensor_id}"] = {"model": model.name, **_bones_row(np.where(st[..., None] > 0, pos, np.nan),
+                                                                          model, profile_in(profile, model), fps)}
     return {"ground_truth": False, "methods": rows}

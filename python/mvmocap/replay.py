@@ -38,13 +38,16 @@ def load_tracks(paths: Sequence[str | Path], model=None) -> list[SkeletonTrack]:
         suffix = path.suffix.lower()
         if suffix == ".skeleton":
             camera = re.search(r"C(\d{3})", path.name)
-            tracks.append(read_ntu_skeleton(path, sensor_id=int(camera.group(1)) if camera else index))
+            found = [read_ntu_skeleton(path, sensor_id=int(camera.group(1)) if camera else index)]
         elif suffix == ".csv":
-            tracks += read_skeleton_csv(path, model.joint_names)
+            found = read_skeleton_csv(path, model.joint_names)
         elif suffix == ".json":
-            tracks.append(read_azure_kinect_json(path, sensor_id=index))
+            found = [read_azure_kinect_json(path, sensor_id=index)]
         else:
-            tracks += _from_recording(path)
+            found = _from_recording(path)
+        if not any(len(t.times_us) for t in found):
+            raise ValueError(f"replay: {path}: holds no frames, nothing to send")
+        tracks += [t for t in found if len(t.times_us)]
     ids = [t.sensor_id for t in tracks]
     if len(set(ids)) != len(ids):
         raise ValueError(f"replay: two sources give the same sensor id ({sorted(ids)}); "

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <random>
 #include <string>
@@ -89,7 +90,14 @@ bool dummy_device_installed() {
     if (fs::exists(fs::path(dir) / "libDummyDevice.so")) return true;
   return false;
 }
+// CI installs the driver (scripts/bootstrap.sh --test): there a missing one fails instead of skipping.
+bool in_ci() {
+  const char* ci = std::getenv("CI");
+  return ci && *ci && std::string(ci) != "0" && std::string(ci) != "false";
+}
 #define SKIP_WITHOUT_DUMMY_DEVICE()                                                                          \
+  if (!dummy_device_installed() && in_ci())                                                                  \
+    FAIL() << "OpenNI2's Dummy device driver (libDummyDevice) is missing in CI, where it must be installed"; \
   if (!dummy_device_installed())                                                                             \
   GTEST_SKIP() << "OpenNI2's Dummy device driver (libDummyDevice, from Debian's libopenni2-0) is not installed"
 }  // namespace

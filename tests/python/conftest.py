@@ -1,5 +1,6 @@
 import contextlib
 import glob
+import os
 
 import numpy as np
 import pytest
@@ -44,10 +45,45 @@ def random_rotation(rng):
     ])
 
 
+#: The skip reasons of prerequisites that `scripts/bootstrap.sh --test` installs (compilers, wine,
+#: Chromium, Blender, OpenNI2's Dummy device, pyk4a-bundle) or that `../shared/data` beside the
+#: checkout provides. On a user's machine such a test skips with its reason; in CI (CI set) the
+#: skip fails the run, naming the test: there the prerequisite must be present.
+PROVIDED_IN_CI: set = set()
+
+
+def in_ci() -> bool:
+    return os.environ.get("CI", "").lower() not in ("", "0", "false", "no")
+
+
+def needs(present: bool, reason: str):
+    """A skipif mark for a prerequisite provided in CI (see PROVIDED_IN_CI)."""
+    PROVIDED_IN_CI.add(reason)
+    return pytest.mark.skipif(not present, reason=reason)
+
+
+def skip_unless(present: bool, reason: str) -> None:
+    """The same, called inside a test or a fixture."""
+    PROVIDED_IN_CI.add(reason)
+    if not present:
+        pytest.skip(reason)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if report.skipped and in_ci() and isinstance(report.longrepr, tuple):
+        reason = report.longrepr[2].removeprefix("Skipped: ")
+        if reason in PROVIDED_IN_CI:
+            report.outcome = "failed"
+            report.longrepr = f"{item.nodeid} skipped in CI, where its prerequisite must be present: {reason}"
+
+
 # OpenNI2's test device (Debian's libopenni2-0 ships it): without it the capture tests cannot run.
-needs_dummy_device = pytest.mark.skipif(
-    not glob.glob("/usr/lib/*/OpenNI2/Drivers/libDummyDevice.so*") + glob.glob("/usr/lib/OpenNI2/Drivers/libDummyDevice.so*"),
-    reason="OpenNI2's Dummy device driver (libDummyDevice, from Debian's libopenni2-0) is not installed")
+needs_dummy_device = needs(
+    bool(glob.glob("/usr/lib/*/OpenNI2/Drivers/libDummyDevice.so*") + glob.glob("/usr/lib/OpenNI2/Drivers/libDummyDevice.so*")),
+    "OpenNI2's Dummy device driver (libDummyDevice, from Debian's libopenni2-0) is not installed")
 
 
 def azure_walk(frames=60, cadence_hz=0.9) -> np.ndarray:
@@ -119,3 +155,23 @@ def write_sim_recording(path, outputs):
                 w.append(mm.encode_frame(o.sensor.sensor_id, f, int(o.timestamps_us[f]),
                                          np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None]),
                          int(o.timestamps_us[f] - o.sensor.clock_offset_us + 2000))
+
+
+def truth_at_own_timestamps(fused_times_us, truth_times_us, within_us=2000):
+    """For each fused frame, the index of the truth frame captured at that frame's own timestamp:
+    one constant clock shift for the whole run (the sender's clock against the file's times),
+    chosen as the one that puts the most fused frames within `within_us` of a truth frame; then
+    every fused frame must land on one. Returns an int array, one index per fused frame."""
+    fused = np.asarray(fused_times_us, dtype=np.int64)
+    truth = np.asarray(truth_times_us, dtype=np.int64)
+    best, best_hits = None, -1
+    for shift in fused[0] - truth:  # the first fused frame is one of the truth frames
+        at = np.clip(np.searchsorted(truth, fused - shift), 1, len(truth) - 1)
+        nearer = np.where(np.abs(truth[at - 1] - (fused - shift)) < np.abs(truth[at] - (fused - shift)), at - 1, at)
+        hits = int((np.abs(truth[nearer] - (fused - shift)) <= within_us).sum())
+        if hits > best_hits:
+            best, best_hits = (shift, nearer), hits
+    shift, index = best
+    off = np.abs(truth[index] - (fused - shift))
+    assert (off <= within_us).all(), f"fused frames not at a capture instant (us off): {off[off > within_us]}"
+    return index

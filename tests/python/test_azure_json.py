@@ -93,12 +93,19 @@ def test_evaluate_measures_each_device_against_a_profile(tmp_path):
     lengths = np.full(AZURE.num_joints, np.nan)
     for parent, child in AZURE.bones:
         lengths[child] = np.linalg.norm(walk[0, child] - walk[0, parent])
+    lengths[AZURE.index("ANKLE_RIGHT")] += 0.010  # the profile's right shin 10 mm longer than the walk's
     mm.BodyProfile(AZURE, lengths).save(str(tmp_path / "p.json"))
-    done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "evaluate", str(tmp_path / "a.json"), "--profile",
-                           str(tmp_path / "p.json"), "--json"], capture_output=True, text=True, timeout=60)
-    assert done.returncode == 0, done.stderr
-    row = json.loads(done.stdout)["methods"]["sensor 0"]
-    assert row["frames"] == 60 and np.isfinite(row["leg_bone_error_mm"]) and row["leg_bone_spread_mm"] >= 0
+    kv2 = mm.kinect_v2()  # the same body as a Kinect v2 profile: measured on the joints of the same names
+    mm.BodyProfile(kv2, lengths[mm.joint_mapping(AZURE, kv2)]).save(str(tmp_path / "kv2.json"))
+    for profile, model in (("p.json", "azure_kinect"), ("kv2.json", "azure_kinect")):
+        done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "evaluate", str(tmp_path / "a.json"), "--profile",
+                               str(tmp_path / profile), "--json"], capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, done.stderr
+        row = json.loads(done.stdout)["methods"]["sensor 0"]
+        # Every leg bone as long as the profile's but the right shin, 10 mm short: a mean of 5 mm; the
+        # walk's bones are rigid, so they do not spread.
+        assert row["frames"] == 60 and row["model"] == model, profile
+        assert row["leg_bone_error_mm"] == pytest.approx(5.0, abs=0.01) and row["leg_bone_spread_mm"] < 0.01, profile
 
 
 def test_replay_to_the_server_with_the_azure_kinect_model(tmp_path):

@@ -19,7 +19,7 @@ import mvmocap as mm
 from mvmocap import batch, cli, ntu
 from mvmocap.formats import SkeletonTrack, read_ntu_skeleton, write_ntu_skeleton
 
-from conftest import write_sim_recording
+from conftest import needs, write_sim_recording
 
 NTU_3VIEW = Path(__file__).resolve().parents[3] / "shared" / "data" / "kinect" / "ntu-3view"
 METHODS = ["state", "physical", "robust"]
@@ -102,7 +102,15 @@ def test_a_batch_fuses_every_sample_and_records_the_failed_one(in_process, datas
     assert sorted(ok["sensors_used"].tolist()) == [2] + [3] * 6  # the sample without a camera: fused from two
     # The simulator's errors: on the whole, robust keeps the legs steadier than state.
     assert ok["robust_leg_spread_mm"].median() < ok["state_leg_spread_mm"].median()
-    assert (ok["calibration_residual_mm"] < 80).all()
+    # The rig from skeletons: residuals of 70-77 mm (the simulator's view errors), each camera
+    # 5-24 cm and 2.3-4.1 degrees from the truth.
+    assert ((ok["calibration_residual_mm"] > 60) & (ok["calibration_residual_mm"] < 80)).all()
+    for setup in (1, 2):
+        rig, true = mm.Rig.load(str(out / "rigs" / f"S00{setup}.json")), dict(zip((2, 1, 3), ntu.synthetic_rig(setup)))
+        for camera in (2, 3):
+            error = (true[1].pose.inverse() @ true[camera].pose).inverse() @ rig.poses[camera]
+            angle = np.degrees(np.arccos(np.clip((np.trace(error.rotation) - 1) / 2, -1, 1)))
+            assert np.linalg.norm(error.translation) < 0.30 and angle < 5.0, (setup, camera)
     with np.load(out / "samples" / "S001" / "S001P001R001A001.npz") as z:
         assert z["positions_physical"].shape == (60, 1, 25, 3) and z["states_robust"].shape == (60, 1, 25)
         assert z["sensors"].tolist() == [1, 2, 3] and z["confidence_state"].dtype == np.float32
@@ -120,17 +128,29 @@ def test_a_batch_fuses_every_sample_and_records_the_failed_one(in_process, datas
     assert fits["reference"] == 1 and len(fits["samples"]) == 4 and fits["cameras"]["2"]["rms_m"] > 0
 
 
-def test_a_sample_equals_the_same_fusion_done_by_hand(in_process, dataset):
-    out, _ = in_process
-    tracks = {c: read_ntu_skeleton(dataset / f"S001C00{c}P002R001A002.skeleton", sensor_id=c) for c in (1, 2, 3)}
+def test_a_sample_equals_the_same_fusion_done_by_hand(tmp_path):
+    """Two takes that start standing (the clip's first frames): the batch's profile comes from the
+    views' still frames (BodyProfile.from_views), which here differs from one of every frame."""
+    data, out = tmp_path / "ntu", tmp_path / "out"
+    data.mkdir()
+    for action in (1, 2):
+        for camera, track in ntu.synthetic_take(ntu.synthetic_rig(1), action, 1, frames=90, start=0, seed=action).items():
+            write_ntu_skeleton(data / ntu.NtuName(1, camera, 1, 1, action).file_name(), track)
+    assert (batch.run(data, out, methods=["physical"], workers=0)["status"] == "ok").all()
+    tracks = {c: read_ntu_skeleton(data / f"S001C00{c}P001R001A001.skeleton", sensor_id=c) for c in (1, 2, 3)}
     rig = mm.Rig.load(str(out / "rigs" / "S001.json"))
     views = np.stack([rig.poses[c].apply(np.nan_to_num(tracks[c].positions[:, 0]).reshape(-1, 3)).reshape(-1, 25, 3)
                       for c in (1, 2, 3)], axis=1)
     states = np.stack([tracks[c].states[:, 0] for c in (1, 2, 3)], axis=1)
-    profile = mm.BodyProfile.measure(np.where(states[..., None] > 0, views, np.nan).reshape(-1, 25, 3), states.reshape(-1, 25),
-                                     mm.kinect_v2(), min_frames=10, allow_partial=True)
-    by_hand = mm.Fuser(mm.kinect_v2(), profile, "physical").fuse_batch(views, states)
-    with np.load(out / "samples" / "S001" / "S001P002R001A002.npz") as z:
+    model = mm.kinect_v2()
+    profile = mm.BodyProfile.from_views(views, states, model, allow_partial=True)
+    every = mm.BodyProfile.measure(np.where(states[..., None] > 0, views, np.nan).reshape(-1, 25, 3),
+                                   states.reshape(-1, 25), model, min_frames=10, allow_partial=True)
+    knee = model.index("KneeRight")
+    assert 0 < profile.bone_frames[knee] < every.bone_frames[knee] / 2  # the standing start only
+    assert np.nanmax(np.abs(profile.bone_lengths - every.bone_lengths)) > 0.005
+    by_hand = mm.Fuser(model, profile, "physical").fuse_batch(views, states)
+    with np.load(out / "samples" / "S001" / "S001P001R001A001.npz") as z:
         np.testing.assert_allclose(z["positions_physical"][:, 0], by_hand.positions, atol=1e-6)
         np.testing.assert_array_equal(z["states_physical"][:, 0], by_hand.states)
 
@@ -206,7 +226,7 @@ def test_the_recordings_layout(tmp_path):
     assert table["sample"].tolist() == ["day1-take", "day2-take"] and table["setup"].tolist() == ["day1", "day2"]
     ok, failed = table.iloc[0], table.iloc[1]
     assert ok["status"] == "ok" and ok["frames"] == 40 and ok["sensors"] == "0,1"
-    assert ok["view_disagreement_mm"] < 150  # the true rig: the views agree to the simulator's noise
+    assert ok["view_disagreement_mm"] < 55  # the true rig: the views agree to the simulator's noise (41 mm)
     assert failed["status"] == "failed" and "no rig beside it" in failed["reason"]
 
 
@@ -231,7 +251,7 @@ def test_a_local_cluster_of_two_workers_equals_the_batch_in_process(in_process, 
     assert_same_outputs(in_process[0], tmp_path)
 
 
-@pytest.mark.skipif(not NTU_3VIEW.is_dir(), reason=f"needs the real NTU three-camera takes in {NTU_3VIEW}")
+@needs(NTU_3VIEW.is_dir(), f"needs the real NTU three-camera takes in {NTU_3VIEW}")
 def test_the_real_three_camera_takes(tmp_path):
     """The jump-up triple as a one-sample data set, then both takes of the setup (one rig from both)."""
     one, both = tmp_path / "one", tmp_path / "both"
@@ -323,7 +343,7 @@ def test_a_real_scheduler_and_two_workers_survive_a_lost_worker_and_a_killed_cli
         _wait_for(lambda: done(killed) >= total // 3, 120, "a third of the samples")
         _stop(first)
         time.sleep(1.0)  # a task already running on the worker when its client died may still finish
-        finished = {p: p.stat().st_mtime_ns for p in (killed / "samples").rglob("*.json")}
+        finished = {p: p.stat().st_mtime_ns for p in (killed / "samples").rglob("*.json") if not p.name.startswith(".")}
         assert 0 < len(finished) < total
         again = subprocess.run(command + ["--out", str(killed)], capture_output=True, text=True, timeout=300)
         assert again.returncode == 0, again.stderr

@@ -8,11 +8,11 @@ import pytest
 import mvmocap as mm
 from mvmocap import depthsim, synthetic
 
-from conftest import needs_dummy_device, random_rotation
+from conftest import needs, needs_dummy_device, random_rotation
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "pointclouds"
 SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "pointclouds"
-needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="needs ../shared/data/pointclouds (real OpenNI frames)")
+needs_shared = needs(SHARED.is_dir(), "needs ../shared/data/pointclouds (real OpenNI frames)")
 
 
 def angle_deg(t):

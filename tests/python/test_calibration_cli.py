@@ -11,7 +11,7 @@ import pytest
 import mvmocap as mm
 from mvmocap import depthsim, formats, synthetic
 
-from conftest import needs_dummy_device, tracked
+from conftest import needs, needs_dummy_device, tracked
 
 SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "pointclouds"
 
@@ -71,7 +71,7 @@ def test_native_capture_tool(tmp_path):
     assert bad.returncode == 2 and "no field of view" in bad.stderr
 
 
-@pytest.mark.skipif(not SHARED.is_dir(), reason="needs ../shared/data/pointclouds (a real raw depth image)")
+@needs(SHARED.is_dir(), "needs ../shared/data/pointclouds (a real raw depth image)")
 def test_capture_from_a_depth_image(tmp_path):
     out = run("capture", "--depth-image", str(SHARED / "frame_20121214T142255.814212_depth.tiff"),
               "--intrinsics", "525,525,319.5,239.5", "--convention", "optical", "--out", str(tmp_path / "t.ply"),

@@ -132,3 +132,20 @@ def mm_sample():
     from mvmocap.cli.common import bundled_scene
 
     return bundled_scene()
+
+
+def test_replay_and_evaluate_refuse_files_without_frames(tmp_path):
+    """A CSV with only its header, an NTU file of no frames, an empty recording: one clear line each."""
+    model = mm.kinect_v2()
+    header = ["sensor_id", "timestamp_us", "body_id"] + [f"{j}_{a}" for j in model.joint_names
+                                                          for a in ("x", "y", "z", "state")]
+    (tmp_path / "empty.csv").write_text(",".join(header) + "\n")
+    (tmp_path / "S001C001P001R001A001.skeleton").write_text("0\n")
+    mm.RecordingWriter(str(tmp_path / "empty.rec")).close()
+    (tmp_path / "p.json").write_text(mm.BodyProfile(model, np.full(25, 0.3)).to_json())
+    for name in ("empty.csv", "S001C001P001R001A001.skeleton"):
+        r = run("replay", str(tmp_path / name), "--to", "127.0.0.1:9", "--quiet")
+        assert r.returncode == 2 and f"{name}: holds no frames, nothing to send" in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+    r = run("evaluate", str(tmp_path / "empty.rec"), "--profile", str(tmp_path / "p.json"))
+    assert r.returncode == 2 and "the recording holds no frames" in r.stderr and "Traceback" not in r.stderr

@@ -44,10 +44,12 @@ def test_the_demo_end_to_end(tmp_path):
     assert set(rows) == {"fused", "sensor 0", "sensor 1", "sensor 2"}
     live = methods["server (physical, live)"]["leg_bone_error_mm"]
     assert abs(rows["fused"]["leg_bone_error_mm"] - live) < 0.5
-    # The three views of the person, grouped and moved into the world as the server did, lie within
-    # centimetres of each other (the simulated noise, the table-occluded legs and mirrored views).
+    # The three views of the person, grouped and moved into the world as the server did, lie about
+    # 12 cm apart on average (seed 0: 122.7 mm): the rig from skeletons, the views' own errors, the
+    # table-occluded legs and the mirrored views. A broken grouping or rig would move it far.
     report = json.loads(ev.stdout)
-    assert report["disagreement_sensors"] == [0, 1, 2] and 5.0 < report["disagreement_mm"] < 300.0
+    assert report["disagreement_sensors"] == [0, 1, 2] and 100.0 < report["disagreement_mm"] < 150.0
+    assert {row["model"] for row in rows.values()} == {"kinect_v2"}
 
 
 def test_the_scene_is_determined_by_the_seed():

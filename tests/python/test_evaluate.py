@@ -107,3 +107,37 @@ def test_recording_views_group_the_sensors_by_capture_time_and_move_them_into_th
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
     assert report["disagreement_mm"] == pytest.approx(10.0, abs=0.01) and report["disagreement_sensors"] == [0, 1]
+
+
+def test_a_recording_is_measured_in_each_sensor_s_own_model(tmp_path, capsys):
+    """An Azure Kinect recording (32 joints, fused and sensor frames) against a Kinect v2 profile:
+    measured on the joints of the same names, not on Kinect v2's indices; a sensor that never saw a
+    body is a row of its own, not a traceback; positions of another model are refused."""
+    from conftest import azure_walk
+    from mvmocap import cli
+
+    azure, kv2 = mm.azure_kinect(), mm.kinect_v2()
+    walk = azure_walk(30)
+    states = np.full((1, azure.num_joints), 2, np.uint8)
+    with mm.RecordingWriter(str(tmp_path / "azure.rec")) as w:
+        for f in range(30):
+            t = 1_000_000 + f * 33333
+            w.append(mm.encode_frame(0, f, t, walk[f][None], states), t + 2000)
+            w.append(mm.encode_frame(1, f, t, np.zeros((0, azure.num_joints, 3)), np.zeros((0, azure.num_joints),
+                                                                                          np.uint8)), t + 2000)
+            w.append(mm.encode_frame(mm.FUSED_SENSOR_ID, f, t, walk[f][None], states), t + 3000)
+    lengths = np.full(kv2.num_joints, np.nan)
+    in_azure = mm.joint_mapping(azure, kv2)  # each Kinect v2 joint's Azure Kinect joint of the same name
+    for parent, child in kv2.bones:  # the walk's own lengths, by name: 0 mm for every bone both models have
+        lengths[child] = np.linalg.norm(walk[0, in_azure[child]] - walk[0, in_azure[parent]])
+    mm.BodyProfile(kv2, lengths).save(str(tmp_path / "kv2.profile.json"))
+    assert cli.main(["evaluate", str(tmp_path / "azure.rec"), "--profile", str(tmp_path / "kv2.profile.json"),
+                     "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["methods"]
+    assert rows["fused"]["model"] == rows["sensor 0"]["model"] == "azure_kinect"
+    assert rows["fused"]["leg_bone_error_mm"] == pytest.approx(0.0, abs=1e-3)
+    assert rows["sensor 1"]["note"] == "never saw a body" and np.isnan(rows["sensor 1"]["leg_bone_error_mm"])
+    with pytest.raises(ValueError, match="positions: 32 joints per body, but the model 'kinect_v2' has 25"):
+        evaluate.bone_error_mm(walk, kv2, mm.BodyProfile(kv2, lengths))
+    with pytest.raises(ValueError, match="profile: a profile of 'kinect_v2' for positions of 'azure_kinect'"):
+        evaluate.bone_error_mm(walk, azure, mm.BodyProfile(kv2, lengths))

@@ -12,6 +12,8 @@ import pytest
 import mvmocap as mm
 from mvmocap import export, mocap, synthetic
 
+from conftest import needs
+
 
 @pytest.fixture
 def recording(tmp_path):
@@ -144,7 +146,7 @@ BLENDER = shutil.which("blender")
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(BLENDER is None, reason="Debian's blender is not installed (scripts/install-debian-deps.sh)")
+@needs(BLENDER is not None, "Debian's blender is not installed (scripts/install-debian-deps.sh)")
 def test_bvh_imports_into_blender_with_the_same_joint_positions(recording, tmp_path):
     """Blender in background mode imports the BVH with its own importer; every joint's position on
     every frame (pose bone heads, Z up back to Y up) matches ours, at the file's frame rate."""

@@ -12,7 +12,7 @@ import pytest
 import mvmocap as mm
 from mvmocap import formats, synthetic
 
-from conftest import azure_walk, running_server, serve_and_replay
+from conftest import azure_walk, running_server, serve_and_replay, skip_unless, truth_at_own_timestamps
 from test_azure_json import write_offline_json
 
 KV2, AZURE = mm.kinect_v2(), mm.azure_kinect()
@@ -91,19 +91,19 @@ def test_a_kinect_v2_and_an_azure_kinect_fuse_into_either_model(tmp_path, output
                             "--record", str(tmp_path / "out.rec")],
                            [str(tmp_path / "kv2.csv"), str(tmp_path / "azure.json")])
     assert "sent 80 datagrams" in out
-    _, _, positions, states = mm.read_recording(tmp_path / "out.rec").stack()
+    times, _, positions, states = mm.read_recording(tmp_path / "out.rec").stack()
     model = AZURE if output == "azure_kinect" else KV2
     truth = expected(kv2, azure, model)
     assert positions.shape[2] == model.num_joints
     both = [f for f in range(len(positions)) if (states[f, 0] == 2).all()]
     assert len(both) >= 36
-    error = np.array([min(np.abs(positions[f, 0] - truth[g]).max() for g in range(len(truth))) for f in both])
-    assert np.median(error) < 2e-4 and (error < 2e-4).mean() > 0.9, error  # float32 on the wire
+    # Each fused frame against the truth at its own timestamp: the two views it fused were captured then.
+    at = truth_at_own_timestamps(times[both], np.arange(len(truth)) * 33333)
+    error = np.abs(positions[both, 0] - truth[at]).max(axis=(1, 2))
+    assert (error < 2e-4).all(), error  # float32 on the wire
     if model is AZURE:  # the face and clavicles: from the Azure Kinect alone
         only = [AZURE.index(n) for n in ("NOSE", "EYE_LEFT", "EAR_RIGHT", "CLAVICLE_LEFT")]
-        f = both[len(both) // 2]
-        g = int(np.argmin([np.abs(positions[f, 0] - truth[g]).max() for g in range(len(truth))]))
-        np.testing.assert_allclose(positions[f, 0, only], azure[g, only], atol=2e-4)
+        np.testing.assert_allclose(positions[both][:, 0][:, only], azure[at][:, only], atol=2e-4)
 
 
 @pytest.mark.slow
@@ -146,8 +146,7 @@ def test_a_kinect_v2_client_and_an_azure_kinect_through_mvmocap_sensor(tmp_path)
 
     import fake_sdk
 
-    if fake_sdk.CC is None:
-        pytest.skip("needs a C compiler (cc or gcc) to build the fake SDK")
+    skip_unless(fake_sdk.CC is not None, "needs a C compiler (cc or gcc) to build the fake SDK")
     sdk = fake_sdk.build(tmp_path / "sdk")
     frames = 90
     kv2, azure = views(1)

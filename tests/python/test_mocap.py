@@ -7,6 +7,8 @@ import pytest
 
 from mvmocap import mocap
 
+from conftest import needs
+
 TWO_JOINTS = """HIERARCHY
 ROOT Hips
 {
@@ -80,8 +82,8 @@ def test_cmu_clips_map_onto_kinect_joints(clip, model):
 SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "mocap"
 
 
-@pytest.mark.skipif(not (SHARED / "qualisys_fullbody.c3d").is_file(),
-                    reason="needs ../shared/data/mocap/qualisys_fullbody.c3d (GPL test file, not shipped)")
+@needs((SHARED / "qualisys_fullbody.c3d").is_file(),
+       "needs ../shared/data/mocap/qualisys_fullbody.c3d (GPL test file, not shipped)")
 def test_c3d_markers_give_ground_truth_joints(model):
     markers = mocap.read_c3d(SHARED / "qualisys_fullbody.c3d")
     assert markers.rate == 200.0 and markers.points.shape == (340, 55, 3) and len(markers.labels) == 55

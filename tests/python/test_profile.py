@@ -78,8 +78,9 @@ def test_a_profile_from_any_take_from_every_sensor_s_still_frames(model):
     true = np.array([np.median(np.linalg.norm(truth[:, c] - truth[:, p], axis=-1)) for p, c in model.bones])
     got = np.array([profile.bone_lengths[c] for _, c in model.bones])
     assert np.all(np.isfinite(got))
-    # Each view's constant per-joint offsets (centimetres, as a real Kinect's) bias its lengths.
-    assert np.median(np.abs(got - true)) < 0.03
+    # Each view's constant per-joint offsets (centimetres, as a real Kinect's) bias its lengths;
+    # pooled over three views they leave 4-7 mm (seeds 0-3; this one 6.8 mm).
+    assert np.median(np.abs(got - true)) < 0.010
     # Fewer frames than the walk has: they come from the standing start and end, not from all of them.
     assert 0 < profile.bone_frames[model.index("KneeRight")] < states.shape[0] * states.shape[1]
     with pytest.raises(ValueError, match="allow_partial"):

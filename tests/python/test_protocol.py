@@ -12,7 +12,7 @@ import pytest
 import mvmocap as mm
 from mvmocap import formats, synthetic
 
-from conftest import tracked
+from conftest import needs, tracked
 
 SHARED = Path(__file__).resolve().parents[3] / "shared" / "data"
 
@@ -135,7 +135,7 @@ def test_csv_round_trip(tmp_path, model):
         formats.read_skeleton_csv(tmp_path / "bad.csv", model.joint_names)
 
 
-@pytest.mark.skipif(not (SHARED / "kinect").is_dir(), reason="needs ../shared/data/kinect (NTU RGB+D samples)")
+@needs((SHARED / "kinect").is_dir(), "needs ../shared/data/kinect (NTU RGB+D samples)")
 def test_ntu_skeleton_reader():
     two = formats.read_ntu_skeleton(SHARED / "kinect" / "S001C003P008R002A058.skeleton")
     assert two.positions.shape == (70, 2, 25, 3) and two.times_us[1] == 33333

@@ -19,7 +19,7 @@ import pytest
 
 import mvmocap as mm
 
-from conftest import running_server
+from conftest import needs, running_server, skip_unless
 
 ROOT = Path(__file__).resolve().parents[2]
 SOURCES = sorted((ROOT / "cpp" / "src" / "sender").glob("*.c"))
@@ -29,7 +29,7 @@ MINGW = shutil.which("x86_64-w64-mingw32-gcc")
 WINE = shutil.which("wine") or shutil.which("wine64")
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", f"-I{ROOT / 'cpp' / 'include'}"]
 
-needs_cc = pytest.mark.skipif(CC is None, reason="needs a C compiler (cc or gcc)")
+needs_cc = needs(CC is not None, "needs a C compiler (cc or gcc)")
 
 
 def build(compiler, out, *args):
@@ -41,8 +41,7 @@ def build(compiler, out, *args):
 
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory):
-    if CC is None:
-        pytest.skip("needs a C compiler (cc or gcc)")
+    skip_unless(CC is not None, "needs a C compiler (cc or gcc)")
     so = build(CC, tmp_path_factory.mktemp("sender") / "libmvmocap_sender.so", "-shared", "-fPIC",
                "-fvisibility=hidden", *SOURCES, "-lm")
     c = ctypes.CDLL(str(so))
@@ -263,7 +262,7 @@ def test_the_example_streams_to_the_real_server(tmp_path, lib):
     assert done.returncode == 1 and "does not resolve" in done.stderr
 
 
-@pytest.mark.skipif(MINGW is None, reason="needs Debian's mingw-w64 (x86_64-w64-mingw32-gcc) to build for Windows")
+@needs(MINGW is not None, "needs Debian's mingw-w64 (x86_64-w64-mingw32-gcc) to build for Windows")
 def test_it_cross_compiles_for_windows(tmp_path):
     dll = build(MINGW, tmp_path / "mvmocap_sender.dll", "-shared", "-DMVMOCAP_SENDER_BUILDING",
                 *SOURCES, f"-Wl,--out-implib,{tmp_path / 'libmvmocap_sender.dll.a'}", "-lws2_32")
@@ -274,8 +273,7 @@ def test_it_cross_compiles_for_windows(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(MINGW is None or WINE is None,
-                    reason="needs Debian's mingw-w64 and wine to run the Windows build here")
+@needs(MINGW is not None and WINE is not None, "needs Debian's mingw-w64 and wine to run the Windows build here")
 def test_the_windows_build_streams_to_the_real_server_under_wine(tmp_path):
     exe = build(MINGW, tmp_path / "send_body.exe", EXAMPLE, *SOURCES, "-static", "-lws2_32")
     env = dict(os.environ, WINEPREFIX=str(tmp_path / "wineprefix"), WINEDEBUG="-all", WINEDLLOVERRIDES="mscoree,mshtml=")

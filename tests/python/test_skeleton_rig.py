@@ -90,7 +90,8 @@ def test_the_report_and_a_sensor_that_cannot_be_fitted(model):
     fit = calibrate.fit_skeleton_rig(takes + [lonely], reference=1, skip_failed=True)
     assert set(fit.poses) == {1, 2, 3} and "never in a take with the reference" in fit.report["sensors"]["9"]["error"]
     row = fit.report["sensors"]["2"]
-    assert row["takes"] == 2 and len(row["time_offset_ms"]) == 2  # the takes with the reference and row["rms_m"] == pytest.approx(fit.poses[2].rms)
+    assert row["takes"] == 2 and len(row["time_offset_ms"]) == 2  # the takes with the reference
+    assert row["rms_m"] == pytest.approx(fit.poses[2].rms)
     assert 0 < row["rms_m"] < 0.06 and row["used"] <= row["correspondences"]
     assert set(fit.report["per_joint_median_mm"]) == set(model.joint_names)
     with pytest.raises(ValueError, match="sensor 9 is never in a take with the reference sensor 1"):

@@ -12,7 +12,7 @@ import pytest
 import mvmocap as mm
 from mvmocap import ntu, sim, stats, synthetic
 
-from conftest import write_sim_recording
+from conftest import needs, write_sim_recording
 
 NTU_3VIEW = Path(__file__).resolve().parents[3] / "shared" / "data" / "kinect" / "ntu-3view"
 
@@ -125,7 +125,7 @@ def test_a_recording_with_its_rig_beside_it(tmp_path):
     assert json.loads((tmp_path / "s.json").read_text())["summary"]["spread between views, mm"] > 0
 
 
-@pytest.mark.skipif(not NTU_3VIEW.is_dir(), reason=f"needs the real NTU three-camera takes in {NTU_3VIEW}")
+@needs(NTU_3VIEW.is_dir(), f"needs the real NTU three-camera takes in {NTU_3VIEW}")
 def test_the_real_takes(model):
     """What real Kinect v2s do: joints steady frame to frame, centimetres apart between views, hands
     and feet the worst; a fifth of the ankles and feet Inferred; nobody's view swapped."""

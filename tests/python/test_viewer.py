@@ -18,6 +18,8 @@ import pytest
 import mvmocap as mm
 from mvmocap import synthetic
 
+from conftest import needs
+
 RERUN = shutil.which("rerun") or str(Path(sys.executable).parent / "rerun")
 
 
@@ -120,7 +122,7 @@ def sensor_pixels(png: bytes, colour, box) -> int:
     return int((np.abs(region - colour).max(axis=-1) < 40).sum())
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (scripts/install-debian-deps.sh)")
+@needs(CHROMIUM is not None, "Debian's chromium is not installed (scripts/install-debian-deps.sh)")
 @pytest.mark.slow
 @pytest.mark.browser
 @pytest.mark.e2e

@@ -51,17 +51,16 @@ def run(args) -> int:
     elif path.suffix.lower() in SKELETON_FILES:  # each sensor alone against the profile
         if not args.profile:
             raise CliError(f"evaluating {path.suffix} skeletons needs --profile FILE (there is no ground truth in them)")
-        tracks = load_tracks([path])
-        model = mm.azure_kinect() if tracks[0].positions.shape[2] == 32 else mm.kinect_v2()
-        report = evaluate.tracks_report(tracks, model, mm.BodyProfile.load(args.profile, model), args.fps)
+        report = evaluate.tracks_report(load_tracks([path]), mm.BodyProfile.load(args.profile), args.fps)
     else:  # a recording: no ground truth; bone lengths against the profile, fused and per sensor
         if not args.profile:
             raise CliError("evaluating a recording needs --profile FILE (there is no ground truth in it)")
-        model = mm.kinect_v2()
         rec = mm.read_recording(path)
         if rec.damage:
             print(f"warning: {path}: {rec.damage}; evaluating the {len(rec.frames)} whole records", file=sys.stderr)
-        report = evaluate.recording_report(rec, model, mm.BodyProfile.load(args.profile, model), args.fps,
+        if not rec.frames:
+            raise CliError(f"{path}: the recording holds no frames")
+        report = evaluate.recording_report(rec, mm.BodyProfile.load(args.profile), args.fps,
                                            mm.Rig.load(args.rig) if args.rig else None)
     report = {"source": str(path), **report}
     if args.json:
