@@ -23,6 +23,10 @@ if [ ! -x .venv/bin/python ]; then
   "$python" -m venv .venv
 fi
 .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip
-echo "Building and installing mvmocap[$extra] into .venv"
-.venv/bin/python -m pip install -q --disable-pip-version-check ".[$extra]"
+echo "Building mvmocap's wheel (build/wheels) and installing it with mvmocap[$extra] into .venv"
+rm -f build/wheels/mvmocap-*.whl
+.venv/bin/python -m pip wheel -q --disable-pip-version-check --no-deps -w build/wheels .
+wheel=$(echo build/wheels/mvmocap-*.whl)
+.venv/bin/python -m pip install -q --disable-pip-version-check --force-reinstall --no-deps "$wheel"
+.venv/bin/python -m pip install -q --disable-pip-version-check "$wheel[$extra]"
 .venv/bin/python -c "import mvmocap; print('mvmocap', mvmocap.__version__, 'installed in .venv')"
