@@ -119,6 +119,10 @@ def main() -> int:
             med = statistics.median(secs)
             print(f"{method:<12}{name:<34}{med:>10.3f}{args.frames / med:>14,.0f}{ratio:>9.1f}x")
         print(f"{method:<12}max |ours - NumPy| = {agree:.1e} m")
+    # The floor: one pass of NumPy over the same input (every position and state read once).
+    read = statistics.median(timed_once(lambda: (positions.sum(), states.sum()))[0] for _ in range(args.repeats))
+    print(f"memory: one NumPy read of the {(positions.nbytes + states.nbytes) / 1e6:.0f} MB input takes "
+          f"{read * 1e3:.1f} ms (median of {args.repeats})")
     print("targets: state through Python (positions into out=) >= 10x NumPy; physical through Python >= 800,000/s;"
           " physical native >= 1,000,000/s")
     return 0

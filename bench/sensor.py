@@ -4,16 +4,17 @@ and the whole send (encode, sign, sendto) to a UDP socket on 127.0.0.1 that drai
 
 The C side is built here with the system's compiler (-O2) from the library's source and timed by
 bench/sender_bench.c; the Python side calls mm.encode_frame and SensorClient.send. Each figure is
-the median (and p99) over 200 rounds of 200 frames, nanoseconds a frame; the sides alternate in
-one run.
+the median (and p99) over 200 rounds of 200 frames, nanoseconds a frame; in one run, the C side's
+rounds first, then the Python side's.
 
 Then the time a frame spends in mvmocap-sensor from the tracker's result to the datagram sent
 (k4abt_tracker_pop_result returning to mvm_sender_send returning: the joints' mapping, the
-encoding, signing and sendto), median and p99 over 600 captures at 60 fps and back to back, 1 and
+encoding, signing and sendto), median and p99 over 600 captures at 30 fps (the camera's fastest
+rate) and back to back, 1 and
 6 bodies of 32 joints, from the fake Azure Kinect SDK of the tests (tests/fake_k4a; no real device
 here), beside the C sender's own send of the same datagram in a tight loop.
 
-Run: .venv/bin/python bench/sensor.py   (about a minute)
+Run: .venv/bin/python bench/sensor.py   (about two minutes)
 """
 
 from __future__ import annotations
@@ -84,10 +85,10 @@ def c_side(exe: Path, port: int, bodies: int, joints: int = 25) -> dict:
 def in_program(sdk: Path, port: int, bodies: int, key_file: Path | None, folder: Path,
                paced: bool) -> tuple[float, float]:
     """mvmocap-sensor's tracker result -> datagram sent, µs: (median, p99), from its --report; the
-    captures at 60 fps, or back to back (paced=False: a queue that holds them all)."""
+    captures at 30 fps, or back to back (paced=False: a queue that holds them all)."""
     rng = np.random.default_rng(bodies)
     skeleton = rng.uniform(-500, 500, (bodies, 32, 3)) + [0, 0, 2500]
-    events = [("frame", 1000 + i * 16667, [(b + 1, skeleton[b] + i, np.full(32, 2)) for b in range(bodies)])
+    events = [("frame", 1000 + i * 33333, [(b + 1, skeleton[b] + i, np.full(32, 2)) for b in range(bodies)])
               for i in range(CAPTURES)]
     script = fake_sdk.write_script(folder / f"script{bodies}.txt", events, pace=paced, queue=CAPTURES)
     report = folder / "report.json"
@@ -133,9 +134,9 @@ def main() -> int:
         sdk = fake_sdk.build(folder / "sdk")
         mm.write_key_file(str(folder / "keys.txt"), {3: bytes([7]) * 32})
         print(f"\nmvmocap-sensor, tracker result to datagram sent, us: median (p99) over {CAPTURES} captures, at "
-              "60 fps and\nback to back; 32 joints a body, the fake Azure Kinect SDK; beside the C sender's send of "
+              "30 fps and\nback to back; 32 joints a body, the fake Azure Kinect SDK; beside the C sender's send of "
               "that datagram")
-        print(f"{'bodies':>6} {'case':<12}{'at 60 fps':>20}{'back to back':>20}{'C sender send':>20}")
+        print(f"{'bodies':>6} {'case':<12}{'at 30 fps':>20}{'back to back':>20}{'C sender send':>20}")
         for bodies in (1, 6):
             c = c_side(exe, port, bodies, joints=32)
             for name, key_file in (("send", None), ("send+sign", folder / "keys.txt")):
