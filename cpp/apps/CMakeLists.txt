@@ -6,7 +6,8 @@ add_executable(mvmocap-capture capture_main.cpp)
 target_link_libraries(mvmocap-capture PRIVATE mvmocap_calib)
 # mvmocap-sensor loads the Azure Kinect SDKs at run time (sensor/sdk.cpp): building needs none of them.
 find_package(Threads REQUIRED)
-add_executable(mvmocap-sensor sensor/sensor_main.cpp sensor/sdk.cpp sensor/cloud.cpp)
+add_executable(mvmocap-sensor sensor/sensor_main.cpp sensor/options.cpp sensor/camera.cpp sensor/stream.cpp
+                              sensor/cloud.cpp sensor/sdk.cpp)
 # It needs the C sender alone (no Eigen, OpenSSL or PCL), so that it builds wherever the SDKs run.
 target_link_libraries(mvmocap-sensor PRIVATE mvmocap_sender_static Threads::Threads ${CMAKE_DL_LIBS})
 target_include_directories(mvmocap-sensor PRIVATE ${MVMOCAP_GENERATED_INCLUDE})

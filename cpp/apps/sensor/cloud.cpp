@@ -1,5 +1,9 @@
 #include "cloud.hpp"
 
+#include "camera.hpp"
+#include "sdk.hpp"
+#include "stop.hpp"
+
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
@@ -64,6 +68,66 @@ bool write_pcd(const std::string& path, const std::vector<float>& xyz, std::stri
     return false;
   }
   return true;
+}
+
+int capture_cloud(const Options& o) {
+  K4a k4a_sdk;
+  load(k4a_sdk, o.sdk_dir);
+  K4aRecord record;
+  Camera cam(k4a_sdk);
+  if (!o.playback.empty()) {
+    load(record, o.sdk_dir);
+    cam.open_recording(record, o.playback);
+  } else {
+    std::string opened;
+    cam.start(o, open_device(k4a_sdk, o, o.serial, &opened));
+  }
+  const long want = o.frames > 0 ? o.frames : 30;
+  DepthStack stack;
+  int timeouts = 0;
+  while (static_cast<long>(stack.frames()) < want && !g_stop.load()) {
+    k4a::capture_t capture = nullptr;
+    if (cam.playback != nullptr) {
+      const k4a::stream_result_t r = record.playback_get_next_capture(cam.playback, &capture);
+      if (r == k4a::STREAM_EOF) break;
+      if (r != k4a::STREAM_SUCCEEDED) throw Failure(kPlayback, "--playback: " + o.playback + " does not read");
+    } else {
+      const k4a::wait_result_t r = k4a_sdk.device_get_capture(cam.device, &capture, 1000);
+      if (r == k4a::WAIT_TIMEOUT && ++timeouts < 10) continue;
+      if (r != k4a::WAIT_SUCCEEDED)
+        throw Failure(kCloud, "only " + std::to_string(stack.frames()) + " of " + std::to_string(want) +
+                                  " depth frames came from the device (" +
+                                  (r == k4a::WAIT_TIMEOUT ? "10 s without one)" : "it failed)"));
+    }
+    k4a::image_t depth = k4a_sdk.capture_get_depth_image(capture);
+    if (depth != nullptr) {
+      if (k4a_sdk.image_get_format(depth) == k4a::IMAGE_FORMAT_DEPTH16)
+        stack.add(k4a_sdk.image_get_buffer(depth), k4a_sdk.image_get_width_pixels(depth),
+                  k4a_sdk.image_get_height_pixels(depth), k4a_sdk.image_get_stride_bytes(depth));
+      k4a_sdk.image_release(depth);
+    }
+    k4a_sdk.capture_release(capture);
+  }
+  if (stack.frames() == 0) throw Failure(kCloud, "no depth frames to make the cloud of");
+  const std::vector<float> points = stack.points([&](float u, float v, float mm, float out[3]) {
+    const k4a::float2_t p{u, v};
+    k4a::float3_t q{};
+    int valid = 0;
+    if (k4a_sdk.calibration_2d_to_3d(&cam.calibration, &p, mm, k4a::CALIBRATION_TYPE_DEPTH, k4a::CALIBRATION_TYPE_DEPTH,
+                                     &q, &valid) != k4a::RESULT_SUCCEEDED || !valid)
+      return false;
+    out[0] = q.x / 1000.0f, out[1] = q.y / 1000.0f, out[2] = q.z / 1000.0f;
+    return true;
+  });
+  cam.close();
+  if (points.empty()) throw Failure(kCloud, "no pixel has depth in most of the frames: nothing to write");
+  std::string error;
+  if (!write_pcd(o.cloud, points, &error)) throw Failure(kCloud, "--capture-cloud: " + error);
+  std::fprintf(stderr,
+               "mvmocap-sensor: wrote %zu points to %s (per-pixel median of %zu depth frames; metres, depth camera "
+               "space)\n",
+               points.size() / 3, o.cloud.c_str(), stack.frames());
+  return kOk;
 }
 
 }  // namespace mvmocap::sensor

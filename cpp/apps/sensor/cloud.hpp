@@ -1,6 +1,8 @@
 #pragma once
 // The depth cloud of --capture-cloud: the per-pixel median of several 16-bit depth frames (mm),
 // turned into points by the device's own 2-D to 3-D conversion, written as a binary PCD file.
+#include "options.hpp"
+
 #include <cstddef>
 #include <cstdint>
 #include <functional>
@@ -27,5 +29,9 @@ class DepthStack {
 /// Writes the points (x, y, z flattened, metres) as a binary PCD file, through a temporary file
 /// so that an existing one is only replaced by a whole new one. False and `error` on failure.
 bool write_pcd(const std::string& path, const std::vector<float>& xyz, std::string* error);
+
+/// --capture-cloud: --frames depth frames (default 30) of the device or recording, their cloud
+/// written; kOk, or a Failure (kCloud when there is no depth or the file cannot be written).
+int capture_cloud(const Options& o);
 
 }  // namespace mvmocap::sensor
