@@ -104,6 +104,7 @@ API int k4a_device_get_serialnum(device *d, char *out, size_t *size) {
 API int k4a_device_get_calibration(device *d, int depth_mode, int color_resolution, calibration_t *c) {
   (void)d;
   fake_script *s = fake_script_get();
+  if (s->fail_calibration) return 1;
   memset(c, 0, sizeof *c);
   c->depth.intrinsics.type = 4; /* Brown-Conrady, no distortion */
   c->depth.intrinsics.parameter_count = 14;
@@ -169,7 +170,7 @@ API int k4a_device_get_capture(device *d, capture **out, int32_t timeout_ms) {
     return 2;
   }
   fake_event *e = &s->events[next_event++];
-  if (e->kind == FAKE_TIMEOUT) {
+  if (e->kind == FAKE_TIMEOUT || e->kind == FAKE_READ_ERROR) { /* a read error is a recording's: here a timeout */
     pthread_mutex_unlock(&lock);
     sleep_ms(5);
     return 2;
@@ -194,6 +195,24 @@ API int k4a_device_get_capture(device *d, capture **out, int32_t timeout_ms) {
   return 0;
 }
 
+/* What a recording library builds its captures with (fake_k4arecord.c), as documented. */
+API int k4a_capture_create(capture **out) {
+  capture *c = (capture *)calloc(1, sizeof *c);
+  c->refs = 1;
+  *out = c;
+  return 0;
+}
+
+API int k4a_image_create(int format, int width, int height, int stride, image **out) {
+  image *im = (image *)calloc(1, sizeof *im);
+  im->refs = 1, im->width = width, im->height = height, im->stride = stride, im->format = format;
+  im->buffer = (uint8_t *)calloc(1, (size_t)stride * (size_t)height);
+  *out = im;
+  return 0;
+}
+
+API void k4a_image_set_device_timestamp_usec(image *im, uint64_t ts_us) { im->device_us = ts_us; }
+
 API void k4a_image_reference(image *im) { __atomic_add_fetch(&im->refs, 1, __ATOMIC_SEQ_CST); }
 
 API void k4a_image_release(image *im) {
@@ -207,6 +226,12 @@ API image *k4a_capture_get_depth_image(capture *c) {
   if (!c->depth) return NULL;
   k4a_image_reference(c->depth);
   return c->depth;
+}
+
+API void k4a_capture_set_depth_image(capture *c, image *im) {
+  k4a_image_reference(im);
+  k4a_image_release(c->depth);
+  c->depth = im;
 }
 
 API void k4a_capture_reference(capture *c) { __atomic_add_fetch(&c->refs, 1, __ATOMIC_SEQ_CST); }

@@ -51,6 +51,7 @@ typedef struct tracker {
   frame *first, *last;
   bool shut;
   double process_ms;
+  int popped, fail_pop_after; /* results given; the script's `fail pop N` (-1: never) */
 } tracker;
 
 static void add_ms(struct timespec *t, int32_t ms) {
@@ -60,6 +61,9 @@ static void add_ms(struct timespec *t, int32_t ms) {
 }
 
 static bool has_room(const tracker *t) { return t->count < t->capacity || t->shut; }
+static bool is_shut(const tracker *t) { return t->shut; }
+/* The script's `fail pop N`, once N results are out: it gives no more and takes no more. */
+static bool has_failed(const tracker *t) { return t->fail_pop_after >= 0 && t->popped >= t->fail_pop_after; }
 
 /* With t->lock held: waits until `ready` or the timeout (ms; -1: forever); false on a timeout. */
 static bool wait_until(tracker *t, bool (*ready)(const tracker *), int32_t timeout_ms) {
@@ -124,6 +128,7 @@ API int k4abt_tracker_create(const void *calibration, configuration_t config, tr
   t->capacity = s->queue > 0 ? s->queue : 1;
   t->jobs = (job *)calloc((size_t)t->capacity, sizeof(job));
   t->process_ms = s->process_ms;
+  t->fail_pop_after = s->fail_pop_after;
   pthread_create(&t->worker, NULL, work, t);
   *out = t;
   return 0;
@@ -138,6 +143,11 @@ API int k4abt_tracker_enqueue_capture(tracker *t, void *capture, int32_t timeout
   if (t->shut) {
     pthread_mutex_unlock(&t->lock);
     return 1;
+  }
+  if (has_failed(t)) { /* a crashed tracker's queue never drains */
+    const bool shut = wait_until(t, is_shut, timeout_ms);
+    pthread_mutex_unlock(&t->lock);
+    return shut ? 1 : 2;
   }
   if (!wait_until(t, has_room, timeout_ms)) {
     pthread_mutex_unlock(&t->lock);
@@ -155,6 +165,10 @@ static bool has_result(const tracker *t) { return t->first || t->shut; }
 
 API int k4abt_tracker_pop_result(tracker *t, frame **out, int32_t timeout_ms) {
   pthread_mutex_lock(&t->lock);
+  if (has_failed(t)) { /* a lost GPU, a crashed tracker */
+    pthread_mutex_unlock(&t->lock);
+    return 1;
+  }
   bool ready = wait_until(t, has_result, timeout_ms);
   if (!t->first) {
     pthread_mutex_unlock(&t->lock);
@@ -163,6 +177,7 @@ API int k4abt_tracker_pop_result(tracker *t, frame **out, int32_t timeout_ms) {
   frame *f = t->first;
   t->first = f->next;
   if (!t->first) t->last = NULL;
+  t->popped++;
   pthread_mutex_unlock(&t->lock);
   *out = f;
   return 0;

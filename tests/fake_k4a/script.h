@@ -17,7 +17,7 @@ typedef struct {
   int confidence[FAKE_JOINTS];
 } fake_body;
 
-enum { FAKE_FRAME, FAKE_TIMEOUT, FAKE_UNPLUG };
+enum { FAKE_FRAME, FAKE_TIMEOUT, FAKE_UNPLUG, FAKE_READ_ERROR };
 
 typedef struct {
   int kind;
@@ -34,7 +34,8 @@ typedef struct {
   float fx, fy, cx, cy;
   int queue;           /* the tracker's queue: captures waiting beyond this are refused */
   double process_ms;   /* the tracker's time per capture */
-  int fail_open, fail_cameras, fail_tracker;
+  int fail_open, fail_calibration, fail_cameras, fail_tracker;
+  int fail_pop_after;  /* >= 0: k4abt_tracker_pop_result fails once this many results are out (-1: never) */
   char depth_raw[1024]; /* width x height uint16 frames (mm), played in turn */
   int pace;            /* 1: captures come at their timestamps' pace */
   uint64_t epoch_ns;   /* with pace: CLOCK_MONOTONIC time of the first frame (0: when the cameras start),
@@ -58,6 +59,7 @@ static fake_script *fake_script_get(void) {
   s->fx = s->fy = 252.0f, s->cx = 160.0f, s->cy = 144.0f;
   s->queue = 3;
   s->pace = 1;
+  s->fail_pop_after = -1;
   const char *path = getenv("MVMOCAP_FAKE_K4A_SCRIPT");
   if (!path) return s; /* one device, no frames */
   FILE *f = fopen(path, "r");
@@ -88,14 +90,19 @@ static fake_script *fake_script_get(void) {
       sscanf(p, "%llu", &t);
       s->epoch_ns = t;
     } else if (!strcmp(word, "fail")) {
-      sscanf(p, "%31s", word);
+      sscanf(p, "%31s%n", word, &used);
       if (!strcmp(word, "open")) s->fail_open = 1;
+      else if (!strcmp(word, "calibration")) s->fail_calibration = 1;
+      else if (!strcmp(word, "pop")) {
+        if (sscanf(p + used, "%d", &s->fail_pop_after) != 1 || s->fail_pop_after < 0) fake_die("fail pop needs a count");
+      }
       else if (!strcmp(word, "cameras")) s->fail_cameras = 1;
       else if (!strcmp(word, "tracker")) s->fail_tracker = 1;
       else fake_die("unknown fail");
     } else if (!strcmp(word, "depth_raw")) {
       sscanf(p, "%1023s", s->depth_raw);
-    } else if (!strcmp(word, "frame") || !strcmp(word, "timeout") || !strcmp(word, "unplug")) {
+    } else if (!strcmp(word, "frame") || !strcmp(word, "timeout") || !strcmp(word, "unplug") ||
+               !strcmp(word, "read_error")) {
       if (s->num_events == cap) {
         cap = cap ? 2 * cap : 256;
         s->events = (fake_event *)realloc(s->events, cap * sizeof *s->events);
@@ -109,6 +116,8 @@ static fake_script *fake_script_get(void) {
         e->bodies = (fake_body *)calloc(FAKE_MAX_BODIES, sizeof(fake_body));
       } else if (!strcmp(word, "timeout")) {
         e->kind = FAKE_TIMEOUT;
+      } else if (!strcmp(word, "read_error")) {
+        e->kind = FAKE_READ_ERROR;
       } else {
         e->kind = FAKE_UNPLUG;
         sscanf(p, "%d", &e->tries);

@@ -35,14 +35,18 @@ def _cc(out: Path, source: str, soname: str, *extra: str) -> None:
     _run(CC, *FLAGS, f"-Wl,-soname,{soname}", "-o", out, SOURCE / source, *extra)
 
 
-def build(folder: Path, tracker: str = "1.1") -> Path:
+def build(folder: Path, tracker: str = "1.1", record: bool = False) -> Path:
     """libk4a.so.1.4 and a tracker into `folder`: "1.1" (libk4abt.so.1.1), "1.0" (libk4abt.so.1.0),
     "1.0-as-1.1" (1.0's symbols under 1.1's name), "no-pop-result" (1.1 without
-    k4abt_tracker_pop_result) or "none"."""
+    k4abt_tracker_pop_result) or "none"; with `record`, libk4arecord.so.1.4 too (it plays files that
+    start with the line "fake recording": write_recording)."""
     if CC is None:
         raise RuntimeError("needs a C compiler (cc or gcc)")
     folder.mkdir(parents=True, exist_ok=True)
     _cc(folder / "libk4a.so.1.4", "fake_k4a.c", "libk4a.so.1.4", "-lpthread", "-lm")
+    if record:
+        _cc(folder / "libk4arecord.so.1.4", "fake_k4arecord.c", "libk4arecord.so.1.4", f"-L{folder}",
+            "-l:libk4a.so.1.4", "-Wl,-rpath,$ORIGIN")
     if tracker == "none":
         return folder
     name = "libk4abt.so.1.0" if tracker == "1.0" else "libk4abt.so.1.1"
@@ -67,13 +71,15 @@ def camera_mm(T_world_sensor, world_points: np.ndarray) -> np.ndarray:
 def write_script(path: Path, events, *, devices=("000000000001",), queue=3, process_ms=0.0, fail=None,
                  depth_raw=None, depth_size=(320, 288), intrinsics=(252.0, 252.0, 160.0, 144.0), pace=True, epoch_ns=0) -> Path:
     """The script (tests/fake_k4a/script.h). `events`: ("frame", t_us, [(body_id, xyz_mm (32, 3),
-    confidence (32,)), ...]), ("timeout",) or ("unplug", tries). `epoch_ns`: time.monotonic_ns()
-    of the first frame (several fakes playing one moment at once); 0: when the cameras start."""
+    confidence (32,)), ...]), ("timeout",), ("unplug", tries) or ("read_error",) (a recording's).
+    `fail`: a step that fails ("open", "calibration", "cameras", "tracker", or "pop N": the tracker's
+    results fail after N), or several in a tuple. `epoch_ns`: time.monotonic_ns() of the first frame
+    (several fakes playing one moment at once); 0: when the cameras start."""
     lines = [f"devices {' '.join(devices)}", f"depth_size {depth_size[0]} {depth_size[1]}",
              "intrinsics " + " ".join(map(str, intrinsics)), f"queue {queue}", f"process_ms {process_ms}",
              f"pace {int(pace)}", f"epoch_ns {int(epoch_ns)}"]
-    if fail:
-        lines.append(f"fail {fail}")
+    for step in ((fail,) if isinstance(fail, str) else fail or ()):
+        lines.append(f"fail {step}")
     if depth_raw:
         lines.append(f"depth_raw {depth_raw}")
     for event in events:
@@ -86,9 +92,24 @@ def write_script(path: Path, events, *, devices=("000000000001",), queue=3, proc
             lines.append("timeout")
         elif event[0] == "unplug":
             lines.append(f"unplug {int(event[1])}")
+        elif event[0] == "read_error":
+            lines.append("read_error")
         else:
             raise ValueError(f"unknown event {event[0]!r}")
     path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def build_no_socket(folder: Path) -> Path:
+    """A library to preload (LD_PRELOAD) whose socket() fails with EMFILE."""
+    folder.mkdir(parents=True, exist_ok=True)
+    _run(CC, *FLAGS, "-o", folder / "no_socket.so", SOURCE / "no_socket.c")
+    return folder / "no_socket.so"
+
+
+def write_recording(path: Path) -> Path:
+    """A file the fake libk4arecord opens as a recording: it plays the script's frames."""
+    path.write_text("fake recording\n")
     return path
 
 

@@ -3,8 +3,10 @@ built here with the real sonames and symbols, playing scripted bodies): what it 
 real UDP socket on 127.0.0.1 and fused by the real mvmocap-server; every fault's message and exit
 code; the depth cloud of --capture-cloud. No Azure Kinect or Femto is attached to these machines."""
 
+import errno
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -234,6 +236,7 @@ def test_no_sdk_at_all(tmp_path):
     ({"devices": ("A1", "B2")}, ["--serial", "C3"], 6, "no device with serial C3 (found: A1, B2)"),
     ({"fail": "open"}, [], 6, "device 0 does not open"),
     ({"fail": "cameras"}, [], 7, "the depth camera does not start (30 fps)"),
+    ({"fail": "calibration"}, [], 7, "the device's calibration does not read"),
     ({"fail": "tracker"}, [], 8, "the body tracker does not start (the SDK's default model"),
     ({}, ["--model", "/no/such/model.onnx"], 8, "the body tracker does not start (model /no/such/model.onnx"),
     ({}, ["--playback", "take.mkv"], 3, "libk4arecord.so.1.4 not found"),
@@ -242,6 +245,88 @@ def test_each_fault_has_its_message_and_exit_code(tmp_path, sdk, script, args, c
     done, frames = run_sensor(sdk, fake_sdk.write_script(tmp_path / "s.txt", [], **script), "--frames", 1, *args)
     assert done.returncode == code, done.stderr
     assert message in done.stderr and not frames
+
+
+@pytest.fixture(scope="module")
+def sdk_with_record(tmp_path_factory):
+    """The fake SDK with its recording library (libk4arecord.so.1.4)."""
+    return fake_sdk.build(tmp_path_factory.mktemp("fake_sdk_record"), record=True)
+
+
+@pytest.mark.parametrize("args", [[], ["--playback", "take"]], ids=["device", "playback"])
+def test_a_tracker_that_fails_while_running_stops_it_with_exit_code_8(tmp_path, sdk_with_record, args):
+    """k4abt_tracker_pop_result fails after 5 results (a lost GPU, a crashed tracker), and the tracker
+    takes no more captures: it stops at once, names the fault in one line and exits 8, instead of
+    counting every later capture as dropped (a live device) or waiting for ever (a recording)."""
+    script = fake_sdk.write_script(tmp_path / "s.txt", frames_of(azure_walk(90) * 1000.0), fail="pop 5")
+    if args:
+        args = ["--playback", fake_sdk.write_recording(tmp_path / "take.mkv")]
+    started = time.monotonic()
+    done, frames = run_sensor(sdk_with_record, script, "--frames", 90, "--status", 0.2, "--report", tmp_path / "r.json",
+                              *args)
+    assert done.returncode == 8, done.stderr
+    assert time.monotonic() - started < 2.5  # the 90 captures would take 3 s
+    last = done.stderr.strip().splitlines()[-1]
+    assert last == ("mvmocap-sensor: the body tracker failed while running (k4abt_tracker_pop_result after 5 "
+                    "results: a lost GPU or a crashed tracker?)"), done.stderr
+    assert len(frames) == 5
+    assert set(re.findall(r"(\d+) dropped", done.stderr)) <= {"0"}, done.stderr  # no capture counted as dropped
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_no_datagram_sent_or_no_report_exits_1(tmp_path, sdk):
+    script = fake_sdk.write_script(tmp_path / "s.txt", frames_of(azure_walk(5) * 1000.0))
+    env = dict(os.environ, MVMOCAP_FAKE_K4A_SCRIPT=str(script))
+    # The broadcast address without SO_BROADCAST: every sendto fails (EACCES).
+    done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--to", "255.255.255.255:9750",
+                                     "--sensor-id", 1, "--frames", 5), capture_output=True, text=True, timeout=60,
+                          env=env)
+    assert done.returncode == 1, done.stderr
+    assert "warning: a datagram was not sent: sendto" in done.stderr and "0 body frames sent" in done.stderr
+    done, frames = run_sensor(sdk, script, "--frames", 5, "--report", tmp_path / "no" / "r.json")
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.strip().splitlines()[-1] == f"mvmocap-sensor: --report: {tmp_path / 'no' / 'r.json'} cannot be written"
+    assert len(frames) == 5
+
+
+def test_no_socket_exits_9(tmp_path, sdk):
+    preload = fake_sdk.build_no_socket(tmp_path / "preload")
+    env = dict(os.environ, LD_PRELOAD=str(preload))
+    done, frames = run_sensor(sdk, fake_sdk.write_script(tmp_path / "s.txt", []), "--frames", 1, env=env)
+    assert done.returncode == 9, done.stderr
+    assert done.stderr.startswith("mvmocap-sensor: --to 127.0.0.1:"), done.stderr
+    assert done.stderr.endswith(f": socket: {os.strerror(errno.EMFILE)}\n") and done.stderr.count("\n") == 1
+    assert not frames
+
+
+@pytest.mark.parametrize("script, events, code, message", [
+    ({"fail": "calibration"}, [], 10, "--playback: {take} has no device calibration"),
+    ({}, [("frame", 1000, []), ("frame", 34333, []), ("frame", 67666, []), ("read_error",)], 10,
+     "--playback: {take} does not read past capture 3"),
+])
+def test_a_recording_that_does_not_play_exits_10(tmp_path, sdk_with_record, script, events, code, message):
+    take = fake_sdk.write_recording(tmp_path / "take.mkv")
+    done, frames = run_sensor(sdk_with_record, fake_sdk.write_script(tmp_path / "s.txt", events, **script),
+                              "--playback", take)
+    assert done.returncode == code, done.stderr
+    assert done.stderr.strip().splitlines()[-1] == "mvmocap-sensor: " + message.format(take=take)
+    assert len(frames) == sum(e[0] == "frame" for e in events)  # those before the fault are sent
+
+
+def test_a_recording_that_does_not_open_or_read_for_the_cloud_exits_10(tmp_path, sdk_with_record):
+    take = fake_sdk.write_recording(tmp_path / "take.mkv")
+    (tmp_path / "other.mkv").write_bytes(b"\x1aE\xdf\xa3 not one of ours")
+    script = fake_sdk.write_script(tmp_path / "s.txt", [("frame", 1000, []), ("read_error",)], pace=False)
+    env = dict(os.environ, MVMOCAP_FAKE_K4A_SCRIPT=str(script))
+    for path, message in ((tmp_path / "other.mkv", "does not open as an Azure Kinect recording"),
+                          (tmp_path / "missing.mkv", "does not open as an Azure Kinect recording"),
+                          (take, "does not read")):
+        done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", sdk_with_record, "--playback", path,
+                                         "--capture-cloud", tmp_path / "view.pcd", "--frames", 5),
+                              capture_output=True, text=True, timeout=60, env=env)
+        assert done.returncode == 10, done.stderr
+        assert done.stderr == f"mvmocap-sensor: --playback: {path} {message}\n"
+    assert not (tmp_path / "view.pcd").exists()
 
 
 def test_the_serial_picks_the_device_and_the_destination_and_key_are_checked(tmp_path, sdk):

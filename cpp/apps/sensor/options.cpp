@@ -56,14 +56,16 @@ options:
   -h, --help                this help
 
 exit codes:
-  0 done   1 the tracker or the network failed while running   2 bad option
+  0 done   1 no datagram could be sent / --report cannot be written   2 bad option
   3 an SDK library not found   4 a library lacks a function   5 Body Tracking 1.0.x (1.1 needed)
   6 no device / the device does not open   7 calibration or cameras do not start
-  8 the tracker does not start   9 the server's address does not resolve / no socket
+  8 the tracker does not start / fails while running
+  9 the server's address does not resolve / no socket
   10 the recording does not open or read   11 no depth for the cloud / it cannot be written
 
 A device unplugged while running: it says so and retries with backoff until it is back or the
-program is stopped. SIGINT or SIGTERM stops it cleanly: the tracker's last results are sent.
+program is stopped. A tracker that fails while running (a lost GPU, a crashed tracker) stops it.
+SIGINT or SIGTERM stops it cleanly: the tracker's last results are sent.
 
 example:
   mvmocap-sensor --source k4a --serial 000123412345 --to 192.168.1.10:9750 --sensor-id 1 --keys key1.txt

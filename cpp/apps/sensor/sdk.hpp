@@ -14,14 +14,14 @@ namespace mvmocap::sensor {
 /// The exit codes of mvmocap-sensor (docs/sensor.md, --help).
 enum Exit : int {
   kOk = 0,
-  kRuntime = 1,          // the tracker or the network failed while running
+  kRuntime = 1,          // no datagram could be sent, or the report cannot be written
   kUsage = 2,            // a bad option
   kNoLibrary = 3,        // an SDK library is not found
   kNoSymbol = 4,         // a library lacks a function this program needs
   kUnsupportedSdk = 5,   // Body Tracking 1.0.x
   kNoDevice = 6,         // no device, the device asked for is not there, or it does not open
   kCameras = 7,          // the device's calibration or its cameras do not start
-  kTracker = 8,          // the body tracker does not start
+  kTracker = 8,          // the body tracker does not start, or fails while running
   kNetwork = 9,          // the destination does not resolve, or no socket
   kPlayback = 10,        // the recording does not open or read
   kCloud = 11,           // no depth for the cloud, or the cloud file cannot be written

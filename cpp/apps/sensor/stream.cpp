@@ -62,8 +62,10 @@ struct Stream {
   }
 
   // The tracker's results, sent as they come: runs beside the capture loop until `done` and every
-  // capture enqueued has its result (or the tracker is shut down).
-  void send_results(k4a::tracker_t tracker, const std::atomic<bool>& done, bool device_time) {
+  // capture enqueued has its result, or until the tracker fails (`failed` set: a lost GPU, a
+  // crashed tracker; it gives no more results).
+  void send_results(k4a::tracker_t tracker, const std::atomic<bool>& done, std::atomic<bool>& failed,
+                    bool device_time) {
     std::vector<std::uint64_t> ids;
     std::vector<float> positions, confidence;
     std::vector<std::uint8_t> states;
@@ -71,7 +73,10 @@ struct Stream {
     for (;;) {
       k4a::frame_t frame = nullptr;
       const k4a::wait_result_t r = bt.tracker_pop_result(tracker, &frame, 100);
-      if (r == k4a::WAIT_FAILED) return;
+      if (r == k4a::WAIT_FAILED) {
+        failed = true;
+        return;
+      }
       if (r == k4a::WAIT_TIMEOUT) {
         if (!done.load()) continue;
         if (finishing == Clock::time_point{}) finishing = Clock::now();
@@ -145,12 +150,13 @@ struct Stream {
     return tracker;
   }
 
-  // One opened camera until it is lost (true), the recording ends, the limit is reached or a signal.
+  // One opened camera until it is lost (true), the recording ends, the limit is reached or a signal;
+  // Failure(kTracker) when the tracker fails on the way.
   bool run(Camera& cam) {
     const bool from_file = cam.playback != nullptr;
     k4a::tracker_t tracker = start_tracker(cam.calibration);
-    std::atomic<bool> done{false};
-    std::thread results([&] { send_results(tracker, done, from_file); });
+    std::atomic<bool> done{false}, failed{false};
+    std::thread results([&] { send_results(tracker, done, failed, from_file); });
     // The results still in the tracker are sent, then it stops: on every way out.
     const auto stop_tracker = [&] {
       done = true;
@@ -161,7 +167,11 @@ struct Stream {
     bool lost = false;
     std::uint64_t first_us = 0;
     Clock::time_point first_at{};
-    while (!g_stop.load()) {
+    const auto tracker_failed = [&](const char* call) {
+      return Failure(kTracker, std::string("the body tracker failed while running (") + call + " after " +
+                                   std::to_string(counts.results.load()) + " results: a lost GPU or a crashed tracker?)");
+    };
+    while (!g_stop.load() && !failed.load()) {
       if (limit_reached()) break;
       status();
       k4a::capture_t capture = nullptr;
@@ -199,17 +209,21 @@ struct Stream {
         }
       }
       counts.captures.fetch_add(1);
-      // A live device waits for no one: a full queue drops this capture. A recording waits.
-      const k4a::wait_result_t q = bt.tracker_enqueue_capture(tracker, capture, from_file ? k4a::kWaitInfinite : 0);
+      // A live device waits for no one: a full queue drops this capture. A recording waits, as long
+      // as the tracker gives results.
+      k4a::wait_result_t q = bt.tracker_enqueue_capture(tracker, capture, from_file ? 100 : 0);
+      while (from_file && q == k4a::WAIT_TIMEOUT && !failed.load()) q = bt.tracker_enqueue_capture(tracker, capture, 100);
       k4a_sdk.capture_release(capture);
       if (q == k4a::WAIT_SUCCEEDED) counts.enqueued.fetch_add(1);
+      else if (failed.load()) break;
       else if (q == k4a::WAIT_TIMEOUT) counts.dropped.fetch_add(1);
       else {
         stop_tracker();
-        throw Failure(kRuntime, "the body tracker failed (k4abt_tracker_enqueue_capture)");
+        throw tracker_failed("k4abt_tracker_enqueue_capture");
       }
     }
     stop_tracker();
+    if (failed.load()) throw tracker_failed("k4abt_tracker_pop_result");
     return lost;
   }
 };
