@@ -353,7 +353,8 @@ def test_the_serial_picks_the_device_and_the_destination_and_key_are_checked(tmp
 def test_two_sensors_through_the_real_server_fuse_into_the_scripted_bodies(tmp_path, sdk):
     """Two fake devices on a ring, each its own mvmocap-sensor (one started through `mvmocap sensor`),
     three people (one leaves, one arrives), some joints NONE or LOW in one view, capture timeouts:
-    the real server with a rig fuses them into the scripted poses."""
+    the real server with a rig fuses them into the scripted poses, each fused frame into the poses
+    scripted at its own timestamp."""
     frames = 90
     people = {1: (azure_walk(frames, cadence_hz=0.2) + [-0.6, 0.0, -2.5], range(0, 60)),
               2: (azure_walk(frames, cadence_hz=0.3) + [0.6, 0.0, -2.2], range(0, 90)),
@@ -382,6 +383,9 @@ def test_two_sensors_through_the_real_server_fuse_into_the_scripted_bodies(tmp_p
             events[20:20] = [("timeout",), ("timeout",)]
         scripts.append(fake_sdk.write_script(tmp_path / f"s{k}.txt", events, epoch_ns=epoch))
 
+    # The server stamps a fused frame with its capture time on its steady clock (CLOCK_MONOTONIC, the
+    # fakes' and the sensors' clock here) turned into wall-clock time by the difference of the two.
+    wall_minus_monotonic_us = (time.time_ns() - time.monotonic_ns()) / 1000.0
     with running_server("--model", "azure_kinect", "--rig", tmp_path / "rig.json", "--method", "state", "--record",
                         tmp_path / "out.rec", native=True) as server:
         sensors = []
@@ -402,22 +406,31 @@ def test_two_sensors_through_the_real_server_fuse_into_the_scripted_bodies(tmp_p
         assert report["sent"] == frames and report["dropped"] == 0
     assert json.loads((tmp_path / "r0.json").read_text())["timeouts"] == 2
 
-    _, ids, positions, states = mm.read_recording(tmp_path / "out.rec").stack()
+    assert abs((time.time_ns() - time.monotonic_ns()) / 1000.0 - wall_minus_monotonic_us) < 1000  # no clock step
+    times, ids, positions, states = mm.read_recording(tmp_path / "out.rec").stack()
     assert len(positions) >= frames - 5
-    truth = {p: walk for p, (walk, _) in people.items()}
+    # Each fused frame's scripted frame, from its timestamp alone: both fakes capture frame g at
+    # CLOCK_MONOTONIC epoch + g x 33.333 ms. The server's clock offset is the smallest delay from
+    # capture to arrival (a fraction of a millisecond here, a few under load): a quarter of a frame
+    # (8 ms) is far more than that, and far less than a frame off.
+    scripted = ((times - wall_minus_monotonic_us) - epoch / 1000.0) / 33333.0
+    g = np.rint(scripted).astype(int)
+    assert np.abs(scripted - g).max() < 0.25, np.abs(scripted - g).max()
+    assert g.min() >= 0 and g.max() < frames and np.all(np.diff(g) > 0), g  # each scripted frame fused once at most
+    # Each fused body is one of the people the script has at that frame, at that frame's pose: within
+    # 1 mm (float32 and the script's micrometres; the walks move every frame by 3.8 mm or more).
     errors, matched = [], {}
     for f in range(len(positions)):
         for b in range(positions.shape[1]):
             if ids[f, b] < 0:
                 continue
-            fused = positions[f, b]
-            # The person and scripted frame it is nearest: the two sensors' clocks are the same PC's.
-            best = min(((np.nanmax(np.linalg.norm(fused - walk[g], axis=1)), p, g)
-                        for p, walk in truth.items() for g in range(frames)), key=lambda x: x[0])
-            errors.append(best[0])
-            matched.setdefault(int(ids[f, b]), set()).add(best[1])
+            error, person = min((np.nanmax(np.linalg.norm(positions[f, b] - walk[g[f]], axis=1)), p)
+                                for p, (walk, present) in people.items() if g[f] in present)
+            errors.append(error)
+            matched.setdefault(int(ids[f, b]), set()).add(person)
     errors = np.array(errors)
-    assert np.median(errors) < 0.005 and errors.max() < 0.02, (np.median(errors), errors.max())
+    assert errors.max() < 0.001, (np.median(errors), errors.max())
+    assert len(errors) == sum(len([p for p, (_, present) in people.items() if gf in present]) for gf in g)
     # One fused track per person (a track never switches person), all three seen.
     assert all(len(persons) == 1 for persons in matched.values())
     assert set().union(*matched.values()) == {1, 2, 3}
