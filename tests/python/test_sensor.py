@@ -291,7 +291,9 @@ def test_no_datagram_sent_or_no_report_exits_1(tmp_path, sdk):
 
 def test_no_socket_exits_9(tmp_path, sdk):
     preload = fake_sdk.build_no_socket(tmp_path / "preload")
-    env = dict(os.environ, LD_PRELOAD=str(preload))
+    # A sanitized build (scripts/sanitize.sh) would refuse a library preloaded before its runtime.
+    asan = ":".join(filter(None, [os.environ.get("ASAN_OPTIONS"), "verify_asan_link_order=0"]))
+    env = dict(os.environ, LD_PRELOAD=str(preload), ASAN_OPTIONS=asan)
     done, frames = run_sensor(sdk, fake_sdk.write_script(tmp_path / "s.txt", []), "--frames", 1, env=env)
     assert done.returncode == 9, done.stderr
     assert done.stderr.startswith("mvmocap-sensor: --to 127.0.0.1:"), done.stderr
