@@ -3,8 +3,10 @@ built here with the real sonames and symbols, playing scripted bodies): what it 
 real UDP socket on 127.0.0.1 and fused by the real mvmocap-server; every fault's message and exit
 code; the depth cloud of --capture-cloud. No Azure Kinect or Femto is attached to these machines."""
 
+import errno
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -234,6 +236,7 @@ def test_no_sdk_at_all(tmp_path):
     ({"devices": ("A1", "B2")}, ["--serial", "C3"], 6, "no device with serial C3 (found: A1, B2)"),
     ({"fail": "open"}, [], 6, "device 0 does not open"),
     ({"fail": "cameras"}, [], 7, "the depth camera does not start (30 fps)"),
+    ({"fail": "calibration"}, [], 7, "the device's calibration does not read"),
     ({"fail": "tracker"}, [], 8, "the body tracker does not start (the SDK's default model"),
     ({}, ["--model", "/no/such/model.onnx"], 8, "the body tracker does not start (model /no/such/model.onnx"),
     ({}, ["--playback", "take.mkv"], 3, "libk4arecord.so.1.4 not found"),
@@ -242,6 +245,90 @@ def test_each_fault_has_its_message_and_exit_code(tmp_path, sdk, script, args, c
     done, frames = run_sensor(sdk, fake_sdk.write_script(tmp_path / "s.txt", [], **script), "--frames", 1, *args)
     assert done.returncode == code, done.stderr
     assert message in done.stderr and not frames
+
+
+@pytest.fixture(scope="module")
+def sdk_with_record(tmp_path_factory):
+    """The fake SDK with its recording library (libk4arecord.so.1.4)."""
+    return fake_sdk.build(tmp_path_factory.mktemp("fake_sdk_record"), record=True)
+
+
+@pytest.mark.parametrize("args", [[], ["--playback", "take"]], ids=["device", "playback"])
+def test_a_tracker_that_fails_while_running_stops_it_with_exit_code_8(tmp_path, sdk_with_record, args):
+    """k4abt_tracker_pop_result fails after 5 results (a lost GPU, a crashed tracker), and the tracker
+    takes no more captures: it stops at once, names the fault in one line and exits 8, instead of
+    counting every later capture as dropped (a live device) or waiting for ever (a recording)."""
+    script = fake_sdk.write_script(tmp_path / "s.txt", frames_of(azure_walk(90) * 1000.0), fail="pop 5")
+    if args:
+        args = ["--playback", fake_sdk.write_recording(tmp_path / "take.mkv")]
+    started = time.monotonic()
+    done, frames = run_sensor(sdk_with_record, script, "--frames", 90, "--status", 0.2, "--report", tmp_path / "r.json",
+                              *args)
+    assert done.returncode == 8, done.stderr
+    assert time.monotonic() - started < 2.5  # the 90 captures would take 3 s
+    last = done.stderr.strip().splitlines()[-1]
+    assert last == ("mvmocap-sensor: the body tracker failed while running (k4abt_tracker_pop_result after 5 "
+                    "results: a lost GPU or a crashed tracker?)"), done.stderr
+    assert len(frames) == 5
+    assert set(re.findall(r"(\d+) dropped", done.stderr)) <= {"0"}, done.stderr  # no capture counted as dropped
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_no_datagram_sent_or_no_report_exits_1(tmp_path, sdk):
+    script = fake_sdk.write_script(tmp_path / "s.txt", frames_of(azure_walk(5) * 1000.0))
+    env = dict(os.environ, MVMOCAP_FAKE_K4A_SCRIPT=str(script))
+    # The broadcast address without SO_BROADCAST: every sendto fails (EACCES).
+    done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", sdk, "--to", "255.255.255.255:9750",
+                                     "--sensor-id", 1, "--frames", 5), capture_output=True, text=True, timeout=60,
+                          env=env)
+    assert done.returncode == 1, done.stderr
+    assert "warning: a datagram was not sent: sendto" in done.stderr and "0 body frames sent" in done.stderr
+    done, frames = run_sensor(sdk, script, "--frames", 5, "--report", tmp_path / "no" / "r.json")
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.strip().splitlines()[-1] == f"mvmocap-sensor: --report: {tmp_path / 'no' / 'r.json'} cannot be written"
+    assert len(frames) == 5
+
+
+def test_no_socket_exits_9(tmp_path, sdk):
+    preload = fake_sdk.build_no_socket(tmp_path / "preload")
+    # A sanitized build (scripts/sanitize.sh) would refuse a library preloaded before its runtime.
+    asan = ":".join(filter(None, [os.environ.get("ASAN_OPTIONS"), "verify_asan_link_order=0"]))
+    env = dict(os.environ, LD_PRELOAD=str(preload), ASAN_OPTIONS=asan)
+    done, frames = run_sensor(sdk, fake_sdk.write_script(tmp_path / "s.txt", []), "--frames", 1, env=env)
+    assert done.returncode == 9, done.stderr
+    assert done.stderr.startswith("mvmocap-sensor: --to 127.0.0.1:"), done.stderr
+    assert done.stderr.endswith(f": socket: {os.strerror(errno.EMFILE)}\n") and done.stderr.count("\n") == 1
+    assert not frames
+
+
+@pytest.mark.parametrize("script, events, code, message", [
+    ({"fail": "calibration"}, [], 10, "--playback: {take} has no device calibration"),
+    ({}, [("frame", 1000, []), ("frame", 34333, []), ("frame", 67666, []), ("read_error",)], 10,
+     "--playback: {take} does not read past capture 3"),
+])
+def test_a_recording_that_does_not_play_exits_10(tmp_path, sdk_with_record, script, events, code, message):
+    take = fake_sdk.write_recording(tmp_path / "take.mkv")
+    done, frames = run_sensor(sdk_with_record, fake_sdk.write_script(tmp_path / "s.txt", events, **script),
+                              "--playback", take)
+    assert done.returncode == code, done.stderr
+    assert done.stderr.strip().splitlines()[-1] == "mvmocap-sensor: " + message.format(take=take)
+    assert len(frames) == sum(e[0] == "frame" for e in events)  # those before the fault are sent
+
+
+def test_a_recording_that_does_not_open_or_read_for_the_cloud_exits_10(tmp_path, sdk_with_record):
+    take = fake_sdk.write_recording(tmp_path / "take.mkv")
+    (tmp_path / "other.mkv").write_bytes(b"\x1aE\xdf\xa3 not one of ours")
+    script = fake_sdk.write_script(tmp_path / "s.txt", [("frame", 1000, []), ("read_error",)], pace=False)
+    env = dict(os.environ, MVMOCAP_FAKE_K4A_SCRIPT=str(script))
+    for path, message in ((tmp_path / "other.mkv", "does not open as an Azure Kinect recording"),
+                          (tmp_path / "missing.mkv", "does not open as an Azure Kinect recording"),
+                          (take, "does not read")):
+        done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", sdk_with_record, "--playback", path,
+                                         "--capture-cloud", tmp_path / "view.pcd", "--frames", 5),
+                              capture_output=True, text=True, timeout=60, env=env)
+        assert done.returncode == 10, done.stderr
+        assert done.stderr == f"mvmocap-sensor: --playback: {path} {message}\n"
+    assert not (tmp_path / "view.pcd").exists()
 
 
 def test_the_serial_picks_the_device_and_the_destination_and_key_are_checked(tmp_path, sdk):
@@ -268,7 +355,8 @@ def test_the_serial_picks_the_device_and_the_destination_and_key_are_checked(tmp
 def test_two_sensors_through_the_real_server_fuse_into_the_scripted_bodies(tmp_path, sdk):
     """Two fake devices on a ring, each its own mvmocap-sensor (one started through `mvmocap sensor`),
     three people (one leaves, one arrives), some joints NONE or LOW in one view, capture timeouts:
-    the real server with a rig fuses them into the scripted poses."""
+    the real server with a rig fuses them into the scripted poses, each fused frame into the poses
+    scripted at its own timestamp."""
     frames = 90
     people = {1: (azure_walk(frames, cadence_hz=0.2) + [-0.6, 0.0, -2.5], range(0, 60)),
               2: (azure_walk(frames, cadence_hz=0.3) + [0.6, 0.0, -2.2], range(0, 90)),
@@ -297,6 +385,9 @@ def test_two_sensors_through_the_real_server_fuse_into_the_scripted_bodies(tmp_p
             events[20:20] = [("timeout",), ("timeout",)]
         scripts.append(fake_sdk.write_script(tmp_path / f"s{k}.txt", events, epoch_ns=epoch))
 
+    # The server stamps a fused frame with its capture time on its steady clock (CLOCK_MONOTONIC, the
+    # fakes' and the sensors' clock here) turned into wall-clock time by the difference of the two.
+    wall_minus_monotonic_us = (time.time_ns() - time.monotonic_ns()) / 1000.0
     with running_server("--model", "azure_kinect", "--rig", tmp_path / "rig.json", "--method", "state", "--record",
                         tmp_path / "out.rec", native=True) as server:
         sensors = []
@@ -317,22 +408,31 @@ def test_two_sensors_through_the_real_server_fuse_into_the_scripted_bodies(tmp_p
         assert report["sent"] == frames and report["dropped"] == 0
     assert json.loads((tmp_path / "r0.json").read_text())["timeouts"] == 2
 
-    _, ids, positions, states = mm.read_recording(tmp_path / "out.rec").stack()
+    assert abs((time.time_ns() - time.monotonic_ns()) / 1000.0 - wall_minus_monotonic_us) < 1000  # no clock step
+    times, ids, positions, states = mm.read_recording(tmp_path / "out.rec").stack()
     assert len(positions) >= frames - 5
-    truth = {p: walk for p, (walk, _) in people.items()}
+    # Each fused frame's scripted frame, from its timestamp alone: both fakes capture frame g at
+    # CLOCK_MONOTONIC epoch + g x 33.333 ms. The server's clock offset is the smallest delay from
+    # capture to arrival (a fraction of a millisecond here, a few under load): a quarter of a frame
+    # (8 ms) is far more than that, and far less than a frame off.
+    scripted = ((times - wall_minus_monotonic_us) - epoch / 1000.0) / 33333.0
+    g = np.rint(scripted).astype(int)
+    assert np.abs(scripted - g).max() < 0.25, np.abs(scripted - g).max()
+    assert g.min() >= 0 and g.max() < frames and np.all(np.diff(g) > 0), g  # each scripted frame fused once at most
+    # Each fused body is one of the people the script has at that frame, at that frame's pose: within
+    # 1 mm (float32 and the script's micrometres; the walks move every frame by 3.8 mm or more).
     errors, matched = [], {}
     for f in range(len(positions)):
         for b in range(positions.shape[1]):
             if ids[f, b] < 0:
                 continue
-            fused = positions[f, b]
-            # The person and scripted frame it is nearest: the two sensors' clocks are the same PC's.
-            best = min(((np.nanmax(np.linalg.norm(fused - walk[g], axis=1)), p, g)
-                        for p, walk in truth.items() for g in range(frames)), key=lambda x: x[0])
-            errors.append(best[0])
-            matched.setdefault(int(ids[f, b]), set()).add(best[1])
+            error, person = min((np.nanmax(np.linalg.norm(positions[f, b] - walk[g[f]], axis=1)), p)
+                                for p, (walk, present) in people.items() if g[f] in present)
+            errors.append(error)
+            matched.setdefault(int(ids[f, b]), set()).add(person)
     errors = np.array(errors)
-    assert np.median(errors) < 0.005 and errors.max() < 0.02, (np.median(errors), errors.max())
+    assert errors.max() < 0.001, (np.median(errors), errors.max())
+    assert len(errors) == sum(len([p for p, (_, present) in people.items() if gf in present]) for gf in g)
     # One fused track per person (a track never switches person), all three seen.
     assert all(len(persons) == 1 for persons in matched.values())
     assert set().union(*matched.values()) == {1, 2, 3}
