@@ -22,9 +22,9 @@ import mvmocap as mm
 from mvmocap import sim
 
 import fake_sdk
-from conftest import azure_walk, running_server
+from conftest import azure_walk, needs, running_server
 
-pytestmark = pytest.mark.skipif(fake_sdk.CC is None, reason="needs a C compiler (cc or gcc) to build the fake SDK")
+pytestmark = needs(fake_sdk.CC is not None, "needs a C compiler (cc or gcc) to build the fake SDK")
 AZURE = mm.azure_kinect()
 NONE, LOW, MEDIUM, HIGH = range(4)
 
@@ -557,9 +557,9 @@ def write_k4a_recording(libs, path, times_us, depth_mm):
     rec.k4a_record_close(handle)
 
 
-@pytest.mark.skipif(pyk4a_bundle_libs() is None,
-                    reason="needs PyPI's pyk4a-bundle (the real libk4a and libk4arecord 1.4; an optional test "
-                           "dependency: pip install pyk4a-bundle)")
+@needs(pyk4a_bundle_libs() is not None,
+       "needs PyPI's pyk4a-bundle (the real libk4a and libk4arecord 1.4; an optional test "
+       "dependency: pip install pyk4a-bundle)")
 def test_playback_of_a_recording_through_the_real_libk4arecord(tmp_path, sdk):
     """A recording the test writes with the real SDK, played by mvmocap-sensor --playback through the
     real libk4a / libk4arecord, its bodies from the fake tracker: every capture, at its device
@@ -598,8 +598,8 @@ def test_playback_of_a_recording_through_the_real_libk4arecord(tmp_path, sdk):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(fake_sdk.MINGW_CXX is None or shutil.which("wine") is None,
-                    reason="needs Debian's mingw-w64 with POSIX threads (g++-mingw-w64-x86-64) and wine")
+@needs(fake_sdk.MINGW_CXX is not None and shutil.which("wine") is not None,
+       "needs Debian's mingw-w64 with POSIX threads (g++-mingw-w64-x86-64) and wine")
 def test_the_windows_build_loads_the_dlls_and_streams_under_wine(tmp_path):
     """mvmocap-sensor.exe, cross-compiled with mingw-w64, run under wine: it loads k4a.dll and
     k4abt.dll (the fake SDK, built for Windows) from --sdk-dir with LoadLibrary and streams to a

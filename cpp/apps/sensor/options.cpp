@@ -19,8 +19,8 @@ constexpr const char* kHelp = R"help(usage: mvmocap-sensor --source k4a [--devic
        mvmocap-sensor --source k4a [--device INDEX | --serial S | --playback FILE.mkv]
                       --capture-cloud FILE.pcd [--frames N]
 
-Reads the bodies of an Azure Kinect DK or Orbbec Femto (through Orbbec's K4A wrapper) from
-Microsoft's Body Tracking SDK 1.1 and streams them to mvmocap-server over UDP: 32 joints in
+Reads the bodies of an Azure Kinect DK (or, untested, an Orbbec Femto through Orbbec's K4A wrapper)
+from Microsoft's Body Tracking SDK 1.1 and streams them to mvmocap-server over UDP: 32 joints in
 k4abt order (model azure_kinect), metres in the depth camera's axes (x right, y down, z forward),
 confidence NONE as NotTracked, LOW as Inferred, MEDIUM and HIGH as Tracked (and as per-joint
 confidence NONE 0, LOW 0.5, MEDIUM and HIGH 1), k4abt's body ids as tracking ids, the capture's

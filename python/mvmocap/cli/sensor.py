@@ -14,8 +14,8 @@ WRAPPER_HELP = """
 
 def add_to(sub) -> None:
     p = sub.add_parser("sensor", add_help=False,
-                       help="run the sensor-PC program (mvmocap-sensor): an Azure Kinect / Femto body tracker to the "
-                            "server",
+                       help="run the sensor-PC program (mvmocap-sensor): an Azure Kinect body tracker (Femto: untested) "
+                            "to the server",
                        description="Runs mvmocap-sensor with the options given; `mvmocap sensor --help` lists them.")
     p.add_argument("sensor_args", nargs="...")
     p.set_defaults(run=lambda args: run_with(args.sensor_args))
