@@ -32,6 +32,7 @@ import json
 import os
 import shutil
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -39,10 +40,11 @@ from typing import Callable
 import numpy as np
 
 from . import _core, evaluate
+from .calibrate import fit_skeleton_rig
 from .extras import require
 from .fileio import atomic_path, write_text_atomic
-from .formats import SkeletonTrack, model_of_joints, read_ntu_skeleton, timeline
-from .ntu import parse_name
+from .formats import SkeletonTrack, model_of_joints, parse_name, read_ntu_skeleton, timeline
+from .net import FUSED_SENSOR_ID, read_recording
 
 __all__ = ["LAYOUTS", "Sample", "find_samples", "calibrate_setup", "fuse_sample", "process_sample", "run",
            "read_summary"]
@@ -134,7 +136,6 @@ def _read_tracks(sample: Sample) -> tuple[dict[int, SkeletonTrack], "_core.Skele
         raise ValueError(sample.problem)
     if not sample.is_recording:
         return {c: read_ntu_skeleton(p, sensor_id=c) for c, p in sorted(sample.files.items())}, _core.kinect_v2()
-    from .net import FUSED_SENSOR_ID, read_recording
 
     rec = read_recording(sample.files[0])
     tracks = {}
@@ -157,8 +158,6 @@ def _calibrate(takes: list[dict], reference: int) -> tuple[dict, dict]:
     """Every camera's pose in the reference's frame from the takes' skeletons, jointly
     (`calibrate.fit_skeleton_rig`): (poses, report); a camera that cannot be fitted has its reason
     in the report instead of a pose."""
-    from .calibrate import fit_skeleton_rig
-
     cameras = {c for t in takes for c in t} - {reference}
     usable = [t for t in takes if reference in t and len(t) >= 2]
     if not usable:
@@ -404,7 +403,6 @@ def _done_row(sample: Sample, out, methods, retry_failed: bool) -> dict | None:
     if not set(methods) <= set(row.get("methods", [])):
         return None
     try:
-        import zipfile
 
         with zipfile.ZipFile(base.with_suffix(".npz")) as z:
             names = set(z.namelist())

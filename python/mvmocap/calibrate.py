@@ -9,9 +9,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from . import _core
-from .formats import in_model, model_of_joints, single_body
+from .formats import groups_of, in_model, model_of_joints, parse_name, single_body
+from .replay import load_tracks
 
 __all__ = ["Calibration", "RigCalibration", "calibrate_clouds", "calibrate_skeleton_rig", "fit_skeleton_rig",
            "takes_of_files", "capture_cloud", "read_depth_image", "read_pairs", "update_rig"]
@@ -31,8 +33,6 @@ def parse_intrinsics(text: str | None):
 
 def read_depth_image(path) -> np.ndarray:
     """A 16-bit depth image (PNG or TIFF, millimetres) as (H, W) uint16."""
-    from PIL import Image
-
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"depth image not found: {path}")
@@ -161,7 +161,7 @@ class RigCalibration:
     models: dict = field(default_factory=dict)  # sensor id -> its model's name, when the sensors mix models
 
 
-#: How much a Tracked joint counts in the skeleton fit, by group (mvmocap.stats.GROUPS): 1/spread
+#: How much a Tracked joint counts in the skeleton fit, by group (mvmocap.formats.GROUPS): 1/spread
 #: of the real spread between calibrated Kinect v2 views (`mvmocap stats`, NTU RGB+D S001, with the
 #: earlier camera-by-camera fit: torso 36, arms 35, knees 77, ankles 73, hands 98, feet 131 mm), the
 #: torso's 1. (With this fit the feet come out at 74 mm; weights from those figures move the real
@@ -199,8 +199,6 @@ def _interpolated(times, pos, st, at):
 
 
 def _reliability(model, n: int) -> np.ndarray:
-    from .stats import groups_of
-
     if len(model.joint_names) != n:
         return np.ones(n)
     return np.array([RELIABILITY[g] for g in groups_of(model)])
@@ -435,9 +433,6 @@ def takes_of_files(paths) -> list[dict]:
     only in the camera); other files (.rec, .csv, Azure Kinect .json, unnamed .skeleton) join one
     take in the order given until a file brings a sensor the take already has, which starts the
     next take."""
-    from .ntu import parse_name
-    from .replay import load_tracks
-
     ntu: dict[str, list] = {}
     takes: list[dict] = []
     current: dict = {}

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
+from .formats import single_body
 
 __all__ = ["LEG_BONES", "BOTH_LEGS", "mpjpe_mm", "bone_error_mm", "jitter_mm_s2", "disagreement_mm", "bone_spread_mm",
            "distance_to_views_mm", "coverage", "recording_views", "compare_methods", "recording_report",
@@ -227,8 +228,6 @@ def recording_report(rec, model, profile, fps: float = 30.0, rig=None) -> dict:
 def tracks_report(tracks, model, profile, fps: float = 30.0) -> dict:
     """Skeleton files' sensors (SkeletonTracks: NTU, CSV, Azure Kinect JSON) measured as
     `recording_report` measures a recording's, each sensor's body where it sees exactly one."""
-    from .formats import single_body
-
     rows = {}
     for t in tracks:
         pos, st = single_body(t)

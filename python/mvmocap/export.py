@@ -17,10 +17,12 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
+import c3d
 import numpy as np
 
-from . import _core
+from . import _core, synthetic
 from .fileio import atomic_path
+from .mocap import read_bvh
 from .net import read_recording
 
 __all__ = ["FusedTrack", "fused_track", "write_csv", "read_csv", "write_trc", "read_trc", "write_c3d", "write_bvh",
@@ -164,8 +166,6 @@ def read_trc(path) -> tuple[list[str], np.ndarray, np.ndarray]:
 def write_c3d(path, track: FusedTrack) -> None:
     """Virtual markers at the joints (labels = joint names), millimetres, Z up, with the `c3d`
     package; a NotTracked joint is an invalid point (residual -1), as C3D marks a hidden marker."""
-    import c3d
-
     writer = c3d.Writer(point_rate=float(track.rate_hz), analog_rate=0.0, point_scale=-1.0, point_units="mm  ")
     writer.set_point_labels([name[:30] for name in track.joint_names])
     points = _z_up_mm(np.nan_to_num(track.positions))
@@ -240,8 +240,6 @@ def write_bvh(path, track: FusedTrack, model=None, profile=None, scale: float = 
     segment to the fused direction. Forward kinematics of the file gives back the fused skeleton
     with the profile's bone lengths (`bvh_joint_positions`). Centimetres by default (`scale`).
     A joint nobody saw keeps its last direction (the rest pose before the first)."""
-    from . import synthetic
-
     model = model or _core.kinect_v2()
     if model.num_joints != len(track.joint_names):
         raise ValueError("model: not the track's skeleton")
@@ -318,8 +316,6 @@ def write_bvh(path, track: FusedTrack, model=None, profile=None, scale: float = 
 
 def bvh_joint_positions(path, model=None, scale: float = 0.01) -> np.ndarray:
     """(F, N, 3) metres: forward kinematics of a BVH that write_bvh wrote, at the model's joints."""
-    from .mocap import read_bvh
-
     model = model or _core.kinect_v2()
     bvh = read_bvh(path)
     every = bvh.positions(scale)

@@ -8,13 +8,19 @@ seen in any frame (NaN positions, NotTracked states and body id -1 where a frame
 from __future__ import annotations
 
 import csv
+import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from . import _core
+from .fileio import atomic_path
+
 __all__ = ["SkeletonTrack", "nearest_frames", "timeline", "single_body", "read_ntu_skeleton", "write_ntu_skeleton",
-           "read_skeleton_csv", "write_skeleton_csv", "read_azure_kinect_json", "model_of_joints", "in_model"]
+           "NtuName", "parse_name", "read_skeleton_csv", "write_skeleton_csv", "read_azure_kinect_json",
+           "model_of_joints", "in_model", "GROUPS", "groups_of"]
 
 
 @dataclass
@@ -32,8 +38,6 @@ class SkeletonTrack:
 def model_of_joints(joints: int, what: str = "the file"):
     """The built-in model with this many joints: Kinect v2 (25) or Azure Kinect (32); ValueError
     naming `what` otherwise."""
-    from . import _core
-
     if joints == 25:
         return _core.kinect_v2()
     if joints == 32:
@@ -44,8 +48,6 @@ def model_of_joints(joints: int, what: str = "the file"):
 def in_model(track: SkeletonTrack, from_model, to_model) -> SkeletonTrack:
     """The track in another skeleton model's joints (`mm.joint_mapping`): a joint `from_model`
     lacks is NotTracked (NaN positions)."""
-    from . import _core
-
     mapping = _core.joint_mapping(from_model, to_model)
     have = mapping >= 0
     f, b = track.states.shape[:2]
@@ -54,6 +56,30 @@ def in_model(track: SkeletonTrack, from_model, to_model) -> SkeletonTrack:
     positions[:, :, have] = track.positions[:, :, mapping[have]]
     states[:, :, have] = track.states[:, :, mapping[have]]
     return SkeletonTrack(track.times_us, track.body_ids, positions, states, track.sensor_id)
+
+
+#: Joint groups of Kinect v2's 25 joints (others' models: by name, where they have them).
+GROUPS = {
+    "torso": ("SpineBase", "SpineMid", "Neck", "Head", "SpineShoulder", "HipLeft", "HipRight", "ShoulderLeft",
+              "ShoulderRight"),
+    "arms": ("ElbowLeft", "ElbowRight", "WristLeft", "WristRight"),
+    "hands": ("HandLeft", "HandRight", "HandTipLeft", "HandTipRight", "ThumbLeft", "ThumbRight"),
+    "knees": ("KneeLeft", "KneeRight"),
+    "ankles": ("AnkleLeft", "AnkleRight"),
+    "feet": ("FootLeft", "FootRight"),
+}
+
+
+def plain_joint_name(name: str) -> str:
+    """A joint name compared without case, '_' and '-' (HAND_LEFT is HandLeft)."""
+    return name.lower().replace("_", "").replace("-", "")
+
+
+def groups_of(model) -> list[str]:
+    """Each joint's group in `GROUPS`, by name (case and '_' ignored, so Azure Kinect's HAND_LEFT
+    is a hand too); a joint of none: torso."""
+    of = {plain_joint_name(j): g for g, members in GROUPS.items() for j in members}
+    return [of.get(plain_joint_name(name), "torso") for name in model.joint_names]
 
 
 def nearest_frames(times_us: np.ndarray, at_us: np.ndarray, tolerance_us: float) -> np.ndarray:
@@ -103,6 +129,33 @@ def _pad(frames: list[list[tuple[int, np.ndarray, np.ndarray]]], joints: int):
         for k, (body_id, p, s) in enumerate(bodies):
             ids[i, k], pos[i, k], st[i, k] = body_id, p, s
     return ids, pos, st
+
+
+_NAME = re.compile(r"^S(\d{3})C(\d{3})P(\d{3})R(\d{3})A(\d{3})$")
+
+
+@dataclass(frozen=True)
+class NtuName:
+    setup: int
+    camera: int
+    performer: int
+    replication: int
+    action: int
+
+    @property
+    def sample(self) -> str:
+        """The name without the camera: what the files of one performance share."""
+        return f"S{self.setup:03d}P{self.performer:03d}R{self.replication:03d}A{self.action:03d}"
+
+    def file_name(self) -> str:
+        return (f"S{self.setup:03d}C{self.camera:03d}P{self.performer:03d}R{self.replication:03d}"
+                f"A{self.action:03d}.skeleton")
+
+
+def parse_name(path) -> NtuName | None:
+    """The parts of an NTU file name (``S001C002P003R001A027.skeleton``), or None if it is not one."""
+    m = _NAME.match(Path(path).name.split(".")[0])
+    return NtuName(*(int(g) for g in m.groups())) if m else None
 
 
 def read_ntu_skeleton(path, fps: float = 30.0, sensor_id: int = 0) -> SkeletonTrack:
@@ -209,8 +262,6 @@ def write_ntu_skeleton(path, track: SkeletonTrack) -> None:
     camera space): the 3-D columns and tracking states are the track's, the pixel columns their
     projection with Kinect v2's intrinsics, the orientations and hand states zero (not simulated).
     NotTracked joints are written at 0, 0, 0."""
-    from .fileio import atomic_path
-
     if track.positions.ndim != 4 or track.positions.shape[2:] != (25, 3):
         raise ValueError(f"write_ntu_skeleton: positions must be (F, B, 25, 3), got {track.positions.shape}")
     lines = [str(len(track.body_ids))]
@@ -240,8 +291,6 @@ def _csv_header(joint_names) -> list[str]:
 def write_skeleton_csv(path, tracks, joint_names) -> None:
     """One row per (sensor, frame, body): sensor_id, timestamp_us, body_id, then x, y, z, state
     per joint (metres; NotTracked joints written as empty coordinates)."""
-    from .fileio import atomic_path
-
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(_csv_header(joint_names))
@@ -301,10 +350,6 @@ def read_azure_kinect_json(path, sensor_id: int = 0) -> SkeletonTrack:
     in `azure_kinect` order (by `joint_names` where given), the body ids as tracking ids, the
     device timestamps as they are. The file has no confidence levels: every joint is Tracked.
     ValueError naming the file and the frame for anything else."""
-    import json
-
-    from . import _core
-
     path = Path(path)
     try:
         doc = json.loads(path.read_text())

@@ -12,7 +12,10 @@ from importlib import resources
 import warnings
 from pathlib import Path
 
+import c3d
 import numpy as np
+
+from . import _core
 
 __all__ = ["Bvh", "read_bvh", "cmu_to_kinect", "bundled_clip", "CMU_TO_METRES", "CMU_KINECT_MAP", "C3dMarkers",
            "read_c3d", "joints_from_markers", "QUALISYS_KINECT_MAP"]
@@ -177,8 +180,6 @@ CMU_KINECT_MAP = {
 def cmu_to_kinect(bvh: Bvh, model=None, scale: float = CMU_TO_METRES) -> np.ndarray:
     """(F, 25, 3) Kinect v2 joints in metres from a CMU BVH (Y up, as the file's world frame).
     Hand tips and thumbs come from the fingers' and thumbs' end sites."""
-    from . import _core
-
     model = model or _core.kinect_v2()
     world = bvh.positions(scale)
     if model.name != "kinect_v2":
@@ -210,8 +211,6 @@ class C3dMarkers:
 def read_c3d(path, y_up: bool = True) -> C3dMarkers:
     """Reads a C3D file's 3D markers (with the `c3d` package). Millimetres become metres; with `y_up`
     a Z-up lab frame (Vicon, Qualisys) is turned to Y up, as the rest of mvmocap uses."""
-    import c3d
-
     path = Path(path)
     try:
         with open(path, "rb") as f, warnings.catch_warnings():
@@ -251,8 +250,6 @@ QUALISYS_KINECT_MAP = {
 def joints_from_markers(markers: C3dMarkers, mapping: dict, model=None) -> np.ndarray:
     """(F, N, 3) ground-truth joints from markers: each mapped joint the mean of its markers (NaN in
     a frame where one of them is missing), unmapped joints NaN. ValueError naming an unknown label."""
-    from . import _core
-
     model = model or _core.kinect_v2()
     out = np.full((markers.points.shape[0], len(model.joint_names), 3), np.nan)
     for joint, labels in mapping.items():

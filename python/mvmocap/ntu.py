@@ -1,49 +1,20 @@
-"""The NTU RGB+D layout: sample names, and a synthetic data set in that layout written by the simulator.
+"""A synthetic data set in the NTU RGB+D layout, written by the simulator.
 
-NTU RGB+D names every file ``S###C###P###R###A###.skeleton``: setup, camera, performer,
-replication, action. The cameras C001-C003 of one sample recorded the same performance at once
+NTU RGB+D names every file ``S###C###P###R###A###.skeleton`` (`formats.NtuName`): setup, camera,
+performer, replication, action. The cameras C001-C003 of one sample recorded the same performance at once
 from -45, 0 and +45 degrees (C001 in the middle); a setup fixes their heights and distances.
 """
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import mocap, sim
-from .formats import SkeletonTrack, write_ntu_skeleton
+from .formats import NtuName, SkeletonTrack, write_ntu_skeleton
 
-__all__ = ["NtuName", "parse_name", "synthetic_rig", "synthetic_take", "write_synthetic"]
-
-_NAME = re.compile(r"^S(\d{3})C(\d{3})P(\d{3})R(\d{3})A(\d{3})$")
-
-
-@dataclass(frozen=True)
-class NtuName:
-    setup: int
-    camera: int
-    performer: int
-    replication: int
-    action: int
-
-    @property
-    def sample(self) -> str:
-        """The name without the camera: what the files of one performance share."""
-        return f"S{self.setup:03d}P{self.performer:03d}R{self.replication:03d}A{self.action:03d}"
-
-    def file_name(self) -> str:
-        return (f"S{self.setup:03d}C{self.camera:03d}P{self.performer:03d}R{self.replication:03d}"
-                f"A{self.action:03d}.skeleton")
-
-
-def parse_name(path) -> NtuName | None:
-    """The parts of an NTU file name (``S001C002P003R001A027.skeleton``), or None if it is not one."""
-    m = _NAME.match(Path(path).name.split(".")[0])
-    return NtuName(*(int(g) for g in m.groups())) if m else None
-
+__all__ = ["synthetic_rig", "synthetic_take", "write_synthetic"]
 
 # The synthetic performances: (bundled CMU clip, first frame at 30 Hz) per action.
 _ACTIONS = (("cmu_131_01", 40), ("cmu_131_03", 60), ("cmu_131_01", 120), ("cmu_131_03", 150))

@@ -27,23 +27,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from .formats import single_body, timeline
+from .calibrate import fit_skeleton_rig
+from .formats import GROUPS, plain_joint_name, single_body, timeline
 
-__all__ = ["DISTANCE_BINS_M", "ANGLE_BINS_DEG", "GROUPS", "groups_of", "TakeViews", "views_of_tracks", "calibrate_take",
+__all__ = ["DISTANCE_BINS_M", "ANGLE_BINS_DEG", "TakeViews", "views_of_tracks", "calibrate_take",
            "of_take", "measure", "pool", "summary", "format_stats"]
 
 DISTANCE_BINS_M = (0.0, 2.0, 2.5, 3.0, 3.5, 4.0, 9.0)
 ANGLE_BINS_DEG = (0.0, 20.0, 40.0, 60.0, 90.0, 180.1)
-#: Joint groups of Kinect v2's 25 joints (others' models: by name, where they have them).
-GROUPS = {
-    "torso": ("SpineBase", "SpineMid", "Neck", "Head", "SpineShoulder", "HipLeft", "HipRight", "ShoulderLeft",
-              "ShoulderRight"),
-    "arms": ("ElbowLeft", "ElbowRight", "WristLeft", "WristRight"),
-    "hands": ("HandLeft", "HandRight", "HandTipLeft", "HandTipRight", "ThumbLeft", "ThumbRight"),
-    "knees": ("KneeLeft", "KneeRight"),
-    "ankles": ("AnkleLeft", "AnkleRight"),
-    "feet": ("FootLeft", "FootRight"),
-}
 #: The limb joints whose left/right exchange a swap test looks at.
 SWAP_JOINTS = ("ElbowLeft", "ElbowRight", "WristLeft", "WristRight", "KneeLeft", "KneeRight", "AnkleLeft",
                "AnkleRight")
@@ -83,8 +74,6 @@ def views_of_tracks(tracks: dict, poses: dict | None = None) -> TakeViews:
 def calibrate_take(tracks: dict) -> dict:
     """Every sensor of a take in its first sensor's frame, from the take's own skeletons
     (`mvmocap.calibrate.fit_skeleton_rig`): {sensor id: T_world_sensor}."""
-    from .calibrate import fit_skeleton_rig
-
     try:
         return fit_skeleton_rig([tracks], reference=min(tracks)).poses
     except ValueError as exc:
@@ -106,20 +95,9 @@ def of_take(tracks: dict, poses: dict | None = None, model=None) -> dict:
     return out
 
 
-def _plain_name(name: str) -> str:
-    return name.lower().replace("_", "").replace("-", "")
-
-
-def groups_of(model) -> list[str]:
-    """Each joint's group in `GROUPS`, by name (case and '_' ignored, so Azure Kinect's HAND_LEFT
-    is a hand too); a joint of none: torso."""
-    of = {_plain_name(j): g for g, members in GROUPS.items() for j in members}
-    return [of.get(_plain_name(name), "torso") for name in model.joint_names]
-
-
 def _indices(model, names) -> list[int]:
-    wanted = {_plain_name(n) for n in names}
-    return [j for j, name in enumerate(model.joint_names) if _plain_name(name) in wanted]
+    wanted = {plain_joint_name(n) for n in names}
+    return [j for j, name in enumerate(model.joint_names) if plain_joint_name(name) in wanted]
 
 
 def _runs(mask: np.ndarray) -> list[int]:

@@ -22,12 +22,15 @@ import contextlib
 import socket
 import sys
 import time
+from urllib.parse import quote
 
 import numpy as np
 
-from . import _core, evaluate
+from . import _core, evaluate, progress
+from ._core import decode_frame
 from .extras import require
-from .net import read_recording
+from .fileio import atomic_path
+from .net import parse_endpoint, read_recording
 
 __all__ = ["SkeletonLogger", "log_recording", "save_rrd", "log_live", "FULL_CONFIDENCE"]
 
@@ -137,8 +140,6 @@ def save_rrd(rec, rig, out, model=None, progress=None) -> int:
     """Writes the recording as a Rerun .rrd file (written beside, then moved into place)."""
     rr = require("rerun", "the viewer")
 
-    from .fileio import atomic_path
-
     with atomic_path(out) as tmp:
         stream = rr.RecordingStream("mvmocap")
         stream.save(str(tmp))
@@ -150,8 +151,6 @@ def save_rrd(rec, rig, out, model=None, progress=None) -> int:
 
 def listen_socket(address: str) -> socket.socket:
     """A UDP socket bound to HOST:PORT ([v6]:PORT), for a server's --output / --raw-output."""
-    from .net import parse_endpoint
-
     host, port = parse_endpoint(address, "--listen")
     sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
@@ -169,8 +168,6 @@ def log_live(sock: socket.socket, rig=None, model=None, recording=None, frames: 
     sensors' datagrams, moved into the world frame with the rig) until `frames` fused frames,
     `seconds`, or Ctrl-C. Datagrams that do not decode, and sensors the rig does not know, are
     counted and left out. Prints a status line to `status` every second. Returns the counts."""
-    from .net import decode_frame
-
     log = SkeletonLogger(model, recording)
     poses = dict(rig.poses) if rig is not None else {}
     counts = {"fused": 0, "sensor": 0, "bad": 0, "unknown_sensor": 0}
@@ -223,11 +220,6 @@ def show(recording, rig, *, sock=None, save=None, web: bool = False, spawn: bool
     Rerun: to an .rrd file being written (`save`, live only), Rerun's web viewer served on 127.0.0.1
     until Ctrl-C (`web`), and/or a spawned native viewer (`spawn`). Live, returns the counts of
     log_live; for a recording, None once served."""
-    from urllib.parse import quote
-
-    from . import progress
-    from .fileio import atomic_path
-
     rr = require("rerun", "mvmocap view")
     stream = rr.RecordingStream("mvmocap")
     with atomic_path(save) if save else contextlib.nullcontext() as tmp:

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import batch, cli, ntu
+from mvmocap import batch, cli, formats, ntu
 from mvmocap.formats import SkeletonTrack, read_ntu_skeleton, write_ntu_skeleton
 
 from conftest import write_sim_recording
@@ -77,9 +77,9 @@ def test_the_ntu_writer_writes_what_the_reader_reads(tmp_path):
     np.testing.assert_array_equal(back.states[seen], states[seen])
     tracked = seen[..., None] & (states > 0)
     np.testing.assert_allclose(back.positions[tracked], positions[tracked], rtol=1e-6)
-    assert ntu.parse_name("x/S001C002P003R001A004.skeleton") == ntu.NtuName(1, 2, 3, 1, 4)
-    assert ntu.parse_name("S001C002P003R001A004.skeleton").sample == "S001P003R001A004"
-    assert ntu.parse_name("notes.skeleton") is None
+    assert formats.parse_name("x/S001C002P003R001A004.skeleton") == formats.NtuName(1, 2, 3, 1, 4)
+    assert formats.parse_name("S001C002P003R001A004.skeleton").sample == "S001P003R001A004"
+    assert formats.parse_name("notes.skeleton") is None
 
 
 def test_the_synthetic_data_set_has_the_ntu_layout(dataset):

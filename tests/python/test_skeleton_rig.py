@@ -104,7 +104,7 @@ def test_files_are_grouped_into_takes(tmp_path):
     paths = []
     for action in (1, 2):
         for camera, track in ntu.synthetic_take(rig, action, 1, frames=30, seed=action).items():
-            paths.append(tmp_path / ntu.NtuName(1, camera, 1, 1, action).file_name())
+            paths.append(tmp_path / formats.NtuName(1, camera, 1, 1, action).file_name())
             formats.write_ntu_skeleton(paths[-1], track)
     takes = calibrate.takes_of_files(paths)
     assert [sorted(t) for t in takes] == [[1, 2, 3], [1, 2, 3]]

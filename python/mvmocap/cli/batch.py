@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from mvmocap import progress
+from mvmocap import batch, progress
 
 from .common import CliError, add_command, print_rows
 
@@ -42,7 +42,6 @@ def add_to(sub) -> None:
 
 
 def run(args) -> int:
-    from mvmocap import batch
 
     if args.calibration_samples < 1:
         raise CliError("--calibration-samples: at least 1")

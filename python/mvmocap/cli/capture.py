@@ -7,6 +7,7 @@ from pathlib import Path
 
 import mvmocap as mm
 from mvmocap import progress
+from mvmocap.calibrate import capture_cloud, parse_intrinsics, read_depth_image
 
 from .common import CliError, add_command
 
@@ -35,7 +36,6 @@ def add_to(sub) -> None:
 
 
 def run(args) -> int:
-    from mvmocap.calibrate import capture_cloud, parse_intrinsics, read_depth_image
 
     if args.list:
         devices = mm.list_devices()

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import sys
 
+from mvmocap import demo
+
 from .common import add_command
 
 
@@ -32,7 +34,6 @@ def add_to(sub) -> None:
 
 
 def run(args) -> int:
-    from mvmocap import demo
 
     result = demo.run(args.clip, args.sensors, args.seed, args.out, quiet=args.json, speed=args.speed,
                       frames=args.frames, profile_from=args.profile_from)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import mvmocap as mm
+from mvmocap.export import export
 
 from .common import CliError, add_command, existing
 
@@ -28,7 +29,6 @@ def add_to(sub) -> None:
 
 
 def run(args) -> int:
-    from mvmocap.export import export
 
     existing(recording=args.recording, profile=args.profile)
     fmt = args.format or Path(args.out).suffix.lstrip(".").lower()

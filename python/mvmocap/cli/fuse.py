@@ -10,6 +10,7 @@ import numpy as np
 
 import mvmocap as mm
 from mvmocap import evaluate
+from mvmocap.fileio import atomic_path
 
 from .common import SCENE_FORMAT, CliError, add_command, bundled_scene, load_scene, model_of, print_rows, scene_profile
 
@@ -48,7 +49,6 @@ def run(args) -> int:
     report = {"scene": str(path) if args.scene else "bundled sample scene", "frames": int(scene["positions"].shape[0]),
               "sensors": int(scene["positions"].shape[1]), "methods": rows}
     if args.save:
-        from mvmocap.fileio import atomic_path
 
         save = args.save if args.save.endswith(".npz") else args.save + ".npz"  # as numpy names it
         with atomic_path(save) as tmp:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from mvmocap.picture import frames_png
+
 from .common import add_command, existing
 
 
@@ -21,7 +23,6 @@ def add_to(sub) -> None:
 
 
 def run(args) -> int:
-    from mvmocap.picture import frames_png
 
     existing(recording=args.recording, rig=args.rig)
     drawn = frames_png(args.recording, args.rig, args.frames, args.out)

@@ -6,6 +6,8 @@ import sys
 
 import mvmocap as mm
 from mvmocap import progress
+from mvmocap.net import parse_endpoint
+from mvmocap.replay import load_tracks, replay
 
 from .common import add_command
 
@@ -32,8 +34,6 @@ def add_to(sub) -> None:
 
 
 def run(args) -> int:
-    from mvmocap.net import parse_endpoint
-    from mvmocap.replay import load_tracks, replay
 
     host, port = parse_endpoint(args.to, "--to")
     tracks = load_tracks(args.files, mm.SkeletonModel.named(args.model))

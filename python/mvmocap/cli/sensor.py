@@ -6,6 +6,8 @@ import os
 import subprocess
 import sys
 
+from mvmocap.net import native_binary
+
 WRAPPER_HELP = """
 `mvmocap sensor` runs this program with the same options; example:
   mvmocap sensor --source k4a --device 0 --to 192.168.1.10:9750 --sensor-id 1 --keys key1.txt
@@ -22,7 +24,6 @@ def add_to(sub) -> None:
 
 
 def run_with(argv: list[str]) -> int:
-    from mvmocap.net import native_binary
 
     binary = native_binary("mvmocap-sensor")
     if {"-h", "--help", "--version"} & set(argv):

@@ -7,6 +7,9 @@ import signal
 import subprocess
 import sys
 
+from mvmocap.net import Server, parse_endpoint, server_binary
+from mvmocap.streams import LslOutlet, OscSender, relay
+
 from .common import CliError
 
 STREAM_HELP = """
@@ -50,8 +53,6 @@ def take_stream_flags(argv: list[str]) -> tuple[list[str], str | None, str | Non
 
 
 def run_with(argv: list[str]) -> int:
-    from mvmocap.net import Server, parse_endpoint, server_binary
-    from mvmocap.streams import LslOutlet, OscSender, relay
 
     rest, lsl, osc = take_stream_flags(list(argv))
     binary = server_binary()

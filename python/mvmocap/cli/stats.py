@@ -9,7 +9,7 @@ import numpy as np
 
 import mvmocap as mm
 from mvmocap import batch, stats
-from mvmocap.ntu import parse_name
+from mvmocap.formats import parse_name
 
 from .common import CliError, add_command, existing
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 
 import mvmocap as mm
-from mvmocap import progress
+from mvmocap import progress, viewer
 
 from .common import CliError, add_command, existing
 
@@ -37,7 +37,6 @@ def add_to(sub) -> None:
 
 
 def run(args) -> int:
-    from mvmocap import viewer
 
     live = args.listen is not None
     if live == (args.recording is not None):
