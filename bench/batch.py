@@ -20,7 +20,8 @@ import tempfile
 from pathlib import Path
 
 import mvmocap as mm
-from mvmocap import batch, ntu
+from mvmocap import ntu
+from mvmocap.workflows import batch
 
 NTU120_SAMPLES = 114_480 // 3  # its skeleton files, three cameras a performance
 

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mvmocap import batch, ntu, sim, stats
+from mvmocap import ntu, sim, stats
+from mvmocap.workflows import batch
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "kinect" / "ntu-3view"
 
@@ -50,7 +51,7 @@ def main() -> int:
     if not samples:
         print(f"no multi-camera NTU takes in {args.folder}", file=sys.stderr)
         return 2
-    real = stats.summary(stats.pool([stats.of_take(batch._read_tracks(s)[0]) for s in samples]))
+    real = stats.summary(stats.pool([stats.of_take(batch.read_tracks(s)[0]) for s in samples]))
     fitted = simulated(sim.KINECT_V2, args.takes)
     literature = simulated(sim.LITERATURE, args.takes)
     print(f"real: {len(samples)} NTU takes ({', '.join(s.name for s in samples)}); simulated: {args.takes} takes "

@@ -31,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import batch, calibrate, evaluate
+from mvmocap import calibrate, evaluate
+from mvmocap.workflows import batch
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "kinect" / "ntu-3view"
 METHODS = ["state", "physical", "robust"]
@@ -72,7 +73,7 @@ def main() -> int:
         others = [s for s in samples if s.setup == sample.setup and s.name != sample.name]
         report = batch.calibrate_setup(sample.setup, others or [sample], work / sample.name)
         rig = mm.Rig.load(str(batch.rig_path(work / sample.name, sample.setup)))
-        tracks, _ = batch._read_tracks(sample)
+        tracks, _ = batch.read_tracks(sample)
         plain = batch.fuse_sample(tracks, rig.poses, model, METHODS)["measures"]
         rigid = batch.fuse_sample(tracks, rig.poses, model, ["robust"], rigid=True)["measures"]
         views = [evaluate.bone_spread_mm(np.where(t.states[:, 0, :, None] > 0, t.positions[:, 0], np.nan), model)

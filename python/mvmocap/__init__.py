@@ -71,7 +71,7 @@ def __getattr__(name):  # mm.batch, imported when first used (it brings pandas a
     if name == "batch":
         import importlib
 
-        return importlib.import_module(".batch", __name__)
+        return importlib.import_module(".workflows.batch", __name__)
     raise AttributeError(f"module 'mvmocap' has no attribute {name!r}")
 
 __all__ = [

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import batch, cli, formats, ntu
+from mvmocap import cli, formats, ntu
+from mvmocap.workflows import batch
 from mvmocap.formats import SkeletonTrack, read_ntu_skeleton, write_ntu_skeleton
 
 from conftest import write_sim_recording

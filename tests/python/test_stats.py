@@ -129,9 +129,9 @@ def test_a_recording_with_its_rig_beside_it(tmp_path):
 def test_the_real_takes(model):
     """What real Kinect v2s do: joints steady frame to frame, centimetres apart between views, hands
     and feet the worst; a fifth of the ankles and feet Inferred; nobody's view swapped."""
-    from mvmocap import batch
+    from mvmocap.workflows import batch
 
-    results = [stats.of_take(batch._read_tracks(s)[0]) for s in batch.find_samples(NTU_3VIEW)]
+    results = [stats.of_take(batch.read_tracks(s)[0]) for s in batch.find_samples(NTU_3VIEW)]
     real = stats.summary(stats.pool(results))
     assert real["jitter torso, mm"] < 10 and real["spread torso, mm"] > 20
     assert real["spread hands, mm"] > real["spread torso, mm"] and real["spread feet, mm"] > real["spread torso, mm"]

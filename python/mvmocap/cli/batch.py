@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from mvmocap import batch, progress
+from mvmocap import progress
+from mvmocap.workflows import batch
 
 from .common import CliError, add_command, print_rows
 

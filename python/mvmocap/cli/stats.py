@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import batch, stats
+from mvmocap import stats
+from mvmocap.workflows import batch
 from mvmocap.formats import parse_name
 
 from .common import CliError, add_command, existing
@@ -83,7 +84,7 @@ def run(args) -> int:
     model = mm.kinect_v2()
     results, names = [], []
     for take in takes_of(args.inputs):
-        tracks, take_model = batch._read_tracks(take)
+        tracks, take_model = batch.read_tracks(take)
         if take_model.num_joints != model.num_joints:
             model = take_model
         poses = rig if rig is not None else (mm.Rig.load(take.rig).poses if take.rig else None)
