@@ -31,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import calibrate, evaluate
+from mvmocap import evaluate
+from mvmocap.calibration import skeleton_rig
 from mvmocap.workflows import batch
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "kinect" / "ntu-3view"
@@ -80,7 +81,7 @@ def main() -> int:
                  for _, t in sorted(tracks.items())]
         transfer = transfer_mm(tracks, rig.poses, report["reference"])
         upper = transfer_mm(tracks, rig.poses, report["reference"], UPPER)
-        itself = calibrate.fit_skeleton_rig([tracks], reference=report["reference"]).poses
+        itself = skeleton_rig.fit_skeleton_rig([tracks], reference=report["reference"]).poses
         floor = (transfer_mm(tracks, itself, report["reference"]), transfer_mm(tracks, itself, report["reference"], UPPER))
         s = {m: plain[f"{m}_leg_spread_mm"] for m in METHODS}
         d = {m: plain[f"{m}_distance_to_views_mm"] for m in METHODS}

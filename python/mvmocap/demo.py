@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core, evaluate, mocap, progress, sim
-from .calibrate import fit_skeleton_rig
+from .calibration.skeleton_rig import fit_skeleton_rig
 from .extras import require
 from .fileio import atomic_path, write_text_atomic
 from .formats import SkeletonTrack

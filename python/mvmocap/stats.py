@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from .calibrate import fit_skeleton_rig
+from .calibration.skeleton_rig import fit_skeleton_rig
 from .formats import GROUPS, plain_joint_name, single_body, timeline
 
 __all__ = ["DISTANCE_BINS_M", "ANGLE_BINS_DEG", "TakeViews", "views_of_tracks", "calibrate_take",
@@ -73,7 +73,7 @@ def views_of_tracks(tracks: dict, poses: dict | None = None) -> TakeViews:
 
 def calibrate_take(tracks: dict) -> dict:
     """Every sensor of a take in its first sensor's frame, from the take's own skeletons
-    (`mvmocap.calibrate.fit_skeleton_rig`): {sensor id: T_world_sensor}."""
+    (`mvmocap.calibration.skeleton_rig.fit_skeleton_rig`): {sensor id: T_world_sensor}."""
     try:
         return fit_skeleton_rig([tracks], reference=min(tracks)).poses
     except ValueError as exc:

@@ -8,7 +8,9 @@ import sys
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import calibrate
+from mvmocap.calibration.clouds import calibrate_clouds
+from mvmocap.calibration.rig_file import update_rig
+from mvmocap.workflows.calibrate import calibrate_skeleton_rig
 
 from .common import CliError, add_command
 
@@ -60,11 +62,11 @@ def run(args) -> int:
         raise CliError("give --reference-cloud and --sensor-cloud (point clouds), or --skeletons A B [C ...]")
     reference = 0 if args.reference_id is None else args.reference_id
     sensor = 1 if args.sensor_id is None else args.sensor_id
-    result = calibrate.calibrate_clouds(args.reference_cloud, args.sensor_cloud, args.pairs, args.floor,
+    result = calibrate_clouds(args.reference_cloud, args.sensor_cloud, args.pairs, args.floor,
                                         method=args.method, voxel_size=args.voxel_size,
                                         max_correspondence_distance=args.max_distance, min_fitness=args.min_fitness)
     t = result.T_reference_sensor
-    rig = calibrate.update_rig(args.out, reference, sensor, t, result.floor_world)
+    rig = update_rig(args.out, reference, sensor, t, result.floor_world)
     angle = float(np.degrees(np.arccos(np.clip((np.trace(t.rotation) - 1) / 2, -1, 1))))
     report = {"reference": reference, "sensor": sensor, **result.report, "rig": args.out,
               "world": rig.world, "rotation_deg": angle, "translation_m": t.translation.tolist(),
@@ -87,10 +89,10 @@ def run_skeletons(args) -> int:
                        "--reference-id and --sensor-id are for clouds")
     if args.floor or args.reference_cloud or args.sensor_cloud or args.pairs:
         raise CliError("--skeletons: calibrates from skeletons alone (no clouds, pairs or --floor)")
-    result = calibrate.calibrate_skeleton_rig(args.skeletons, inlier_threshold=args.inlier_threshold)
+    result = calibrate_skeleton_rig(args.skeletons, inlier_threshold=args.inlier_threshold)
     for sensor, t in result.poses.items():
         if sensor != result.reference:
-            rig = calibrate.update_rig(args.out, result.reference, sensor, t, models=result.models)
+            rig = update_rig(args.out, result.reference, sensor, t, models=result.models)
     report = {**result.report, "rig": args.out, "world": rig.world, "warnings": result.warnings}
     if result.models:
         report["models"] = {str(s): m for s, m in result.models.items()}

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import mvmocap as mm
 from mvmocap import progress
-from mvmocap.calibrate import capture_cloud, parse_intrinsics, read_depth_image
+from mvmocap.calibration.clouds import capture_cloud
+from mvmocap.io.depth_images import parse_intrinsics, read_depth_image
 
 from .common import CliError, add_command
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import _core
-from ...calibrate import fit_skeleton_rig
+from ...calibration.skeleton_rig import fit_skeleton_rig
 from ...fileio import write_text_atomic
 from .samples import Sample, read_tracks
 
@@ -22,7 +22,7 @@ CALIBRATE_PER = ("setup", "take")
 
 def calibrate_takes(takes: list[dict], reference: int) -> tuple[dict, dict]:
     """Every camera's pose in the reference's frame from the takes' skeletons, jointly
-    (`calibrate.fit_skeleton_rig`): (poses, report); a camera that cannot be fitted has its reason
+    (`calibration.skeleton_rig.fit_skeleton_rig`): (poses, report); a camera that cannot be fitted has its reason
     in the report instead of a pose."""
     cameras = {c for t in takes for c in t} - {reference}
     usable = [t for t in takes if reference in t and len(t) >= 2]
