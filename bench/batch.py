@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 
 import mvmocap as mm
-from mvmocap import ntu
+from mvmocap.sim import ntu_dataset
 from mvmocap.workflows import batch
 
 NTU120_SAMPLES = 114_480 // 3  # its skeleton files, three cameras a performance
@@ -39,7 +39,7 @@ def main() -> None:
     per_setup = max(1, args.samples // 2)
     actions = 4
     performers = max(1, -(-per_setup // actions))
-    ntu.write_synthetic(work / "ntu", setups=2, performers=performers, actions=actions, frames=args.frames,
+    ntu_dataset.write_synthetic(work / "ntu", setups=2, performers=performers, actions=actions, frames=args.frames,
                         missing_every=0, malformed=False)
     found = batch.find_samples(work / "ntu")
     samples = len(found)

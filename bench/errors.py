@@ -1,8 +1,8 @@
 """Real Kinect v2 errors against the simulator's: the figures `mvmocap.sim.KINECT_V2` is fitted to.
 
 The real side: every NTU RGB+D take in the folder (three cameras at -45/0/+45 degrees), each
-calibrated on itself, measured by `mvmocap.stats` and pooled. The simulated side: the same measures
-on NTU-like takes of the simulator (`mvmocap.ntu.synthetic_take`: three cameras on a 90 degree arc,
+calibrated on itself, measured by `mvmocap.analysis.stats` and pooled. The simulated side: the same measures
+on NTU-like takes of the simulator (`mvmocap.sim.ntu_dataset.synthetic_take`: three cameras on a 90 degree arc,
 2.6-3 m away, stretches of the bundled CMU clips in which the person faces the middle camera),
 calibrated the same way, with the fitted model and with the earlier model from the literature.
 
@@ -18,13 +18,15 @@ from pathlib import Path
 
 import numpy as np
 
-from mvmocap import ntu, sim, stats
+from mvmocap import sim
+from mvmocap.analysis import stats
+from mvmocap.sim import ntu_dataset
 from mvmocap.workflows import batch
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "kinect" / "ntu-3view"
 
 
-# Stretches of the bundled clips (action as in mvmocap.ntu, first frame at 30 Hz) in which the person
+# Stretches of the bundled clips (action as in mvmocap.sim.ntu_dataset, first frame at 30 Hz) in which the person
 # faces the middle camera throughout, as in the real takes: 75 frames each.
 WINDOWS = ((1, 0), (1, 120), (2, 0), (1, 160))
 
@@ -32,11 +34,11 @@ WINDOWS = ((1, 0), (1, 120), (2, 0), (1, 160))
 def simulated(errors: sim.ErrorModel, takes: int, frames: int = 75) -> dict:
     results = []
     for t in range(takes):
-        rig = ntu.synthetic_rig(1 + t % 2, seed=11)
+        rig = ntu_dataset.synthetic_rig(1 + t % 2, seed=11)
         for sensor in rig:
             sensor.errors = errors
         action, start = WINDOWS[t % len(WINDOWS)]
-        tracks = ntu.synthetic_take(rig, action, performer=1 + t % 3, frames=frames, seed=100 + t, start=start)
+        tracks = ntu_dataset.synthetic_take(rig, action, performer=1 + t % 3, frames=frames, seed=100 + t, start=start)
         results.append(stats.of_take(tracks))
     return stats.summary(stats.pool(results))
 

@@ -3,7 +3,7 @@
 Side by side in one run, on identical input: the C++ core alone (native benchmark binary), the
 same core through Python (mvmocap.Fuser.fuse_batch) with every output, with the default outputs,
 and with the positions alone written into reused arrays (out=), and a straightforward vectorised
-NumPy implementation of the same method (mvmocap.reference). Prints medians of the repeats and
+NumPy implementation of the same method (mvmocap.analysis.reference). Prints medians of the repeats and
 ratios to NumPy (taken round by round: every implementation runs once in each round).
 
 Run: .venv/bin/python bench/fusion.py [--frames 100000] [--repeats 5] [--methods state,physical]
@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import reference, synthetic
+from mvmocap.analysis import reference
+from mvmocap.sim import poses
 
 ROOT = Path(__file__).resolve().parents[1]
 NATIVE = ROOT / "build" / "cpp" / "mvmocap-bench-fusion"
@@ -44,7 +45,7 @@ def ensure_native() -> Path:
 def make_input(frames: int, sensors: int, seed: int):
     """A walking person, three noisy views, some joints Inferred or lost, one sensor with long shins."""
     rng = np.random.default_rng(seed)
-    cycle = synthetic.walking(300)  # repeat one gait cycle set instead of recomputing FK per frame
+    cycle = poses.walking(300)  # repeat one gait cycle set instead of recomputing FK per frame
     truth = cycle[np.arange(frames) % len(cycle)]
     positions = truth[:, None] + rng.normal(0, 0.02, size=(frames, sensors, 25, 3))
     states = np.full((frames, sensors, 25), 2, dtype=np.uint8)
@@ -89,7 +90,7 @@ def main() -> int:
 
     model = mm.kinect_v2()
     positions, states = make_input(args.frames, args.sensors, seed=1)
-    profile = mm.BodyProfile.measure(synthetic.walking(60), np.full((60, 25), 2), model)
+    profile = mm.BodyProfile.measure(poses.walking(60), np.full((60, 25), 2), model)
     data_cache = reference._ModelData(model)
     print(f"fuse_batch: {args.frames} frames x {args.sensors} sensors x 25 joints, {args.repeats} rounds (each "
           f"implementation once a round), medians; one thread each ({os.cpu_count()} cores on this machine)")

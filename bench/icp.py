@@ -1,7 +1,7 @@
 """ICP on a full-resolution synthetic view pair: ours (PCL inside) against Open3D's registration_icp.
 
 Two virtual Kinect v2 views (512 x 424 = 217,088 points each, every pixel a reading: depth up to
-8 m, as the sensor reports) of a furnished room (mvmocap.depthsim), with depth noise that grows
+8 m, as the sensor reports) of a furnished room (mvmocap.sim.depth), with depth noise that grows
 with distance; the initial guess is the true pose off by 10 degrees and 10 cm. Both get the same
 clouds and the same guess; Open3D (an optional benchmark dependency: pip install open3d) runs
 point-to-plane on the full clouds (its normals, 20 neighbours, timed with it) and, for a like-for-
@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import depthsim
+from mvmocap.sim import depth as depthsim
 
 
 def rotation_about(axis, deg):

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import evaluate
+from mvmocap.analysis import evaluate
 from mvmocap.calibration import skeleton_rig
 from mvmocap.workflows import batch
 

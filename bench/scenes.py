@@ -1,6 +1,6 @@
 """Fusion methods on several simulated scenes against their targets, in process, no network.
 
-Each scene is mvmocap.demo's pipeline without the server: a bundled CMU clip (walking or hopping),
+Each scene is mvmocap.workflows.demo's pipeline without the server: a bundled CMU clip (walking or hopping),
 K virtual Kinect v2 sensors on an arc in front of the person, a table hiding the legs from the
 middle one, the profile from every sensor's frames in which the person stands still (mvmocap
 demo's default), calibration from skeletons. A scene is run with
@@ -38,7 +38,10 @@ import time
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import demo, evaluate, mocap, sim
+from mvmocap import sim
+from mvmocap.analysis import evaluate
+from mvmocap.sim import mocap
+from mvmocap.workflows import demo
 
 SCENES = [("walk, 3 sensors", "cmu_131_01", 3), ("hop, 3 sensors", "cmu_131_03", 3),
           ("walk, 2 sensors", "cmu_131_01", 2), ("walk, 4 sensors", "cmu_131_01", 4),

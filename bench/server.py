@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import synthetic
+from mvmocap.sim import poses
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,7 +42,7 @@ def cpu_seconds(pid: int) -> float:
 
 
 def bodies(frames: int, people: int, sensor: int, rng) -> np.ndarray:
-    walk = synthetic.walking(frames) + [0.0, 0.0, 2.5]
+    walk = poses.walking(frames) + [0.0, 0.0, 2.5]
     both = np.stack([walk + [1.5 * p, 0.0, 0.0] for p in range(people)], axis=1)
     return both + rng.normal(0, 0.01, both.shape)
 
@@ -151,7 +151,7 @@ def main() -> int:
         profile = None
         if mm.method_needs_profile(args.method):
             profile = str(Path(tmp) / "profile.json")
-            mm.BodyProfile.measure(synthetic.walking(60), np.full((60, 25), 2), mm.kinect_v2()).save(profile)
+            mm.BodyProfile.measure(poses.walking(60), np.full((60, 25), 2), mm.kinect_v2()).save(profile)
         # Side by side, interleaved: the server and the machine's floor (a reflector, no fusion).
         runs = {"sleeping in poll (default)": latency_run(args.seconds, args.method, profile),
                 "floor: reflector, poll": floor_run(args.seconds),

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import synthetic
+from mvmocap.sim import poses
 
 SENSORS = 8
 FPS = 30.0
@@ -65,7 +65,7 @@ def frame_of(sensor: int, f: int, walk) -> np.ndarray:
 
 def valid_sender(address, keys, seconds: float, replay_pool, ready, counts):
     """8 sensors at FPS; the first second's datagrams go to the hostile sender as replay material."""
-    walk = synthetic.walking(300) + [0.0, 0.0, 2.5]
+    walk = poses.walking(300) + [0.0, 0.0, 2.5]
     states = np.full((1, 25), 2, np.uint8)
     clients = {s: mm.SensorClient(*address, sensor_id=s, key=keys[s]) for s in range(SENSORS)}
     start, start_us = time.monotonic(), time.time_ns() // 1000
@@ -86,7 +86,7 @@ def valid_sender(address, keys, seconds: float, replay_pool, ready, counts):
 
 
 def hostile_pool(keys, rng: random.Random) -> dict[str, list[bytes]]:
-    walk = synthetic.walking(50) + [0.0, 0.0, 2.5]
+    walk = poses.walking(50) + [0.0, 0.0, 2.5]
     states = np.full((1, 25), 2, np.uint8)
     wrong = mm.generate_key()
     pool = {k: [] for k in KINDS}

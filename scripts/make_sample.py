@@ -1,6 +1,6 @@
 """Writes python/mvmocap/data/sample_scene.npz, the bundled input of `mvmocap fuse`.
 
-A synthetic scene with known ground truth (mvmocap.synthetic): a person walking in place, seen by
+A synthetic scene with known ground truth (mvmocap.sim.poses): a person walking in place, seen by
 three sensors with 1.5 cm joint noise. Sensor 2 has the legs hidden behind a table: they are
 Inferred, noisier and the shins come out 8-14 cm too long. Sensor 1 bends the right knee the
 impossible way in a third of the frames. A standing phase seen by sensor 0 alone is included for
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import synthetic
+from mvmocap.sim import poses
 
 FRAMES, STANDING_FRAMES, SENSORS, SEED = 150, 60, 3, 2024
 
@@ -20,8 +20,8 @@ FRAMES, STANDING_FRAMES, SENSORS, SEED = 150, 60, 3, 2024
 def main():
     model = mm.kinect_v2()
     rng = np.random.default_rng(SEED)
-    truth = synthetic.walking(FRAMES)
-    positions, states = synthetic.noisy_views(truth, SENSORS, noise_m=0.015, seed=SEED)
+    truth = poses.walking(FRAMES)
+    positions, states = poses.noisy_views(truth, SENSORS, noise_m=0.015, seed=SEED)
 
     legs = [model.index(n) for n in ("KneeLeft", "AnkleLeft", "FootLeft", "KneeRight", "AnkleRight", "FootRight")]
     states[:, 2, legs] = int(mm.TrackingState.INFERRED)
@@ -43,7 +43,7 @@ def main():
             v = p[j] - p[knee]
             p[j] = p[knee] + 2 * axis * (v @ axis) - v
 
-    standing = synthetic.place(synthetic.pose()) + rng.normal(0, 0.01, size=(STANDING_FRAMES, 25, 3))
+    standing = poses.place(poses.pose()) + rng.normal(0, 0.01, size=(STANDING_FRAMES, 25, 3))
     yaw = np.radians([0.0, 120.0, 240.0])  # sensor 0 in front of the body, which faces -Z
     sensor_positions = np.c_[2.5 * np.sin(yaw), np.full(3, 1.0), -2.5 * np.cos(yaw)]
     out = Path(__file__).resolve().parents[1] / "python" / "mvmocap" / "data" / "sample_scene.npz"

@@ -64,7 +64,8 @@ except ImportError as exc:  # pragma: no cover - only when the package was not b
         "(see README.md), which builds it."
     ) from exc
 
-from .net import Recording, SensorClient, Server, read_recording
+from .io.recording import Recording, read_recording
+from .net import SensorClient, Server
 
 
 def __getattr__(name):  # mm.batch, imported when first used (it brings pandas and Dask along)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import formats
+from mvmocap import io as formats
 
 from conftest import azure_walk, serve_and_replay
 

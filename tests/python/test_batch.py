@@ -16,9 +16,11 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import cli, formats, ntu
+from mvmocap import cli, io as formats
+from mvmocap.io.ntu import read_ntu_skeleton, write_ntu_skeleton
+from mvmocap.io.tracks import SkeletonTrack
+from mvmocap.sim import ntu_dataset as ntu
 from mvmocap.workflows import batch
-from mvmocap.formats import SkeletonTrack, read_ntu_skeleton, write_ntu_skeleton
 
 from conftest import write_sim_recording
 
@@ -192,7 +194,8 @@ def test_per_take_calibration_writes_a_rig_per_sample(dataset, tmp_path):
 
 def test_the_recordings_layout(tmp_path):
     """Server recordings with their rig beside them; one without a rig is recorded as failed."""
-    from mvmocap import sim, synthetic
+    from mvmocap import sim
+    from mvmocap.sim import poses as synthetic
 
     truth = synthetic.walking(40)
     rig = sim.ring_of_sensors(2, seed=1)

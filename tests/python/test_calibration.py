@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import depthsim, synthetic
+from mvmocap.sim import depth as depthsim, poses as synthetic
 
 from conftest import needs_dummy_device, random_rotation
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import depthsim, formats, synthetic
+from mvmocap import io as formats
+from mvmocap.sim import depth as depthsim, poses as synthetic
 
 from conftest import needs_dummy_device, tracked
 
@@ -133,8 +134,8 @@ def test_a_whole_rig_from_ntu_files_numbered_as_replay_numbers_them(tmp_path, mo
     """Three cameras' .skeleton files in one command: the rig's ids are the camera numbers, the ones
     mvmocap replay sends, and each pose is the simulator's (with the literature's small errors: a
     real Kinect's views of the body differ by degrees, which a skeleton fit keeps; bench/real.py)."""
-    from mvmocap import ntu, sim
-    from mvmocap.replay import load_tracks
+    from mvmocap import sim
+    from mvmocap.net.replay import load_tracks
 
     truth = synthetic.walking(150) + [0.0, 0.0, 0.0]
     rig = sim.ring_of_sensors(3, yaw_deg=0.0, arc_deg=90.0, seed=4)

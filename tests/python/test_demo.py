@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import demo, evaluate, mocap
+from mvmocap.analysis import evaluate
+from mvmocap.sim import mocap
+from mvmocap.workflows import demo
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # the real binaries over real sockets
 
@@ -68,7 +70,7 @@ def test_a_profile_from_every_sensor_is_closer_to_the_truth():
     model = mm.kinect_v2()
     errors = {"one": [], "all": [], "still": []}
     for seed in range(4):
-        truth, _, _, outputs = demo.build_scene(mm.mocap.bundled_clip("cmu_131_01"), 3, seed)
+        truth, _, _, outputs = demo.build_scene(mocap.bundled_clip("cmu_131_01"), 3, seed)
         for how in errors:
             profile, _, _, truth_world = demo.profile_and_calibration(truth, outputs, model, profile_from=how)
             errors[how].append(evaluate.bone_error_mm(truth_world, model, profile))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import synthetic
+from mvmocap.sim import poses as synthetic
 
 PERIOD_US = 33_333
 

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import evaluate, sim, synthetic
+from mvmocap import sim
+from mvmocap.analysis import evaluate
+from mvmocap.sim import poses as synthetic
 
 
 def test_measures_by_hand(model, standing, profile):

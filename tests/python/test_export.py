@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import export, mocap, synthetic
+from mvmocap.io import export
+from mvmocap.sim import mocap, poses as synthetic
 
 
 @pytest.fixture
@@ -110,7 +111,7 @@ def test_bvh_plays_back_the_fused_skeleton_with_the_profiles_bones(recording, tm
             continue
         d = walk[:, c] - walk[:, parents[c]]
         if st[c] == 0:  # the lost hand tip keeps the rest pose's direction
-            rest = mm.synthetic.pose()
+            rest = synthetic.pose()
             d = np.broadcast_to(rest[c] - rest[parents[c]], d.shape)
         expected[:, c] = expected[:, parents[c]] + lengths[c] * d / np.linalg.norm(d, axis=-1, keepdims=True)
     np.testing.assert_allclose(got, expected, atol=1e-5)

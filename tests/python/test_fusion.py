@@ -6,7 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mvmocap as mm
-from mvmocap import reference, synthetic
+from mvmocap.analysis import reference
+from mvmocap.sim import poses as synthetic
 
 from conftest import random_rotation, tracked
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import synthetic
+from mvmocap.sim import poses as synthetic
 
 from conftest import tracked
 
@@ -233,7 +233,7 @@ def test_soak_briefly_every_valid_frame_fused_every_hostile_datagram_counted():
 
 
 def test_python_writes_are_whole_or_not_at_all(tmp_path):
-    from mvmocap.fileio import atomic_path, write_text_atomic
+    from mvmocap._fileio import atomic_path, write_text_atomic
 
     target = tmp_path / "result.json"
     write_text_atomic(target, '{"old": 1}')

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import formats, synthetic
+from mvmocap import io as formats
+from mvmocap.sim import poses as synthetic
 
 from conftest import azure_walk, running_server, serve_and_replay
 from test_azure_json import write_offline_json

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mvmocap import mocap
+from mvmocap.sim import mocap
 
 TWO_JOINTS = """HIERARCHY
 ROOT Hips

@@ -6,8 +6,9 @@ import sys
 import pytest
 
 import mvmocap as mm
-from mvmocap import cli, viewer
-from mvmocap.extras import EXTRA_OF, MissingExtra, require
+from mvmocap import cli
+from mvmocap._extras import EXTRA_OF, MissingExtra, require
+from mvmocap.viz import viewer
 
 
 def test_the_version_is_the_one_in_cmakelists():

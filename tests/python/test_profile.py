@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import synthetic
+from mvmocap.sim import poses as synthetic
 
 from conftest import tracked
 
@@ -69,7 +69,8 @@ def test_profile_from_walking_sequence(model):
 def test_a_profile_from_any_take_from_every_sensor_s_still_frames(model):
     """BodyProfile.from_views on the simulator's sensors (each in its own frame) watching a walk that
     starts and ends standing: the still frames are found and pooled; the lengths are near the truth."""
-    from mvmocap import demo, mocap
+    from mvmocap.workflows import demo
+    from mvmocap.sim import mocap
 
     truth, _, _, outputs = demo.build_scene(mocap.bundled_clip("cmu_131_01"), 3, seed=0)
     positions = np.stack([np.nan_to_num(o.positions) for o in outputs], axis=1)

@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import formats, synthetic
+from mvmocap import io as formats
+from mvmocap.io import ntu
+from mvmocap.sim import poses as synthetic
 
 from conftest import tracked
 
@@ -164,9 +166,9 @@ def test_the_fast_ntu_reader_reads_what_the_line_by_line_one_does(tmp_path):
                                   rng.uniform(-1, 1, (6, 2, 25, 3)) + [0, 0, 3], rng.integers(0, 3, (6, 2, 25)).astype(np.uint8))
     formats.write_ntu_skeleton(tmp_path / "a.skeleton", track)
     lines = (tmp_path / "a.skeleton").read_text().split("\n")
-    assert formats._ntu_frames_fast(lines) is not None
+    assert ntu._ntu_frames_fast(lines) is not None
     (tmp_path / "b.skeleton").write_text("\n\n".join(lines))
-    assert formats._ntu_frames_fast((tmp_path / "b.skeleton").read_text().split("\n")) is None
+    assert ntu._ntu_frames_fast((tmp_path / "b.skeleton").read_text().split("\n")) is None
     a, b = (formats.read_ntu_skeleton(tmp_path / f"{n}.skeleton") for n in "ab")
     np.testing.assert_array_equal(a.body_ids, b.body_ids)
     np.testing.assert_array_equal(a.states, b.states)
@@ -174,7 +176,7 @@ def test_the_fast_ntu_reader_reads_what_the_line_by_line_one_does(tmp_path):
 
 
 def test_replay_reads_the_sensor_frames_of_a_recording(tmp_path, standing):
-    from mvmocap.replay import load_tracks
+    from mvmocap.net.replay import load_tracks
 
     path = tmp_path / "two.rec"
     with mm.RecordingWriter(str(path)) as w:

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import synthetic
+from mvmocap.sim import poses as synthetic
 
 from conftest import serve_and_replay, tracked
 
@@ -303,7 +303,7 @@ def test_malformed_datagrams_are_rejected_counted_and_change_nothing(rig_file, p
 
 
 def test_cli_serve_and_replay_a_csv(tmp_path, model):
-    from mvmocap import formats
+    from mvmocap import io as formats
 
     walk = synthetic.walking(40) + [0.0, 0.0, 2.5]
     tracks = [formats.SkeletonTrack(np.arange(40) * 33333, np.zeros((40, 1), dtype=np.int64), walk[:, None] + 0.01 * s,

@@ -5,7 +5,8 @@ import dataclasses
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import depthsim, sim, synthetic
+from mvmocap import sim
+from mvmocap.sim import depth as depthsim, poses as synthetic
 
 
 def standing(frames=20):

@@ -5,8 +5,10 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import formats, ntu, sim
+from mvmocap import io as formats
+from mvmocap import sim
 from mvmocap.calibration import skeleton_rig
+from mvmocap.sim import ntu_dataset as ntu
 from mvmocap.workflows.calibrate import takes_of_files
 
 CAMERAS = (2, 1, 3)  # the synthetic rig's sensors, left to right

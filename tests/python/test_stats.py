@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import ntu, sim, stats, synthetic
+from mvmocap import sim
+from mvmocap.analysis import stats
+from mvmocap.sim import ntu_dataset as ntu, poses as synthetic
 
 from conftest import write_sim_recording
 

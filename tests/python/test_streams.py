@@ -12,7 +12,8 @@ import pylsl
 import pytest
 
 import mvmocap as mm
-from mvmocap import streams, synthetic
+from mvmocap.net import streams
+from mvmocap.sim import poses as synthetic
 
 from conftest import tracked
 

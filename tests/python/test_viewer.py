@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import synthetic
+from mvmocap.sim import poses as synthetic
 
 RERUN = shutil.which("rerun") or str(Path(sys.executable).parent / "rerun")
 
@@ -129,7 +129,7 @@ def test_the_web_viewer_draws_the_skeletons_in_headless_chromium(tmp_path):
     Debian's headless Chromium: the 3D view must show the sensors' skeletons in their colours."""
     from playwright.sync_api import sync_playwright
 
-    from mvmocap.viewer import SENSOR_COLOURS
+    from mvmocap.viz.viewer import SENSOR_COLOURS
 
     rec, rig = two_sensor_recording(tmp_path, frames=30)
     proc, url = web_viewer(rec, rig)

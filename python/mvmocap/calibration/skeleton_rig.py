@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import _core
-from ..formats import groups_of, single_body
+from ..io.tracks import groups_of, single_body
 
 __all__ = ["RigCalibration", "fit_skeleton_rig", "RELIABILITY", "ROBUST_SCALE_M", "NOISE_PER_M",
            "MAX_SKELETON_RMS_M", "MIN_SKELETON_INLIER_FRACTION"]
@@ -31,7 +31,7 @@ class RigCalibration:
     models: dict = field(default_factory=dict)  # sensor id -> its model's name, when the sensors mix models
 
 
-#: How much a Tracked joint counts in the skeleton fit, by group (mvmocap.formats.GROUPS): 1/spread
+#: How much a Tracked joint counts in the skeleton fit, by group (mvmocap.io.tracks.GROUPS): 1/spread
 #: of the real spread between calibrated Kinect v2 views (`mvmocap stats`, NTU RGB+D S001, with the
 #: earlier camera-by-camera fit: torso 36, arms 35, knees 77, ankles 73, hands 98, feet 131 mm), the
 #: torso's 1. (With this fit the feet come out at 74 mm; weights from those figures move the real

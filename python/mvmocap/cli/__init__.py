@@ -7,7 +7,7 @@ import argparse
 import sys
 
 import mvmocap as mm
-from mvmocap.extras import MissingExtra
+from mvmocap._extras import MissingExtra
 
 from . import (batch, calibrate, capture, demo, evaluate, export, fuse, keys, picture, profile, replay, sensor,
                serve, stats, view)

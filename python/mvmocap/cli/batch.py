@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from mvmocap import progress
+from mvmocap import _progress
 from mvmocap.workflows import batch
 
 from .common import CliError, add_command, print_rows
@@ -49,7 +49,7 @@ def run(args) -> int:
     table = batch.run(args.input, args.out, layout=args.layout, methods=args.method, workers=args.workers,
                       scheduler=args.scheduler, calibrate_per=args.calibrate_per, limit=args.limit,
                       retry_failed=args.retry_failed, calibration_samples=args.calibration_samples,
-                      progress=progress.bar("fusing", args.quiet, "samples"),
+                      progress=_progress.bar("fusing", args.quiet, "samples"),
                       log=lambda line: print(line, file=sys.stderr))
     ok = table[table["status"] == "ok"]
     methods = args.method or [c[: -len("_leg_spread_mm")] for c in table.columns

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import mvmocap as mm
-from mvmocap import progress
+from mvmocap import _progress
 from mvmocap.calibration.clouds import capture_cloud
 from mvmocap.io.depth_images import parse_intrinsics, read_depth_image
 
@@ -61,7 +61,7 @@ def run(args) -> int:
     else:
         points, info = capture_cloud(args.device, args.frames, k, not args.no_median, args.record,
                                      args.min_depth, args.max_depth, args.convention,
-                                     progress.bar("capturing", unit="frames"))
+                                     _progress.bar("capturing", unit="frames"))
     if len(points) == 0:
         raise CliError(f"no depth readings between {args.min_depth} and {args.max_depth} m: nothing written")
     mm.write_point_cloud(args.out, points)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from mvmocap import demo
+from mvmocap.workflows import demo
 
 from .common import add_command
 

@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import evaluate
-from mvmocap.replay import load_tracks
+from mvmocap.analysis import evaluate
+from mvmocap.net.replay import load_tracks
 
 from .common import CliError, add_command, existing, load_scene, model_of, print_rows, scene_profile
 
-#: Skeleton files evaluated sensor by sensor (mvmocap.replay.load_tracks reads them).
+#: Skeleton files evaluated sensor by sensor (mvmocap.net.replay.load_tracks reads them).
 SKELETON_FILES = (".skeleton", ".csv", ".json")
 COLUMNS = ("mpjpe_mm", "leg_bone_error_mm", "bone_error_mm", "leg_bone_spread_mm", "jitter_mm_s2", "tracked_fraction",
            "frames")

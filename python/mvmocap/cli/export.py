@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import mvmocap as mm
-from mvmocap.export import export
+from mvmocap.io.export import export
 
 from .common import CliError, add_command, existing
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import evaluate
-from mvmocap.fileio import atomic_path
+from mvmocap._fileio import atomic_path
+from mvmocap.analysis import evaluate
 
 from .common import SCENE_FORMAT, CliError, add_command, bundled_scene, load_scene, model_of, print_rows, scene_profile
 

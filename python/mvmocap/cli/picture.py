@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mvmocap.picture import frames_png
+from mvmocap.viz.picture import frames_png
 
 from .common import add_command, existing
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import sys
 
 import mvmocap as mm
-from mvmocap import progress
-from mvmocap.net import parse_endpoint
-from mvmocap.replay import load_tracks, replay
+from mvmocap import _progress
+from mvmocap.net.replay import load_tracks, replay
+from mvmocap.net.sensor import parse_endpoint
 
 from .common import add_command
 
@@ -43,6 +43,6 @@ def run(args) -> int:
           f"to {host}:{port} at {args.speed:g}x: about {duration:.1f} s", file=sys.stderr)
     keys = mm.read_key_file(args.keys) if args.keys else None
     sent = replay(tracks, host, port, speed=args.speed, loops=args.loop, keep_timestamps=args.keep_timestamps,
-                  progress=progress.bar("replaying", args.quiet, "datagrams"), keys=keys)
+                  progress=_progress.bar("replaying", args.quiet, "datagrams"), keys=keys)
     print(f"sent {sent} datagrams")
     return 0

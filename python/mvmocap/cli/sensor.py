@@ -6,7 +6,7 @@ import os
 import subprocess
 import sys
 
-from mvmocap.net import native_binary
+from mvmocap.net.programs import native_binary
 
 WRAPPER_HELP = """
 `mvmocap sensor` runs this program with the same options; example:

@@ -7,8 +7,10 @@ import signal
 import subprocess
 import sys
 
-from mvmocap.net import Server, parse_endpoint, server_binary
-from mvmocap.streams import LslOutlet, OscSender, relay
+from mvmocap.net.programs import server_binary
+from mvmocap.net.sensor import parse_endpoint
+from mvmocap.net.server import Server
+from mvmocap.net.streams import LslOutlet, OscSender, relay
 
 from .common import CliError
 

@@ -1,4 +1,4 @@
-"""mvmocap stats: what the sensors of real takes do wrong (mvmocap.stats), printed or as JSON."""
+"""mvmocap stats: what the sensors of real takes do wrong (mvmocap.analysis.stats), printed or as JSON."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import stats
+from mvmocap.analysis import stats
+from mvmocap.io.ntu import parse_name
 from mvmocap.workflows import batch
-from mvmocap.formats import parse_name
 
 from .common import CliError, add_command, existing
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import os
 
 import mvmocap as mm
-from mvmocap import progress, viewer
+from mvmocap import _progress
+from mvmocap.viz import viewer
 
 from .common import CliError, add_command, existing
 
@@ -53,7 +54,7 @@ def run(args) -> int:
                        "--web (a viewer in the browser)")
     if args.save and not live:
         count = viewer.save_rrd(args.recording, args.rig, args.save,
-                                progress=progress.bar("writing the .rrd", unit="frames"))
+                                progress=_progress.bar("writing the .rrd", unit="frames"))
         print(f"wrote {args.save}: {count} fused frames (open it with: rerun {args.save})")
         if not args.web:
             return 0

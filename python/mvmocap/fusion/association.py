@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..formats import SkeletonTrack
+from ..io.tracks import SkeletonTrack
 
 __all__ = ["ASSOCIATION_GATE_M", "MIN_COMMON_FRAMES", "BodyTrack", "body_tracks", "associate"]
 
@@ -38,7 +38,7 @@ class BodyTrack(NamedTuple):
 def body_tracks(tracks: dict[int, SkeletonTrack], index: dict[int, np.ndarray], poses: dict,
                 frames: int) -> list[BodyTrack]:
     """Every body track of every sensor in the world frame. `index`: per sensor, its row at each of
-    the `frames` frames of the timeline (-1: none; `formats.timeline`); `poses`: T_world_sensor."""
+    the `frames` frames of the timeline (-1: none; `io.tracks.timeline`); `poses`: T_world_sensor."""
     out = []
     for sensor, t in tracks.items():
         rows = index[sensor]

@@ -7,8 +7,9 @@ import time
 
 import numpy as np
 
-from .. import _core, evaluate
-from ..formats import SkeletonTrack, timeline
+from .. import _core
+from ..analysis import evaluate
+from ..io.tracks import SkeletonTrack, timeline
 from .association import ASSOCIATION_GATE_M, BodyTrack, associate, body_tracks
 
 __all__ = ["fuse_sample"]

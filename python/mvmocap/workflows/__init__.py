@@ -1,2 +1,3 @@
-"""The long-running jobs behind the command line, composed from the library: `batch` (a data set
-re-fused on Dask) and `calibrate` (a rig from skeleton files)."""
+"""The long-running jobs behind the command line, composed from the library: `demo` (the whole
+system on a motion capture clip), `calibrate` (a rig from skeleton files) and `batch` (a data set
+re-fused on Dask)."""

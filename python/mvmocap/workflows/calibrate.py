@@ -7,8 +7,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..calibration.skeleton_rig import RigCalibration, fit_skeleton_rig
-from ..formats import in_model, model_of_joints, parse_name
-from ..replay import load_tracks
+from ..io.ntu import parse_name
+from ..io.tracks import in_model, model_of_joints
+from ..net.replay import load_tracks
 
 __all__ = ["takes_of_files", "calibrate_skeleton_rig"]
 

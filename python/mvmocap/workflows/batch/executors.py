@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import os
 
-from ...extras import require
+from ..._extras import require
 
 __all__ = ["QUIET_WORKERS", "start"]
 

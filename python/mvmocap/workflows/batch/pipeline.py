@@ -12,8 +12,8 @@ from typing import Callable
 import numpy as np
 
 from ... import _core
-from ...extras import require
-from ...fileio import atomic_path, write_text_atomic
+from ..._extras import require
+from ..._fileio import atomic_path, write_text_atomic
 from ...fusion.takes import fuse_sample
 from . import executors, report
 from .samples import Sample, find_samples, read_tracks

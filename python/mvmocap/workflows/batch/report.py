@@ -6,8 +6,8 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from ...extras import require
-from ...fileio import atomic_path, write_text_atomic
+from ..._extras import require
+from ..._fileio import atomic_path, write_text_atomic
 
 __all__ = ["table", "write_summary", "read_summary", "write_report"]
 

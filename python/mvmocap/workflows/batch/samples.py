@@ -17,8 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from ... import _core
-from ...formats import SkeletonTrack, model_of_joints, parse_name, read_ntu_skeleton
-from ...net import FUSED_SENSOR_ID, read_recording
+from ..._core import FUSED_SENSOR_ID
+from ...io.ntu import parse_name, read_ntu_skeleton
+from ...io.recording import read_recording
+from ...io.tracks import SkeletonTrack, model_of_joints
 
 __all__ = ["LAYOUTS", "Sample", "rig_beside", "find_samples", "read_tracks"]
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ... import _core
+from ..._fileio import write_text_atomic
 from ...calibration.skeleton_rig import fit_skeleton_rig
-from ...fileio import write_text_atomic
 from .samples import Sample, read_tracks
 
 __all__ = ["CALIBRATE_PER", "calibrate_takes", "calibrate_setup", "calibrate_sample", "rig_path", "rig_is_whole"]

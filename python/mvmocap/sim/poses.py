@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import TrackingState, kinect_v2
+from .._core import TrackingState, kinect_v2
 
 # Rest pose in the body's own frame: +Y up, the body faces -Z, its right side is at +X
 # (a person facing a Kinect, in Kinect camera space). Joint order: Kinect v2 JointType.

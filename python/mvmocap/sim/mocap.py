@@ -15,7 +15,7 @@ from pathlib import Path
 import c3d
 import numpy as np
 
-from . import _core
+from .. import _core
 
 __all__ = ["Bvh", "read_bvh", "cmu_to_kinect", "bundled_clip", "CMU_TO_METRES", "CMU_KINECT_MAP", "C3dMarkers",
            "read_c3d", "joints_from_markers", "QUALISYS_KINECT_MAP"]

@@ -16,12 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _core, evaluate, mocap, progress, sim
-from .calibration.skeleton_rig import fit_skeleton_rig
-from .extras import require
-from .fileio import atomic_path, write_text_atomic
-from .formats import SkeletonTrack
-from .net import SensorClient, Server
+from .. import _core, _progress
+from .._extras import require
+from .._fileio import atomic_path, write_text_atomic
+from ..analysis import evaluate
+from ..calibration.skeleton_rig import fit_skeleton_rig
+from ..io.tracks import SkeletonTrack
+from ..net.sensor import SensorClient
+from ..net.server import Server
+from ..sim import mocap
+from ..sim.sensors import Occluder, ring_of_sensors, simulate
 
 FPS = 30.0
 PROFILE_FROM = ("one", "all", "still")
@@ -29,20 +33,20 @@ PROFILE_FROM = ("one", "all", "still")
 
 def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None, errors=None):
     """Truth (F, 25, 3) at 30 Hz centred on the walk, the virtual sensors, the table, their outputs.
-    `errors`: the sensors' `mvmocap.sim.ErrorModel` (default: the one fitted to real Kinect v2s)."""
+    `errors`: the sensors' `mvmocap.sim.sensors.ErrorModel` (default: the one fitted to real Kinect v2s)."""
     bvh = mocap.read_bvh(clip)
     step = max(1, int(round(1.0 / (bvh.frame_time * FPS))))
     truth = mocap.cmu_to_kinect(bvh)[::step][:frames]
     centre = truth[:, 0].mean(axis=0)
     truth = truth - [centre[0], 0.0, centre[2]]
     # The CMU subject walks and faces along +Z: the sensors stand on that side, on a 150 degree arc.
-    rig = sim.ring_of_sensors(sensors, radius=2.8, yaw_deg=180.0, arc_deg=150.0 if sensors > 1 else 0.0, seed=seed)
+    rig = ring_of_sensors(sensors, radius=2.8, yaw_deg=180.0, arc_deg=150.0 if sensors > 1 else 0.0, seed=seed)
     for sensor in rig:
         sensor.errors = errors or sensor.errors
     target = rig[len(rig) // 2].pose.translation
     c = target * 0.55  # a table between the middle sensor and the person
-    table = sim.Occluder((c[0] - 0.6, 0.0, c[2] - 0.3), (c[0] + 0.6, 0.75, c[2] + 0.3))
-    outputs = sim.simulate(truth, rig, fps=FPS, occluders=[table], seed=seed)
+    table = Occluder((c[0] - 0.6, 0.0, c[2] - 0.3), (c[0] + 0.6, 0.75, c[2] + 0.3))
+    outputs = simulate(truth, rig, fps=FPS, occluders=[table], seed=seed)
     return truth, rig, table, outputs
 
 
@@ -128,7 +132,7 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
     with Server(rig=rig_file, profile=out / "profile.json", method=method, record=recording, sensor_timeout=2,
                 binary=True) as server:
         clients = [SensorClient(*server.address, sensor_id=o.sensor.sensor_id) for o in outputs]
-        streaming = progress.bar("streaming to the server", quiet)
+        streaming = _progress.bar("streaming to the server", quiet)
         t0 = time.monotonic()
         for f in range(frames):
             for o, client in zip(outputs, clients):

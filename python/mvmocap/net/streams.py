@@ -28,8 +28,8 @@ from typing import Iterable
 
 import numpy as np
 
-from . import _core
-from .extras import require
+from .. import _core
+from .._extras import require
 
 __all__ = ["LslOutlet", "OscSender", "relay"]
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _core
-from .formats import single_body
+from .. import _core
+from ..io.tracks import single_body
 
 __all__ = ["LEG_BONES", "BOTH_LEGS", "mpjpe_mm", "bone_error_mm", "jitter_mm_s2", "disagreement_mm", "bone_spread_mm",
            "distance_to_views_mm", "coverage", "recording_views", "compare_methods", "recording_report",

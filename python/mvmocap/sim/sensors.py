@@ -11,7 +11,7 @@ the true ones while wandering by a centimetre or two. So a sensor's skeleton is
 
 - the true one rebuilt from the root out with each bone's direction turned a little (a constant
   angle per take plus a slow drift, by joint group: torso, arms, hands, knees, ankles, feet,
-  `mvmocap.formats.GROUPS`) and its length stretched a little, the whole shifted by an offset, plus
+  `mvmocap.io.tracks.GROUPS`) and its length stretched a little, the whole shifted by an offset, plus
   a small white jitter; all of it growing with distance and with the angle between the body's
   facing and the sensor;
 - Inferred spells on limb joints beyond the geometric ones: a joint behind the torso as seen from
@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _core
-from .depthsim import FOV_DEG, RANGE_M, Box, look_at
-from .formats import groups_of
+from .. import _core
+from ..io.tracks import groups_of
+from .depth import FOV_DEG, RANGE_M, Box, look_at
 
 
 __all__ = ["Occluder", "ErrorModel", "KINECT_V2", "LITERATURE", "VirtualSensor", "SensorOutput", "ring_of_sensors",
@@ -55,7 +55,7 @@ def _groups(torso, arms, hands, knees, ankles, feet) -> dict:
 class ErrorModel:
     """A Kinect-class body tracker's errors. A sensor's skeleton is the true one with each bone's
     direction turned a little (a constant angle per take and a slow drift, per axis, by the group of
-    the bone's child joint: `mvmocap.formats.GROUPS`) and its length stretched slowly, built from the
+    the bone's child joint: `mvmocap.io.tracks.GROUPS`) and its length stretched slowly, built from the
     root out so that the errors add up the chain while bone lengths stay near the true ones (as a
     real tracker's, which fits a body model), the whole skeleton shifted by a constant offset, and
     white jitter on each joint. Figures are at 3 m from the sensor, the body facing it."""

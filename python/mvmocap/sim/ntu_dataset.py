@@ -11,8 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import mocap, sim
-from .formats import NtuName, SkeletonTrack, write_ntu_skeleton
+from ..io.ntu import NtuName, write_ntu_skeleton
+from ..io.tracks import SkeletonTrack
+from . import mocap
+from .sensors import ring_of_sensors, simulate
 
 __all__ = ["synthetic_rig", "synthetic_take", "write_synthetic"]
 
@@ -39,7 +41,7 @@ def synthetic_rig(setup: int, seed: int = 0) -> list:
     """A setup's three virtual cameras (C002, C001, C003 from left to right on a 90 degree arc, the
     person facing C001), at the setup's own distance and height."""
     rng = np.random.default_rng([seed, setup])
-    return sim.ring_of_sensors(3, radius=2.6 + 0.4 * rng.random(), height=0.8 + 0.5 * rng.random(),
+    return ring_of_sensors(3, radius=2.6 + 0.4 * rng.random(), height=0.8 + 0.5 * rng.random(),
                                yaw_deg=180.0, arc_deg=90.0, seed=seed + setup)
 
 
@@ -48,7 +50,7 @@ def synthetic_take(rig, action: int, performer: int, frames: int = 100, seed: in
     """One performance (a bundled CMU clip, scaled to the performer; `start`: from this frame at
     30 Hz instead of the action's own) as the rig's cameras report it: {camera: SkeletonTrack} on
     NTU's 30 Hz frame clock, dropped frames without a body."""
-    outputs = sim.simulate(_truth(action, performer, frames, start), rig, seed=seed)
+    outputs = simulate(_truth(action, performer, frames, start), rig, seed=seed)
     tracks = {}
     for o, camera in zip(outputs, (2, 1, 3)):
         kept = o.sent

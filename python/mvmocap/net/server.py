@@ -1,106 +1,24 @@
-"""The live system from Python: sensor clients, the native server, recordings.
-
-``SensorClient`` streams one sensor's skeletons to a server; ``Server`` runs the fusion server (in
-this process, or the native ``mvmocap-server`` as a child) and yields its fused frames;
-``read_recording`` reads a recording back.
-"""
+"""The fusion server from Python: the engine in this process, or the native ``mvmocap-server`` as
+a child, its fused frames delivered here."""
 
 from __future__ import annotations
 
 import os
 import queue
-import shutil
 import signal
 import socket
 import subprocess
 import sys
-import sysconfig
 import threading
 import time
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Iterator, Sequence
 
-import numpy as np
+from .. import _core
+from .._core import Frame, decode_frame
+from .programs import server_binary
+from .sensor import parse_endpoint
 
-from . import _core
-from ._core import FUSED_SENSOR_ID, Frame, decode_frame, encode_frame
-
-__all__ = ["Recording", "SensorClient", "Server", "read_recording", "server_binary", "parse_endpoint"]
-
-
-def parse_endpoint(text: str, what: str = "address") -> tuple[str, int]:
-    """'HOST:PORT' (or 'udp://HOST:PORT', '[v6]:PORT') -> (host, port); ValueError naming `what`."""
-    spec = text[len("udp://"):] if text.startswith("udp://") else text
-    host, sep, port = spec.rpartition(":")
-    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"{what}: expected HOST:PORT, got {text!r}")
-    return host.strip("[]") or "127.0.0.1", int(port)
-
-
-class SensorClient:
-    """One sensor PC's stream: ``send`` encodes a frame and sends it as one UDP datagram.
-
-    ``timestamp_us`` defaults to this machine's clock (microseconds); ``sequence`` counts up from 0.
-    With ``key`` (this sensor's shared key, bytes, as in the server's ``--keys`` file) every
-    datagram is signed (HMAC-SHA256, docs/protocol.md).
-    """
-
-    def __init__(self, host: str, port: int, sensor_id: int, key: bytes | None = None):
-        if not 0 <= int(sensor_id) < FUSED_SENSOR_ID:
-            raise ValueError(f"sensor_id: must be 0..{FUSED_SENSOR_ID - 1}, got {sensor_id}")
-        self.sensor_id = int(sensor_id)
-        self.sequence = 0
-        self.key = key
-        if key is not None:  # checks the key now rather than at the first frame
-            encode_frame(0, 0, 0, [[[0.0, 0.0, 0.0]]], [[0]], key=key)
-        family = socket.AF_INET6 if ":" in host else socket.AF_INET
-        self._address = (host, int(port))
-        self._sock = socket.socket(family, socket.SOCK_DGRAM)
-
-    def send(self, positions, states, timestamp_us: int | None = None, body_ids=None, confidence=None) -> bytes:
-        """positions (B, N, 3) metres in the sensor's camera space, states (B, N). Returns the datagram."""
-        if timestamp_us is None:
-            timestamp_us = time.time_ns() // 1000
-        data = encode_frame(self.sensor_id, self.sequence & 0xFFFFFFFF, int(timestamp_us), positions, states,
-                            body_ids, confidence, key=self.key)
-        self._sock.sendto(data, self._address)
-        self.sequence += 1
-        return data
-
-    def send_raw(self, data: bytes) -> None:
-        """Sends bytes as they are (tests, relays)."""
-        self._sock.sendto(data, self._address)
-
-    def close(self) -> None:
-        self._sock.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-
-def native_binary(name: str) -> str:
-    """Path of a native program of the package (mvmocap-server, mvmocap-sensor, mvmocap-capture):
-    $MVMOCAP_SERVER / $MVMOCAP_SENSOR / ..., this environment's bin/, or PATH."""
-    variable = "MVMOCAP_" + name.removeprefix("mvmocap-").upper()
-    env = os.environ.get(variable)
-    if env:
-        return env
-    for folder in (Path(sysconfig.get_path("scripts")), Path(sys.executable).parent):
-        if (folder / name).is_file():
-            return str(folder / name)
-    found = shutil.which(name)
-    if found:
-        return found
-    raise FileNotFoundError(f"{name} not found (install the package, or set {variable})")
-
-
-def server_binary() -> str:
-    """Path of the native mvmocap-server: $MVMOCAP_SERVER, this environment's bin/, or PATH."""
-    return native_binary("mvmocap-server")
+__all__ = ["Server"]
 
 
 def _option_table() -> dict:
@@ -291,46 +209,3 @@ class Server:
 
     def __exit__(self, *exc):
         self.close()
-
-
-@dataclass
-class Recording:
-    """A recording read back: every whole record, and what is wrong past them (if anything)."""
-
-    frames: list
-    received_us: np.ndarray
-    valid_bytes: int
-    file_bytes: int
-    damage: str | None = None
-
-    @property
-    def sensor_ids(self) -> np.ndarray:
-        return np.array([f.sensor_id for f in self.frames], dtype=np.int64)
-
-    def stack(self, sensor_id: int = FUSED_SENSOR_ID):
-        """One sensor's frames (default: the fused ones) as arrays padded to the most bodies:
-        timestamps_us (F,), body_ids (F, B) (-1 padding), positions (F, B, N, 3) (NaN), states (F, B, N)."""
-        frames = [f for f in self.frames if f.sensor_id == sensor_id]
-        if not frames:
-            raise ValueError(f"sensor_id: no frames of sensor {sensor_id} in the recording")
-        b = max(f.positions.shape[0] for f in frames)
-        n = frames[0].positions.shape[1]
-        ids = np.full((len(frames), b), -1, dtype=np.int64)
-        pos = np.full((len(frames), b, n, 3), np.nan)
-        st = np.zeros((len(frames), b, n), dtype=np.uint8)
-        for i, f in enumerate(frames):
-            k = f.positions.shape[0]
-            ids[i, :k] = f.body_ids.astype(np.int64)
-            pos[i, :k] = f.positions
-            st[i, :k] = f.states
-        return np.array([f.timestamp_us for f in frames], dtype=np.int64), ids, pos, st
-
-
-def read_recording(path) -> Recording:
-    """Reads a recording; a damaged or cut tail is reported in ``.damage``, never raised.
-    OSError when the file is missing or not a recording."""
-    contents = _core._read_recording(str(path))
-    return Recording(frames=[r.frame for r in contents.frames],
-                     received_us=np.array([r.received_us for r in contents.frames], dtype=np.int64),
-                     valid_bytes=contents.valid_bytes, file_bytes=contents.file_bytes,
-                     damage=contents.damage or None)

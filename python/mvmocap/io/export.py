@@ -2,7 +2,7 @@
 
 Every writer takes one person's fused track (`fused_track`): times (F,) in seconds from the first
 frame, positions (F, N, 3) metres in the rig's world frame (NaN where NotTracked), states (F, N)
-and confidence (F, N; NaN where the fused frames carry none). Files are written whole or not at all (`mvmocap.fileio`).
+and confidence (F, N; NaN where the fused frames carry none). Files are written whole or not at all (`mvmocap._fileio`).
 
 Axes: mvmocap's world is Y up (a floor-aligned rig) or a reference camera's frame (Y up, Z
 forward). CSV keeps it as it is. TRC (OpenSim: Y up) and C3D (labs: Z up) get the same
@@ -20,10 +20,11 @@ from pathlib import Path
 import c3d
 import numpy as np
 
-from . import _core, synthetic
-from .fileio import atomic_path
-from .mocap import read_bvh
-from .net import read_recording
+from .. import _core
+from .._fileio import atomic_path
+from ..sim.mocap import read_bvh
+from ..sim.poses import pose as rest_pose
+from .recording import read_recording
 
 __all__ = ["FusedTrack", "fused_track", "write_csv", "read_csv", "write_trc", "read_trc", "write_c3d", "write_bvh",
            "bvh_joint_positions", "export", "FORMATS"]
@@ -244,7 +245,7 @@ def write_bvh(path, track: FusedTrack, model=None, profile=None, scale: float = 
     if model.num_joints != len(track.joint_names):
         raise ValueError("model: not the track's skeleton")
     parents = np.array(model.parents)
-    rest = synthetic.pose()
+    rest = rest_pose()
     if rest.shape[0] != model.num_joints:
         raise ValueError(f"model: BVH export needs a rest pose for '{model.name}' (only kinect_v2 has one)")
     root = int(np.flatnonzero(parents < 0)[0])

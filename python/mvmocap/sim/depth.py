@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _core
+from .. import _core
 
 WIDTH, HEIGHT = 512, 424
 FOV_DEG = (70.6, 60.0)

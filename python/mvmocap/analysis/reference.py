@@ -11,7 +11,8 @@ import json
 
 import numpy as np
 
-from . import BodyProfile, SkeletonModel, _core
+from .. import _core
+from .._core import BodyProfile, SkeletonModel
 
 _MIN_IN_PLANE = 0.5
 

@@ -6,10 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _core, evaluate
-from .extras import require
-from .fileio import atomic_path
-from .net import read_recording
+from .. import _core
+from .._extras import require
+from .._fileio import atomic_path
+from ..analysis import evaluate
+from ..io.recording import read_recording
 
 __all__ = ["frames_png"]
 

@@ -9,9 +9,14 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from . import _core
-from .formats import SkeletonTrack, read_azure_kinect_json, read_ntu_skeleton, read_skeleton_csv
-from .net import FUSED_SENSOR_ID, SensorClient, read_recording
+from .. import _core
+from .._core import FUSED_SENSOR_ID
+from ..io.azure_json import read_azure_kinect_json
+from ..io.ntu import read_ntu_skeleton
+from ..io.recording import read_recording
+from ..io.skeleton_csv import read_skeleton_csv
+from ..io.tracks import SkeletonTrack
+from .sensor import SensorClient
 
 __all__ = ["load_tracks", "replay"]
 
@@ -28,7 +33,7 @@ def load_tracks(paths: Sequence[str | Path], model=None) -> list[SkeletonTrack]:
     """Our recordings (.rec: every sensor in it), NTU RGB+D .skeleton files (one sensor each, its id
     from the camera number Cxxx in the name when there is one, else its position in the list), CSV
     files and the Azure Kinect offline processor's .json (one sensor each, its id its position in
-    the list; see mvmocap.formats)."""
+    the list; see mvmocap.io)."""
     model = model or _core.kinect_v2()
     tracks: list[SkeletonTrack] = []
     for index, raw in enumerate(paths):

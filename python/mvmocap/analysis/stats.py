@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _core
-from .calibration.skeleton_rig import fit_skeleton_rig
-from .formats import GROUPS, plain_joint_name, single_body, timeline
+from .. import _core
+from ..calibration.skeleton_rig import fit_skeleton_rig
+from ..io.tracks import GROUPS, plain_joint_name, single_body, timeline
 
 __all__ = ["DISTANCE_BINS_M", "ANGLE_BINS_DEG", "TakeViews", "views_of_tracks", "calibrate_take",
            "of_take", "measure", "pool", "summary", "format_stats"]

@@ -26,11 +26,13 @@ from urllib.parse import quote
 
 import numpy as np
 
-from . import _core, evaluate, progress
-from ._core import decode_frame
-from .extras import require
-from .fileio import atomic_path
-from .net import parse_endpoint, read_recording
+from .. import _core, _progress
+from .._core import decode_frame
+from .._extras import require
+from .._fileio import atomic_path
+from ..analysis import evaluate
+from ..io.recording import read_recording
+from ..net.sensor import parse_endpoint
 
 __all__ = ["SkeletonLogger", "log_recording", "save_rrd", "log_live", "FULL_CONFIDENCE"]
 
@@ -238,7 +240,7 @@ def show(recording, rig, *, sock=None, save=None, web: bool = False, spawn: bool
         if sinks:
             stream.set_sinks(*sinks)
         if sock is None:
-            count = log_recording(recording, rig, recording=stream, progress=progress.bar("logging", unit="frames"))
+            count = log_recording(recording, rig, recording=stream, progress=_progress.bar("logging", unit="frames"))
             stream.flush()
             print(f"serving {count} fused frames: open {where} ; Ctrl-C stops" if web
                   else f"{count} fused frames sent to the viewer", flush=True)

@@ -1,0 +1,11 @@
+"""Simulation, ground truth for tests, benchmarks and the demo: `sensors` (virtual Kinect v2
+sensors reporting a true motion with a real sensor's errors), `poses` (synthetic Kinect v2 poses
+from a small forward-kinematics body), `depth` (depth views of a room ray-cast like a Kinect v2),
+`mocap` (optical motion capture as the true motion: BVH, C3D) and `ntu_dataset` (a synthetic data
+set in the NTU RGB+D layout). The virtual sensors' public names are re-exported here (`mvmocap.sim.simulate`)."""
+
+from .sensors import (KINECT_V2, LITERATURE, ErrorModel, Occluder, SensorOutput, VirtualSensor, ring_of_sensors,
+                      simulate)
+
+__all__ = ["Occluder", "ErrorModel", "KINECT_V2", "LITERATURE", "VirtualSensor", "SensorOutput", "ring_of_sensors",
+           "simulate"]
