@@ -22,9 +22,9 @@ struct Body {
   int sensor = 0;  // index into the known sensors
   int sensor_id = 0;
   std::uint64_t body_id = 0;
-  const double* p = nullptr;
-  const std::uint8_t* s = nullptr;
-  const double* c = nullptr;
+  const double* positions = nullptr;     // N x 3, world frame
+  const std::uint8_t* states = nullptr;  // N tracking states
+  const double* confidence = nullptr;    // N, or nullptr when the sensor sent none
   Eigen::Vector3d centre;
 };
 

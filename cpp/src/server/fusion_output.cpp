@@ -36,11 +36,11 @@ bool FusedFrameBuilder::add(Track& track, const std::vector<int>& members, const
   track.members.clear();
   for (int i : members) {
     const Body& b = bodies[i];
-    std::copy(b.p, b.p + 3 * n_, positions_.begin() + static_cast<std::size_t>(b.sensor) * n_ * 3);
-    std::copy(b.s, b.s + n_, states_.begin() + static_cast<std::size_t>(b.sensor) * n_);
-    if (b.c) {
+    std::copy(b.positions, b.positions + 3 * n_, positions_.begin() + static_cast<std::size_t>(b.sensor) * n_ * 3);
+    std::copy(b.states, b.states + n_, states_.begin() + static_cast<std::size_t>(b.sensor) * n_);
+    if (b.confidence) {
       any_confidence = true;
-      std::copy(b.c, b.c + n_, confidence_.begin() + static_cast<std::size_t>(b.sensor) * n_);
+      std::copy(b.confidence, b.confidence + n_, confidence_.begin() + static_cast<std::size_t>(b.sensor) * n_);
     }
     track.members.emplace_back(b.sensor_id, b.body_id);
   }
