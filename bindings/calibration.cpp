@@ -77,81 +77,99 @@ void define_calibration(py::module_& m) {
                std::to_string(r.iterations) + " iterations>";
       });
 
+  Dataclass<IcpOptions>(m, "IcpOptions", R"doc(
+ICP's settings (icp()); the defaults are the C++ core's.
+
+method : 'point_to_plane' or 'point_to_point'.
+voxel_size : metres of the downsampling grid; 0: the clouds as they are.
+max_correspondence_distance : the coarsest level's, metres; it halves down to twice the voxel size.
+max_iterations : per level.
+transformation_epsilon : convergence: the squared change of the transform.
+min_fitness : refused below this fraction of matched source points.
+max_rmse : refused above this inlier RMSE, metres; 0: two thirds of the final distance.
+normal_neighbours : point-to-plane: the neighbours each normal is fitted to.
+)doc")
+      .field(
+          "method",
+          [](const IcpOptions& o) { return std::string(o.method == IcpMethod::PointToPlane ? "point_to_plane" : "point_to_point"); },
+          [](IcpOptions& o, const std::string& v) {
+            if (v == "point_to_plane") o.method = IcpMethod::PointToPlane;
+            else if (v == "point_to_point") o.method = IcpMethod::PointToPoint;
+            else throw py::value_error("method: 'point_to_plane' or 'point_to_point', got '" + v + "'");
+          })
+      .field("voxel_size", &IcpOptions::voxel_size)
+      .field("max_correspondence_distance", &IcpOptions::max_correspondence_distance)
+      .field("max_iterations", &IcpOptions::max_iterations)
+      .field("transformation_epsilon", &IcpOptions::transformation_epsilon)
+      .field("min_fitness", &IcpOptions::min_fitness)
+      .field("max_rmse", &IcpOptions::max_rmse)
+      .field("normal_neighbours", &IcpOptions::normal_neighbours)
+      .def("validate", &IcpOptions::validate, "ValueError naming a bad setting.")
+      .done();
+
   m.def(
       "icp",
-      [](const py::object& source, const py::object& target, const py::object& init, const std::string& method,
-         double voxel_size, double max_correspondence_distance, int max_iterations, double min_fitness,
-         double max_rmse) {
-        IcpOptions o;
-        if (method == "point_to_plane") o.method = IcpMethod::PointToPlane;
-        else if (method == "point_to_point") o.method = IcpMethod::PointToPoint;
-        else throw py::value_error("method: 'point_to_plane' or 'point_to_point', got '" + method + "'");
-        o.voxel_size = voxel_size;
-        o.max_correspondence_distance = max_correspondence_distance;
-        o.max_iterations = max_iterations;
-        o.min_fitness = min_fitness;
-        o.max_rmse = max_rmse;
+      [](const py::object& source, const py::object& target, const py::object& init, const py::object& options,
+         const py::kwargs& fields) {
+        const IcpOptions o = options_with<IcpOptions>("icp", options, fields);
         const Points3 s = points_of(source, "source"), t = points_of(target, "target");
         const Transform guess = transform_of(init);
         py::gil_scoped_release release;
         return icp(s, t, guess, o);
       },
-      py::arg("source"), py::arg("target"), py::arg("init") = py::none(), py::arg("method") = "point_to_plane",
-      py::arg("voxel_size") = IcpOptions().voxel_size,
-      py::arg("max_correspondence_distance") = IcpOptions().max_correspondence_distance,
-      py::arg("max_iterations") = IcpOptions().max_iterations, py::arg("min_fitness") = IcpOptions().min_fitness,
-      py::arg("max_rmse") = IcpOptions().max_rmse, R"doc(
+      py::arg("source"), py::arg("target"), py::arg("init") = py::none(), py::kw_only(),
+      py::arg("options") = py::none(), R"doc(
 Refines the pose of `source` (P, 3) against `target` (Q, 3), starting from `init` (a Transform or a
 4x4 matrix mapping source onto target). PCL ICP after a `voxel_size` downsampling, coarse to fine:
 the correspondence distance starts at `max_correspondence_distance` and halves down to twice the
 voxel size (coarse levels on coarser grids: an eighth of their distance), correspondences beyond
-it rejected, up to `max_iterations` per level. Point-to-plane uses normals from each point's 20
-neighbours (multithreaded).
+it rejected, up to `max_iterations` per level. Point-to-plane uses normals from each point's
+`normal_neighbours` neighbours (multithreaded).
+
+options : IcpOptions, optional (its defaults otherwise).
+**fields : any field of IcpOptions by name (``method="point_to_point"``, ``voxel_size=0.02``);
+    they override ``options``.
 
 Returns an IcpResult (.T_target_source, .fitness, .rmse, .converged, .iterations). Raises
 CalibrationError rather than return an untrustworthy result: fitness below `min_fitness`, no
 convergence, or an RMSE above `max_rmse` (0: two thirds of the final distance).
 )doc");
 
-  py::class_<IcpOptions>(m, "IcpOptions", "ICP's settings with the C++ core's defaults (the arguments of icp()).")
-      .def(py::init<>())
-      .def_readonly("voxel_size", &IcpOptions::voxel_size)
-      .def_readonly("max_correspondence_distance", &IcpOptions::max_correspondence_distance)
-      .def_readonly("max_iterations", &IcpOptions::max_iterations)
-      .def_readonly("min_fitness", &IcpOptions::min_fitness)
-      .def_readonly("max_rmse", &IcpOptions::max_rmse);
-  py::class_<SkeletonCalibrationOptions>(m, "SkeletonCalibrationOptions",
-                                         "calibrate_from_skeletons()'s settings with the C++ core's defaults.")
-      .def(py::init<>())
-      .def_readonly("inlier_threshold", &SkeletonCalibrationOptions::inlier_threshold)
-      .def_readonly("min_correspondences", &SkeletonCalibrationOptions::min_correspondences)
-      .def_readonly("seed", &SkeletonCalibrationOptions::seed);
+  Dataclass<SkeletonCalibrationOptions>(m, "SkeletonCalibrationOptions", R"doc(
+calibrate_from_skeletons()'s settings; the defaults are the C++ core's.
+
+inlier_threshold : metres: a correspondence within this of the RANSAC fit is an inlier.
+min_correspondences : fewer joints Tracked by both sensors is an error.
+seed : of RANSAC's random samples.
+)doc")
+      .field("inlier_threshold", &SkeletonCalibrationOptions::inlier_threshold)
+      .field("min_correspondences", &SkeletonCalibrationOptions::min_correspondences)
+      .field("seed", &SkeletonCalibrationOptions::seed)
+      .done();
 
   m.def(
       "calibrate_from_skeletons",
       [](const py::object& pos_a, const py::object& states_a, const py::object& pos_b, const py::object& states_b,
-         double inlier_threshold, int min_correspondences, std::uint64_t seed) {
+         const py::object& options, const py::kwargs& fields) {
+        const auto o = options_with<SkeletonCalibrationOptions>("calibrate_from_skeletons", options, fields);
         DoubleArray a = float_array(pos_a, "pos_a", {{{-1, -1, 3}, "(F, N, 3)"}});
         DoubleArray b = float_array(pos_b, "pos_b", {{{a.shape(0), a.shape(1), 3}, "(F, N, 3) like pos_a"}});
         auto sa = state_array(states_a, "states_a", {a.shape(0), a.shape(1)});
         auto sb = state_array(states_b, "states_b", {a.shape(0), a.shape(1)});
-        SkeletonCalibrationOptions o;
-        o.inlier_threshold = inlier_threshold;
-        o.min_correspondences = min_correspondences;
-        o.seed = seed;
         const SkeletonCalibration c = calibrate_from_skeletons(a.data(), sa.data(), b.data(), sb.data(),
                                                                static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), o);
         return from_fit(c.fit);
       },
       py::arg("pos_a"), py::arg("states_a"), py::arg("pos_b"), py::arg("states_b"), py::kw_only(),
-      py::arg("inlier_threshold") = SkeletonCalibrationOptions().inlier_threshold,
-      py::arg("min_correspondences") = SkeletonCalibrationOptions().min_correspondences,
-      py::arg("seed") = SkeletonCalibrationOptions().seed, R"doc(
+      py::arg("options") = py::none(), R"doc(
 The pose of sensor b in sensor a's frame from skeletons both saw at the same time: frame f of
 (F, N, 3) / (F, N) arrays a and b simultaneous. Joints Tracked by both are correspondences;
 RANSAC (`inlier_threshold` metres), then least squares on the inliers. Returns a Transform mapping
 b's coordinates into a's, with .rms, .inliers (per correspondence) and .num_inliers. ValueError
 when fewer than `min_correspondences` joints qualify or they are degenerate.
+
+options : SkeletonCalibrationOptions, optional (its defaults otherwise).
+**fields : any of its fields by name (``inlier_threshold=0.1``); they override ``options``.
 )doc");
 
   m.def(
@@ -173,6 +191,7 @@ when fewer than `min_correspondences` joints qualify or they are degenerate.
       py::arg("normal"), py::arg("offset"),
       "T_world_reference for a world with Y up along the floor normal and its origin on the floor below the sensor.");
 
+  m.attr("DEPTH_RANGE_M") = py::make_tuple(kMinDepthM, kMaxDepthM);
   m.def(
       "depth_to_points",
       [](const py::array_t<std::uint16_t, py::array::c_style | py::array::forcecast>& depth, const py::object& intrinsics,
@@ -181,7 +200,7 @@ when fewer than `min_correspondences` joints qualify or they are degenerate.
         return depth_to_points(depth.data(), static_cast<int>(depth.shape(1)), static_cast<int>(depth.shape(0)),
                                intrinsics_of(intrinsics), min_depth, max_depth, convention_of(convention));
       },
-      py::arg("depth"), py::arg("intrinsics"), py::arg("min_depth") = 0.5, py::arg("max_depth") = 4.5,
+      py::arg("depth"), py::arg("intrinsics"), py::arg("min_depth") = kMinDepthM, py::arg("max_depth") = kMaxDepthM,
       py::arg("convention") = "kinect", R"doc(
 A (H, W) depth image in millimetres (0 = no reading) to (P, 3) points in metres, with intrinsics
 (fx, fy, cx, cy) in pixels. convention "kinect": Kinect camera space (x to the sensor's left, y up,

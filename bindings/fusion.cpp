@@ -10,34 +10,6 @@ struct FusionResult {  // an output that was not asked for is None
   py::object positions = py::none(), states = py::none(), weights = py::none(), confidence = py::none();
 };
 
-// Keyword arguments onto option structs bound below: each name is an attribute of the first
-// object that has it (its setter converts and checks the value); TypeError for one that none has.
-void apply_options(const char* who, const py::kwargs& kwargs, std::initializer_list<py::object> targets) {
-  for (const auto& [key, value] : kwargs) {
-    const std::string name = py::str(key);
-    bool done = false;
-    for (const py::object& t : targets)
-      if (!done && py::hasattr(t, name.c_str()) && name.rfind("_", 0) != 0 && name != "validate") {
-        py::setattr(t, name.c_str(), value);
-        done = true;
-      }
-    if (!done) {
-      std::string known;
-      for (const py::object& t : targets)
-        for (const auto& attr : py::list(t.attr("__class__").attr("__dict__").attr("keys")()))
-          if (const std::string a = py::str(attr); a.rfind("_", 0) != 0 && a != "validate" && a != "confidence")
-            known += (known.empty() ? "" : ", ") + a;
-      throw py::type_error(std::string(who) + ": unknown option '" + name + "' (known: " + known + ")");
-    }
-  }
-}
-
-std::string repr_of(const py::object& o, std::initializer_list<const char*> fields) {
-  std::string out = std::string(py::str(o.attr("__class__").attr("__name__"))) + "(";
-  for (const char* f : fields) out += std::string(out.back() == '(' ? "" : ", ") + f + "=" + std::string(py::repr(o.attr(f)));
-  return out + ")";
-}
-
 std::optional<BodyProfile> optional_profile(const py::object& profile) {
   if (profile.is_none()) return std::nullopt;
   if (!py::isinstance<BodyProfile>(profile)) throw py::value_error("profile: expected a BodyProfile or None");
@@ -88,36 +60,32 @@ py::array output_array(const py::object* reuse, const char* name, std::vector<py
 }  // namespace
 
 void define_fusion(py::module_& m) {
-  py::class_<ConfidenceOptions>(m, "ConfidenceOptions", R"doc(
+  Dataclass<ConfidenceOptions>(m, "ConfidenceOptions", R"doc(
 The confidence terms' settings (docs/method.md); the defaults are the C++ core's.
 
 state_weights : weights of NotTracked, Inferred, Tracked (the paper's 0, 0.3, 0.7).
 bone_kernel, bone_scale : g(|l_pre - l|) of the bone-length term: 'inverse', 'cauchy' or 'gaussian', metres.
 rom_kernel, rom_scale_below_deg, rom_scale_above_deg : the range-of-motion term past each bound, degrees.
 )doc")
-      .def(py::init<>())
-      .def_property(
+      .field(
           "state_weights", [](const ConfidenceOptions& o) { return py::make_tuple(o.state_weights[0], o.state_weights[1], o.state_weights[2]); },
           [](ConfidenceOptions& o, const py::object& v) {
             DoubleArray w = float_array(v, "state_weights", {{{3}, "(3,): NotTracked, Inferred, Tracked"}});
             for (int i = 0; i < 3; ++i) o.state_weights[i] = w.at(i);
           })
-      .def_property(
+      .field(
           "bone_kernel", [](const ConfidenceOptions& o) { return std::string(kernel_name(o.bone_kernel)); },
           [](ConfidenceOptions& o, const std::string& v) { o.bone_kernel = kernel_from_name(v); })
-      .def_readwrite("bone_scale", &ConfidenceOptions::bone_scale)
-      .def_property(
+      .field("bone_scale", &ConfidenceOptions::bone_scale)
+      .field(
           "rom_kernel", [](const ConfidenceOptions& o) { return std::string(kernel_name(o.rom_kernel)); },
           [](ConfidenceOptions& o, const std::string& v) { o.rom_kernel = kernel_from_name(v); })
-      .def_readwrite("rom_scale_below_deg", &ConfidenceOptions::rom_scale_below_deg)
-      .def_readwrite("rom_scale_above_deg", &ConfidenceOptions::rom_scale_above_deg)
+      .field("rom_scale_below_deg", &ConfidenceOptions::rom_scale_below_deg)
+      .field("rom_scale_above_deg", &ConfidenceOptions::rom_scale_above_deg)
       .def("validate", &ConfidenceOptions::validate, "ValueError naming a bad setting.")
-      .def("__repr__", [](const py::object& o) {
-        return repr_of(o, {"state_weights", "bone_kernel", "bone_scale", "rom_kernel", "rom_scale_below_deg",
-                           "rom_scale_above_deg"});
-      });
+      .done();
 
-  py::class_<FuserOptions>(m, "FuserOptions", R"doc(
+  Dataclass<FuserOptions>(m, "FuserOptions", R"doc(
 A fuser's settings besides its method (docs/method.md); the defaults are the C++ core's.
 
 confidence : ConfidenceOptions.
@@ -129,10 +97,9 @@ rigid : any method: every fused frame given the profile's bone lengths, the less
     a bone moved the more (needs a profile).
 rigid_iterations : 'rigid': passes of the weighted projection before the exact one.
 )doc")
-      .def(py::init<>())
-      .def_readwrite("confidence", &FuserOptions::confidence)
-      .def_readwrite("motion_scale", &FuserOptions::motion_scale)
-      .def_property(
+      .field("confidence", &FuserOptions::confidence)
+      .field("motion_scale", &FuserOptions::motion_scale)
+      .field(
           "sensor_positions",
           [](const FuserOptions& o) -> py::object {
             if (o.sensor_positions.empty()) return py::none();
@@ -147,16 +114,13 @@ rigid_iterations : 'rigid': passes of the weighted projection before the exact o
             DoubleArray sp = float_array(v, "sensor_positions", {{{-1, 3}, "(K, 3)"}});
             for (py::ssize_t k = 0; k < sp.shape(0); ++k) o.sensor_positions.emplace_back(sp.at(k, 0), sp.at(k, 1), sp.at(k, 2));
           })
-      .def_readwrite("outlier_distance", &FuserOptions::outlier_distance)
-      .def_readwrite("filter_min_cutoff_hz", &FuserOptions::filter_min_cutoff_hz)
-      .def_readwrite("filter_beta", &FuserOptions::filter_beta)
-      .def_readwrite("frame_rate_hz", &FuserOptions::frame_rate_hz)
-      .def_readwrite("rigid", &FuserOptions::rigid)
-      .def_readwrite("rigid_iterations", &FuserOptions::rigid_iterations)
-      .def("__repr__", [](const py::object& o) {
-        return repr_of(o, {"confidence", "motion_scale", "sensor_positions", "outlier_distance",
-                           "filter_min_cutoff_hz", "filter_beta", "frame_rate_hz", "rigid", "rigid_iterations"});
-      });
+      .field("outlier_distance", &FuserOptions::outlier_distance)
+      .field("filter_min_cutoff_hz", &FuserOptions::filter_min_cutoff_hz)
+      .field("filter_beta", &FuserOptions::filter_beta)
+      .field("frame_rate_hz", &FuserOptions::frame_rate_hz)
+      .field("rigid", &FuserOptions::rigid)
+      .field("rigid_iterations", &FuserOptions::rigid_iterations)
+      .done();
 
   py::class_<FusionResult>(m, "FusionResult", "Fused skeleton(s): positions, states and the weights used.")
       .def_readonly("positions", &FusionResult::positions, "(N, 3) or (F, N, 3) world-frame metres; NaN where NotTracked")
@@ -185,7 +149,7 @@ options : FuserOptions, optional (its defaults otherwise).
                        const py::object& options, const py::kwargs& kwargs) {
              FuserOptions o = options.is_none() ? FuserOptions() : options.cast<FuserOptions>();
              py::object wrapped = py::cast(o);
-             apply_options("Fuser", kwargs, {wrapped, wrapped.attr("confidence")});
+             set_fields("Fuser", kwargs, {wrapped, wrapped.attr("confidence")});
              o = wrapped.cast<FuserOptions>();
              return std::make_unique<Fuser>(model, optional_profile(profile), method_from_name(method), o);
            }),
@@ -287,10 +251,9 @@ out : a FusionResult of an earlier call whose arrays are written again instead o
       "confidence_terms",
       [](const py::object& positions, const py::object& states, const SkeletonModel& model, const py::object& profile,
          const py::object& options, const py::kwargs& kwargs) {
-        py::object wrapped = py::cast(options.is_none() ? ConfidenceOptions() : options.cast<ConfidenceOptions>());
-        apply_options("confidence_terms", kwargs, {wrapped});
+        const auto o = options_with<ConfidenceOptions>("confidence_terms", options, kwargs);
         CheckedInput in = check_input(positions, states, py::none(), model.num_joints(), false);
-        ConfidenceModel cm(model, optional_profile(profile), wrapped.cast<ConfidenceOptions>());
+        ConfidenceModel cm(model, optional_profile(profile), o);
         const int k = static_cast<int>(in.positions.shape(0)), n = model.num_joints();
         py::array_t<double> state({k, n}), bone({k, n}), rom({k, n}), total({k, n});
         for (int s = 0; s < k; ++s) {

@@ -15,6 +15,30 @@ std::string shape_text(const py::array& a) {
   return s.str();
 }
 
+void set_fields(const char* who, const py::kwargs& fields, std::initializer_list<py::object> targets) {
+  for (const auto& [key, value] : fields) {
+    const std::string name = py::str(key);
+    bool done = false;
+    for (const py::object& t : targets) {
+      for (const py::handle f : py::tuple(t.attr("__match_args__")))
+        if (py::str(f).cast<std::string>() == name) {
+          py::setattr(t, name.c_str(), value);
+          done = true;
+          break;
+        }
+      if (done) break;
+    }
+    if (!done) {
+      std::string known;
+      for (const py::object& t : targets)
+        for (const py::handle f : py::tuple(t.attr("__match_args__")))
+          if (!py::hasattr(t.attr(py::str(f)), "__match_args__"))  // a nested options struct's fields are listed by it
+            known += (known.empty() ? "" : ", ") + py::str(f).cast<std::string>();
+      throw py::type_error(std::string(who) + ": unknown option '" + name + "' (known: " + known + ")");
+    }
+  }
+}
+
 DoubleArray float_array(const py::handle& obj, const char* name, const std::vector<ShapePattern>& patterns) {
   py::array a = py::module_::import("numpy").attr("asarray")(obj);
   const char kind = a.dtype().kind();

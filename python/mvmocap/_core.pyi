@@ -9,7 +9,7 @@ import numpy.typing
 import os
 import typing
 import typing_extensions
-__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MvmocapIOError', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'joint_mapping', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
+__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DEPTH_RANGE_M', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MvmocapIOError', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'joint_mapping', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
 class MvmocapIOError(OSError):
     pass
 class TrackingState(enum.IntEnum):
@@ -248,12 +248,26 @@ class ConfidenceOptions:
     bone_kernel, bone_scale : g(|l_pre - l|) of the bone-length term: 'inverse', 'cauchy' or 'gaussian', metres.
     rom_kernel, rom_scale_below_deg, rom_scale_above_deg : the range-of-motion term past each bound, degrees.
     """
+    __hash__: typing.ClassVar[None] = None
+    __match_args__: typing.ClassVar[tuple] = ('state_weights', 'bone_kernel', 'bone_scale', 'rom_kernel', 'rom_scale_below_deg', 'rom_scale_above_deg')
     bone_kernel: str
     rom_kernel: str
-    def __init__(self) -> None:
+    def __copy__(self) -> ConfidenceOptions:
         ...
+    def __deepcopy__(self, memo: dict) -> ConfidenceOptions:
+        ...
+    def __eq__(self, other: typing.Any) -> typing.Any:
+        ...
+    def __init__(self, **kwargs) -> None:
+        """
+        Any field by name; the others keep the C++ defaults.
+        """
     def __repr__(self) -> str:
         ...
+    def todict(self) -> dict:
+        """
+        The fields as a dict (nested options as dicts, arrays as lists).
+        """
     def validate(self) -> None:
         """
         ValueError naming a bad setting.
@@ -295,13 +309,27 @@ class FuserOptions:
         a bone moved the more (needs a profile).
     rigid_iterations : 'rigid': passes of the weighted projection before the exact one.
     """
+    __hash__: typing.ClassVar[None] = None
+    __match_args__: typing.ClassVar[tuple] = ('confidence', 'motion_scale', 'sensor_positions', 'outlier_distance', 'filter_min_cutoff_hz', 'filter_beta', 'frame_rate_hz', 'rigid', 'rigid_iterations')
     confidence: ConfidenceOptions
     rigid: bool
     sensor_positions: typing.Any
-    def __init__(self) -> None:
+    def __copy__(self) -> FuserOptions:
         ...
+    def __deepcopy__(self, memo: dict) -> FuserOptions:
+        ...
+    def __eq__(self, other: typing.Any) -> typing.Any:
+        ...
+    def __init__(self, **kwargs) -> None:
+        """
+        Any field by name; the others keep the C++ defaults.
+        """
     def __repr__(self) -> str:
         ...
+    def todict(self) -> dict:
+        """
+        The fields as a dict (nested options as dicts, arrays as lists).
+        """
     @property
     def filter_beta(self) -> float:
         ...
@@ -571,39 +599,125 @@ class IcpResult:
         ...
 class IcpOptions:
     """
-    ICP's settings with the C++ core's defaults (the arguments of icp()).
+    ICP's settings (icp()); the defaults are the C++ core's.
+    
+    method : 'point_to_plane' or 'point_to_point'.
+    voxel_size : metres of the downsampling grid; 0: the clouds as they are.
+    max_correspondence_distance : the coarsest level's, metres; it halves down to twice the voxel size.
+    max_iterations : per level.
+    transformation_epsilon : convergence: the squared change of the transform.
+    min_fitness : refused below this fraction of matched source points.
+    max_rmse : refused above this inlier RMSE, metres; 0: two thirds of the final distance.
+    normal_neighbours : point-to-plane: the neighbours each normal is fitted to.
     """
-    def __init__(self) -> None:
+    __hash__: typing.ClassVar[None] = None
+    __match_args__: typing.ClassVar[tuple] = ('method', 'voxel_size', 'max_correspondence_distance', 'max_iterations', 'transformation_epsilon', 'min_fitness', 'max_rmse', 'normal_neighbours')
+    method: str
+    def __copy__(self) -> IcpOptions:
         ...
+    def __deepcopy__(self, memo: dict) -> IcpOptions:
+        ...
+    def __eq__(self, other: typing.Any) -> typing.Any:
+        ...
+    def __init__(self, **kwargs) -> None:
+        """
+        Any field by name; the others keep the C++ defaults.
+        """
+    def __repr__(self) -> str:
+        ...
+    def todict(self) -> dict:
+        """
+        The fields as a dict (nested options as dicts, arrays as lists).
+        """
+    def validate(self) -> None:
+        """
+        ValueError naming a bad setting.
+        """
     @property
     def max_correspondence_distance(self) -> float:
+        ...
+    @max_correspondence_distance.setter
+    def max_correspondence_distance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def max_iterations(self) -> int:
         ...
+    @max_iterations.setter
+    def max_iterations(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
     @property
     def max_rmse(self) -> float:
+        ...
+    @max_rmse.setter
+    def max_rmse(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def min_fitness(self) -> float:
         ...
+    @min_fitness.setter
+    def min_fitness(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def normal_neighbours(self) -> int:
+        ...
+    @normal_neighbours.setter
+    def normal_neighbours(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def transformation_epsilon(self) -> float:
+        ...
+    @transformation_epsilon.setter
+    def transformation_epsilon(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
     @property
     def voxel_size(self) -> float:
         ...
+    @voxel_size.setter
+    def voxel_size(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
 class SkeletonCalibrationOptions:
     """
-    calibrate_from_skeletons()'s settings with the C++ core's defaults.
+    calibrate_from_skeletons()'s settings; the defaults are the C++ core's.
+    
+    inlier_threshold : metres: a correspondence within this of the RANSAC fit is an inlier.
+    min_correspondences : fewer joints Tracked by both sensors is an error.
+    seed : of RANSAC's random samples.
     """
-    def __init__(self) -> None:
+    __hash__: typing.ClassVar[None] = None
+    __match_args__: typing.ClassVar[tuple] = ('inlier_threshold', 'min_correspondences', 'seed')
+    def __copy__(self) -> SkeletonCalibrationOptions:
         ...
+    def __deepcopy__(self, memo: dict) -> SkeletonCalibrationOptions:
+        ...
+    def __eq__(self, other: typing.Any) -> typing.Any:
+        ...
+    def __init__(self, **kwargs) -> None:
+        """
+        Any field by name; the others keep the C++ defaults.
+        """
+    def __repr__(self) -> str:
+        ...
+    def todict(self) -> dict:
+        """
+        The fields as a dict (nested options as dicts, arrays as lists).
+        """
     @property
     def inlier_threshold(self) -> float:
+        ...
+    @inlier_threshold.setter
+    def inlier_threshold(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def min_correspondences(self) -> int:
         ...
+    @min_correspondences.setter
+    def min_correspondences(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
     @property
     def seed(self) -> int:
+        ...
+    @seed.setter
+    def seed(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
         ...
 class DepthCamera:
     """
@@ -915,13 +1029,16 @@ def azure_kinect() -> SkeletonModel:
     """
     The Azure Kinect joint set: 32 joints in k4abt order, rooted at PELVIS.
     """
-def calibrate_from_skeletons(pos_a: typing.Any, states_a: typing.Any, pos_b: typing.Any, states_b: typing.Any, *, inlier_threshold: typing.SupportsFloat | typing.SupportsIndex = 0.08, min_correspondences: typing.SupportsInt | typing.SupportsIndex = 30, seed: typing.SupportsInt | typing.SupportsIndex = 0) -> Transform:
+def calibrate_from_skeletons(pos_a: typing.Any, states_a: typing.Any, pos_b: typing.Any, states_b: typing.Any, *, options: typing.Any = None, **kwargs) -> Transform:
     """
     The pose of sensor b in sensor a's frame from skeletons both saw at the same time: frame f of
     (F, N, 3) / (F, N) arrays a and b simultaneous. Joints Tracked by both are correspondences;
     RANSAC (`inlier_threshold` metres), then least squares on the inliers. Returns a Transform mapping
     b's coordinates into a's, with .rms, .inliers (per correspondence) and .num_inliers. ValueError
     when fewer than `min_correspondences` joints qualify or they are degenerate.
+    
+    options : SkeletonCalibrationOptions, optional (its defaults otherwise).
+    **fields : any of its fields by name (``inlier_threshold=0.1``); they override ``options``.
     """
 def confidence_terms(positions: typing.Any, states: typing.Any, model: SkeletonModel, profile: typing.Any = None, *, options: typing.Any = None, **kwargs) -> dict:
     """
@@ -961,14 +1078,18 @@ def generate_key(size: typing.SupportsInt | typing.SupportsIndex = 32) -> bytes:
     """
     A new random key (bytes) from the operating system's generator.
     """
-def icp(source: typing.Any, target: typing.Any, init: typing.Any = None, method: str = 'point_to_plane', voxel_size: typing.SupportsFloat | typing.SupportsIndex = 0.01, max_correspondence_distance: typing.SupportsFloat | typing.SupportsIndex = 0.5, max_iterations: typing.SupportsInt | typing.SupportsIndex = 30, min_fitness: typing.SupportsFloat | typing.SupportsIndex = 0.3, max_rmse: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> IcpResult:
+def icp(source: typing.Any, target: typing.Any, init: typing.Any = None, *, options: typing.Any = None, **kwargs) -> IcpResult:
     """
     Refines the pose of `source` (P, 3) against `target` (Q, 3), starting from `init` (a Transform or a
     4x4 matrix mapping source onto target). PCL ICP after a `voxel_size` downsampling, coarse to fine:
     the correspondence distance starts at `max_correspondence_distance` and halves down to twice the
     voxel size (coarse levels on coarser grids: an eighth of their distance), correspondences beyond
-    it rejected, up to `max_iterations` per level. Point-to-plane uses normals from each point's 20
-    neighbours (multithreaded).
+    it rejected, up to `max_iterations` per level. Point-to-plane uses normals from each point's
+    `normal_neighbours` neighbours (multithreaded).
+    
+    options : IcpOptions, optional (its defaults otherwise).
+    **fields : any field of IcpOptions by name (``method="point_to_point"``, ``voxel_size=0.02``);
+        they override ``options``.
     
     Returns an IcpResult (.T_target_source, .fitness, .rmse, .converged, .iterations). Raises
     CalibrationError rather than return an untrustworthy result: fitness below `min_fitness`, no
@@ -1042,6 +1163,7 @@ def write_point_cloud(path: os.PathLike | str | bytes, points: typing.Any) -> No
     """
     Writes (P, 3) points as binary .pcd or .ply (by extension).
     """
+DEPTH_RANGE_M: tuple = (0.5, 4.5)
 FUSED_SENSOR_ID: int = 65535
 MAX_DATAGRAM: int = 8192
 __version__: str = '0.1.0'

@@ -31,9 +31,15 @@ struct DepthFrame {
 /// Per-pixel median of several frames of one size (zeros ignored): less noise than any one.
 DepthFrame median_depth(const std::vector<DepthFrame>& frames);
 
+/// The depth range a Kinect v2 class sensor specifies, metres (it reports up to 8 m): what depth
+/// becomes points by default, and what the simulated sensors see.
+inline constexpr double kMinDepthM = 0.5;
+inline constexpr double kMaxDepthM = 4.5;
+
 /// Depth (millimetres, 0 = none) to points in metres; pixels outside [min_m, max_m] are dropped.
 Points3 depth_to_points(const std::uint16_t* depth_mm, int width, int height, const Intrinsics& intrinsics,
-                        double min_m = 0.5, double max_m = 4.5, CameraConvention convention = CameraConvention::Kinect);
+                        double min_m = kMinDepthM, double max_m = kMaxDepthM,
+                        CameraConvention convention = CameraConvention::Kinect);
 
 struct DeviceInfo {
   std::string uri, name, vendor;

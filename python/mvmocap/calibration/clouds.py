@@ -29,7 +29,7 @@ class Calibration:
 
 
 def capture_cloud(device: str, frames: int, intrinsics=None, median: bool = True, record: str | None = None,
-                  min_depth: float = 0.5, max_depth: float = 4.5, convention: str = "kinect",
+                  min_depth: float = _core.DEPTH_RANGE_M[0], max_depth: float = _core.DEPTH_RANGE_M[1], convention: str = "kinect",
                   progress=None) -> tuple[np.ndarray, dict]:
     """Reads `frames` depth frames from an OpenNI2 device (URI, .oni path or "Dummy"), combines
     them (per-pixel median) and converts them to a cloud. Returns (points, info)."""
@@ -58,16 +58,17 @@ def capture_cloud(device: str, frames: int, intrinsics=None, median: bool = True
 def calibrate_clouds(reference_cloud, sensor_cloud, pairs=None, floor: bool = False, **icp_options) -> Calibration:
     """The sensor's pose from its depth cloud and the reference sensor's (files), refined by ICP from
     the picked point pairs' fit (a file) when given; with `floor`, also a floor-aligned world.
-    `icp_options`: mvmocap.icp's (method, voxel_size, max_correspondence_distance, min_fitness)."""
+    `icp_options`: any field of `mvmocap.IcpOptions` by name (method, voxel_size, ...)."""
     ref, sen = _core.read_point_cloud(reference_cloud), _core.read_point_cloud(sensor_cloud)
     report, init = {}, None
     if pairs:
         ref_points, sen_points = read_pairs(pairs)
         init = _core.rigid_transform(sen_points, ref_points)
         report["pairs"] = {"count": int(len(ref_points)), "rms_m": float(init.rms)}
-    result = _core.icp(sen, ref, init=init, **icp_options)
+    options = _core.IcpOptions(**icp_options)
+    result = _core.icp(sen, ref, init=init, options=options)
     t = result.T_target_source
-    report.update(method=f"icp {icp_options.get('method', 'point_to_plane')}", fitness=result.fitness,
+    report.update(method=f"icp {options.method}", fitness=result.fitness,
                   rmse_m=result.rmse, iterations=result.iterations)
     warnings = []
     if result.fitness < MIN_CLOUD_FITNESS:

@@ -25,8 +25,8 @@ def add_to(sub) -> None:
     p.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels (default: from the device's field of view)")
     p.add_argument("--frames", type=int, default=30, help="frames to read")
     p.add_argument("--no-median", action="store_true", help="keep the last frame instead of the median")
-    p.add_argument("--min-depth", type=float, default=0.5, help="metres")
-    p.add_argument("--max-depth", type=float, default=4.5, help="metres")
+    p.add_argument("--min-depth", type=float, default=mm.DEPTH_RANGE_M[0], help="metres")
+    p.add_argument("--max-depth", type=float, default=mm.DEPTH_RANGE_M[1], help="metres")
     p.add_argument("--convention", default="kinect", choices=["kinect", "optical"],
                    help="axes: kinect (x left, y up, like the skeletons) or optical (x right, y down)")
     p.add_argument("--record", help="also record the frames read to this .oni file")

@@ -18,7 +18,7 @@ from .. import _core
 
 WIDTH, HEIGHT = 512, 424
 FOV_DEG = (70.6, 60.0)
-RANGE_M = (0.5, 4.5)
+RANGE_M = _core.DEPTH_RANGE_M  # Kinect v2's specified range, metres
 
 __all__ = ["Box", "Room", "default_room", "look_at", "render_depth", "view_points", "WIDTH", "HEIGHT", "FOV_DEG"]
 
