@@ -52,9 +52,10 @@ def run(input, out, layout: str = "ntu", methods=None, client=None, workers: int
         t2 = time.perf_counter()
     finally:
         close()
+    t3 = time.perf_counter()
     counts = {"samples": len(samples), "done_before": len(samples) - len(todo), "fused_now": len(todo)}
     table = _summarise(samples, rows, out, methods, counts | {"lost": lost}, started)
-    seconds = {"calibration": t1 - t0, "samples": t2 - t1, "summary": time.perf_counter() - t2}
+    seconds = {"calibration": t1 - t0, "samples": t2 - t1, "summary": time.perf_counter() - t3}
     table.attrs.update(seconds=seconds, fused_now=counts["fused_now"], done_before=counts["done_before"])
     return table
 
