@@ -14,6 +14,22 @@ py::array_t<double> to_numpy(const std::vector<double>& v) {
 }  // namespace
 
 void define_profile(py::module_& m) {
+  Dataclass<MeasureOptions>(m, "MeasureOptions", R"doc(
+How a body profile is measured (BodyProfile.measure, BodyProfile.from_views); the defaults are the
+C++ core's.
+
+min_frames : frames in which both joints of a bone are Tracked, per bone.
+allow_partial : leave bones with too few frames unmeasured (NaN) instead of failing.
+still_speed_m_s : from_views: a sensor's frame counts as still when its Tracked joints moved less
+    than this (median, m/s) since its previous frame, at frame_rate_hz.
+frame_rate_hz : from_views: the frames' rate.
+)doc")
+      .field("min_frames", &MeasureOptions::min_frames)
+      .field("allow_partial", &MeasureOptions::allow_partial)
+      .field("still_speed_m_s", &MeasureOptions::still_speed_m_s)
+      .field("frame_rate_hz", &MeasureOptions::frame_rate_hz)
+      .done();
+
   py::class_<BodyProfile>(m, "BodyProfile", R"doc(
 A person's pre-measured bone lengths and the range of motion of their joints.
 
@@ -29,51 +45,46 @@ motion start at the model's published defaults.
            py::arg("model"), py::arg("bone_lengths") = py::none())
       .def_static(
           "measure",
-          [](const py::object& positions, const py::object& states, const SkeletonModel& model, int min_frames,
-             bool allow_partial) {
+          [](const py::object& positions, const py::object& states, const SkeletonModel& model,
+             const py::object& options, const py::kwargs& fields) {
+            const auto opt = options_with<MeasureOptions>("BodyProfile.measure", options, fields);
             DoubleArray p = float_array(positions, "positions", {{{-1, model.num_joints(), 3}, "(F, N, 3)"}});
             auto s = state_array(states, "states", {p.shape(0), p.shape(1)});
-            MeasureOptions opt;
-            opt.min_frames = min_frames;
-            opt.allow_partial = allow_partial;
             return BodyProfile::measure(model, p.data(), s.data(), static_cast<int>(p.shape(0)), opt);
           },
-          py::arg("positions"), py::arg("states"), py::arg("model"), py::kw_only(), py::arg("min_frames") = 10,
-          py::arg("allow_partial") = false, R"doc(
+          py::arg("positions"), py::arg("states"), py::arg("model"), py::kw_only(), py::arg("options") = py::none(),
+          R"doc(
 Measures bone lengths from F frames of one person standing in front of one sensor.
 
 positions: (F, N, 3) metres in the sensor's frame; states: (F, N). Each bone's length is the
 median over the frames in which both of its joints are Tracked; ``bone_spread`` is 1.4826 x the
 median absolute deviation and ``bone_frames`` the number of frames used. ValueError naming the
 bones with fewer than ``min_frames`` such frames (unless ``allow_partial``: those stay NaN).
+options: MeasureOptions (its defaults otherwise); **fields: any of its fields by name, overriding it.
 )doc")
       .def_static(
           "from_views",
-          [](const py::object& positions, const py::object& states, const SkeletonModel& model, int min_frames,
-             bool allow_partial, double still_speed, double frame_rate_hz) {
+          [](const py::object& positions, const py::object& states, const SkeletonModel& model,
+             const py::object& options, const py::kwargs& fields) {
+            const auto opt = options_with<MeasureOptions>("BodyProfile.from_views", options, fields);
             DoubleArray p = float_array(positions, "positions", {{{-1, -1, model.num_joints(), 3}, "(F, K, N, 3)"}});
             auto s = state_array(states, "states", {p.shape(0), p.shape(1), p.shape(2)});
-            MeasureOptions opt;
-            opt.min_frames = min_frames;
-            opt.allow_partial = allow_partial;
-            opt.still_speed_m_s = still_speed;
-            opt.frame_rate_hz = frame_rate_hz;
             const int f = static_cast<int>(p.shape(0)), k = static_cast<int>(p.shape(1));
             py::gil_scoped_release release;
             return BodyProfile::from_views(model, p.data(), s.data(), f, k, opt);
           },
-          py::arg("positions"), py::arg("states"), py::arg("model"), py::kw_only(), py::arg("min_frames") = 10,
-          py::arg("allow_partial") = false, py::arg("still_speed") = MeasureOptions{}.still_speed_m_s,
-          py::arg("frame_rate_hz") = MeasureOptions{}.frame_rate_hz, R"doc(
+          py::arg("positions"), py::arg("states"), py::arg("model"), py::kw_only(), py::arg("options") = py::none(),
+          R"doc(
 Measures bone lengths from F frames of K sensors' views of one person, from any take.
 
 positions: (F, K, N, 3) metres, each sensor in its own frame (bone lengths need no calibration);
 states: (F, K, N). Every sensor's frames are pooled. A bone is measured, as in ``measure``, over the
 frames in which the person stands still: a sensor's frame whose Tracked joints moved less than
-``still_speed`` m/s (median, at ``frame_rate_hz``) since its previous one. Where those are too few,
+``still_speed_m_s`` (median, at ``frame_rate_hz``) since its previous one. Where those are too few,
 it is measured over every frame. A bone still short of ``min_frames`` takes its left/right
 counterpart's length (its ``bone_frames`` 0). ValueError naming the bones left, unless
-``allow_partial``.
+``allow_partial``. options: MeasureOptions (its defaults otherwise); **fields: any of its fields by
+name, overriding it.
 )doc")
       .def_property_readonly("model", &BodyProfile::model)
       .def_property_readonly("bone_lengths", [](const BodyProfile& p) { return to_numpy(p.bone_lengths()); },

@@ -9,7 +9,7 @@ import numpy.typing
 import os
 import typing
 import typing_extensions
-__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DEPTH_RANGE_M', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MvmocapIOError', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'joint_mapping', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
+__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DEPTH_RANGE_M', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MeasureOptions', 'MvmocapIOError', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'joint_mapping', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
 class MvmocapIOError(OSError):
     pass
 class TrackingState(enum.IntEnum):
@@ -164,6 +164,54 @@ class Transform:
         """
         (3,) translation, metres
         """
+class MeasureOptions:
+    """
+    How a body profile is measured (BodyProfile.measure, BodyProfile.from_views); the defaults are the
+    C++ core's.
+    
+    min_frames : frames in which both joints of a bone are Tracked, per bone.
+    allow_partial : leave bones with too few frames unmeasured (NaN) instead of failing.
+    still_speed_m_s : from_views: a sensor's frame counts as still when its Tracked joints moved less
+        than this (median, m/s) since its previous frame, at frame_rate_hz.
+    frame_rate_hz : from_views: the frames' rate.
+    """
+    __hash__: typing.ClassVar[None] = None
+    __match_args__: typing.ClassVar[tuple] = ('min_frames', 'allow_partial', 'still_speed_m_s', 'frame_rate_hz')
+    allow_partial: bool
+    def __copy__(self) -> MeasureOptions:
+        ...
+    def __deepcopy__(self, memo: dict) -> MeasureOptions:
+        ...
+    def __eq__(self, other: typing.Any) -> typing.Any:
+        ...
+    def __init__(self, **kwargs) -> None:
+        """
+        Any field by name; the others keep the C++ defaults.
+        """
+    def __repr__(self) -> str:
+        ...
+    def todict(self) -> dict:
+        """
+        The fields as a dict (nested options as dicts, arrays as lists).
+        """
+    @property
+    def frame_rate_hz(self) -> float:
+        ...
+    @frame_rate_hz.setter
+    def frame_rate_hz(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def min_frames(self) -> int:
+        ...
+    @min_frames.setter
+    def min_frames(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def still_speed_m_s(self) -> float:
+        ...
+    @still_speed_m_s.setter
+    def still_speed_m_s(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
 class BodyProfile:
     """
     A person's pre-measured bone lengths and the range of motion of their joints.
@@ -176,17 +224,18 @@ class BodyProfile:
     def from_json(text: str, model: SkeletonModel = None) -> BodyProfile:
         ...
     @staticmethod
-    def from_views(positions: typing.Any, states: typing.Any, model: SkeletonModel, *, min_frames: typing.SupportsInt | typing.SupportsIndex = 10, allow_partial: bool = False, still_speed: typing.SupportsFloat | typing.SupportsIndex = 0.3, frame_rate_hz: typing.SupportsFloat | typing.SupportsIndex = 30.0) -> BodyProfile:
+    def from_views(positions: typing.Any, states: typing.Any, model: SkeletonModel, *, options: typing.Any = None, **kwargs) -> BodyProfile:
         """
         Measures bone lengths from F frames of K sensors' views of one person, from any take.
         
         positions: (F, K, N, 3) metres, each sensor in its own frame (bone lengths need no calibration);
         states: (F, K, N). Every sensor's frames are pooled. A bone is measured, as in ``measure``, over the
         frames in which the person stands still: a sensor's frame whose Tracked joints moved less than
-        ``still_speed`` m/s (median, at ``frame_rate_hz``) since its previous one. Where those are too few,
+        ``still_speed_m_s`` (median, at ``frame_rate_hz``) since its previous one. Where those are too few,
         it is measured over every frame. A bone still short of ``min_frames`` takes its left/right
         counterpart's length (its ``bone_frames`` 0). ValueError naming the bones left, unless
-        ``allow_partial``.
+        ``allow_partial``. options: MeasureOptions (its defaults otherwise); **fields: any of its fields by
+        name, overriding it.
         """
     @staticmethod
     def load(path: str, model: SkeletonModel = None) -> BodyProfile:
@@ -194,7 +243,7 @@ class BodyProfile:
         Reads a profile; its model is the built-in one named in the file unless given. OSError if unreadable.
         """
     @staticmethod
-    def measure(positions: typing.Any, states: typing.Any, model: SkeletonModel, *, min_frames: typing.SupportsInt | typing.SupportsIndex = 10, allow_partial: bool = False) -> BodyProfile:
+    def measure(positions: typing.Any, states: typing.Any, model: SkeletonModel, *, options: typing.Any = None, **kwargs) -> BodyProfile:
         """
         Measures bone lengths from F frames of one person standing in front of one sensor.
         
@@ -202,6 +251,7 @@ class BodyProfile:
         median over the frames in which both of its joints are Tracked; ``bone_spread`` is 1.4826 x the
         median absolute deviation and ``bone_frames`` the number of frames used. ValueError naming the
         bones with fewer than ``min_frames`` such frames (unless ``allow_partial``: those stay NaN).
+        options: MeasureOptions (its defaults otherwise); **fields: any of its fields by name, overriding it.
         """
     def __init__(self, model: SkeletonModel, bone_lengths: typing.Any = None) -> None:
         ...
