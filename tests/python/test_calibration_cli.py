@@ -136,6 +136,7 @@ def test_a_whole_rig_from_ntu_files_numbered_as_replay_numbers_them(tmp_path, mo
     real Kinect's views of the body differ by degrees, which a skeleton fit keeps; bench/real.py)."""
     from mvmocap import sim
     from mvmocap.net.replay import load_tracks
+    from mvmocap.sim import ntu_dataset as ntu
 
     truth = synthetic.walking(150) + [0.0, 0.0, 0.0]
     rig = sim.ring_of_sensors(3, yaw_deg=0.0, arc_deg=90.0, seed=4)
@@ -145,7 +146,7 @@ def test_a_whole_rig_from_ntu_files_numbered_as_replay_numbers_them(tmp_path, mo
     for o, camera in zip(sim.simulate(truth, rig, seed=5), (2, 1, 3)):
         track = formats.SkeletonTrack(np.arange(150) * 33333, np.where(o.sent, 7, -1)[:, None], o.positions[:, None],
                                       np.where(o.sent[:, None], o.states, 0)[:, None].astype(np.uint8), camera)
-        files.append(tmp_path / formats.NtuName(1, camera, 1, 1, 1).file_name())
+        files.append(tmp_path / ntu.NtuName(1, camera, 1, 1, 1).file_name())
         formats.write_ntu_skeleton(files[-1], track)
     files.sort()  # C001 (the middle camera) first: the reference
     out = run("calibrate", "--skeletons", *map(str, files), "--out", str(tmp_path / "rig.json"))

@@ -225,7 +225,7 @@ def test_signed_datagrams_follow_the_spec_with_pythons_own_hmac(standing):
 def test_a_rig_keeps_each_sensor_s_fit_residual(tmp_path):
     """The rms of the fit that put a sensor in the rig is written, read back and kept by
     mvmocap.calibration.rig_file.update_rig (composed with the reference's pose)."""
-    from mvmocap.calibration import rig_file
+    from mvmocap.calibration import rig_file as calibrate
 
     rng = np.random.default_rng(0)
     a = rng.normal(size=(30, 3))
@@ -234,7 +234,7 @@ def test_a_rig_keeps_each_sensor_s_fit_residual(tmp_path):
     mm.Rig({0: mm.Transform(), 1: fit}).save(str(tmp_path / "a.json"))
     assert mm.Rig.load(str(tmp_path / "a.json")).poses[1].rms == pytest.approx(fit.rms)
     assert json.loads((tmp_path / "a.json").read_text())["sensors"][1]["rms"] == pytest.approx(fit.rms)
-    rig_file.update_rig(tmp_path / "b.json", 0, 2, fit)
+    calibrate.update_rig(tmp_path / "b.json", 0, 2, fit)
     assert mm.Rig.load(str(tmp_path / "b.json")).poses[2].rms == pytest.approx(fit.rms)
 
 

@@ -7,9 +7,8 @@ import pytest
 import mvmocap as mm
 from mvmocap import io as formats
 from mvmocap import sim
-from mvmocap.calibration import skeleton_rig
 from mvmocap.sim import ntu_dataset as ntu
-from mvmocap.workflows.calibrate import takes_of_files
+from mvmocap.workflows import calibrate
 
 CAMERAS = (2, 1, 3)  # the synthetic rig's sensors, left to right
 VOLUME = np.random.default_rng(0).uniform([-0.5, 0.0, -0.5], [0.5, 1.8, 0.5], (200, 3))  # where people are
@@ -39,10 +38,10 @@ def test_each_sensor_s_time_offset_is_found_and_removed():
     its frames to the reference's is the opposite), and the pose comes out nearer than without."""
     rig = rig_of(capture_offsets_us=(12_000, 0, -8_000))
     take = ntu.synthetic_take(rig, action=2, performer=1, frames=120, seed=1, start=0)  # a hop: fast legs
-    fit = skeleton_rig.fit_skeleton_rig([take], reference=1)
+    fit = calibrate.fit_skeleton_rig([take], reference=1)
     offsets = {s: r["time_offset_ms"][0] for s, r in fit.report["sensors"].items()}
     assert offsets["2"] == pytest.approx(-12.0, abs=4.0) and offsets["3"] == pytest.approx(8.0, abs=4.0)
-    unshifted = skeleton_rig.fit_skeleton_rig([take], reference=1, max_offset_ms=0.0)
+    unshifted = calibrate.fit_skeleton_rig([take], reference=1, max_offset_ms=0.0)
     assert sum(pose_error_mm(fit, rig).values()) < sum(pose_error_mm(unshifted, rig).values())
 
 
@@ -53,7 +52,7 @@ def test_a_person_standing_still_shows_no_time_offset(standing):
     outputs = sim.simulate(np.repeat(body[None], 90, axis=0), rig, seed=2)
     take = {c: formats.SkeletonTrack(np.arange(90) * 33333, np.zeros((90, 1), np.int64), o.positions[:, None],
                                      o.states[:, None], c) for o, c in zip(outputs, CAMERAS)}
-    fit = skeleton_rig.fit_skeleton_rig([take], reference=1)
+    fit = calibrate.fit_skeleton_rig([take], reference=1)
     assert all(r["time_offset_ms"] == [0.0] for r in fit.report["sensors"].values())
 
 
@@ -65,8 +64,8 @@ def test_pooling_takes_beats_one_take_with_a_real_kinect_s_errors():
         rig = rig_of(setup, errors=sim.KINECT_V2)
         takes = [ntu.synthetic_take(rig, 1 + t % 2, 1 + t % 3, frames=75, seed=40 * setup + t, start=(0, 120)[t % 2])
                  for t in range(4)]
-        one += pose_error_mm(skeleton_rig.fit_skeleton_rig(takes[:1], reference=1), rig).values()
-        pooled += pose_error_mm(skeleton_rig.fit_skeleton_rig(takes, reference=1), rig).values()
+        one += pose_error_mm(calibrate.fit_skeleton_rig(takes[:1], reference=1), rig).values()
+        pooled += pose_error_mm(calibrate.fit_skeleton_rig(takes, reference=1), rig).values()
     assert np.mean(pooled) < 0.8 * np.mean(one)
 
 
@@ -80,7 +79,7 @@ def test_three_sensors_jointly_beat_pairs_with_the_reference():
         takes = [ntu.synthetic_take(rig, 1 + t % 2, 1 + t, frames=75, seed=7 * setup + t, start=(0, 120, 0)[t])
                  for t in range(3)]
         for jointly in errors:
-            errors[jointly] += pose_error_mm(skeleton_rig.fit_skeleton_rig(takes, reference=1, jointly=jointly),
+            errors[jointly] += pose_error_mm(calibrate.fit_skeleton_rig(takes, reference=1, jointly=jointly),
                                              rig).values()
     assert np.mean(errors[True]) < np.mean(errors[False])
 
@@ -91,16 +90,16 @@ def test_the_report_and_a_sensor_that_cannot_be_fitted(model):
     lonely = dict(takes[1])
     lonely[9] = formats.SkeletonTrack(lonely[2].times_us, lonely[2].body_ids, lonely[2].positions, lonely[2].states, 9)
     del lonely[1]  # sensor 9 is never in a take with the reference
-    fit = skeleton_rig.fit_skeleton_rig(takes + [lonely], reference=1, skip_failed=True)
+    fit = calibrate.fit_skeleton_rig(takes + [lonely], reference=1, skip_failed=True)
     assert set(fit.poses) == {1, 2, 3} and "never in a take with the reference" in fit.report["sensors"]["9"]["error"]
     row = fit.report["sensors"]["2"]
     assert row["takes"] == 2 and len(row["time_offset_ms"]) == 2  # the takes with the reference and row["rms_m"] == pytest.approx(fit.poses[2].rms)
     assert 0 < row["rms_m"] < 0.06 and row["used"] <= row["correspondences"]
     assert set(fit.report["per_joint_median_mm"]) == set(model.joint_names)
     with pytest.raises(ValueError, match="sensor 9 is never in a take with the reference sensor 1"):
-        skeleton_rig.fit_skeleton_rig(takes + [lonely], reference=1)
+        calibrate.fit_skeleton_rig(takes + [lonely], reference=1)
     with pytest.raises(ValueError, match="no take with two sensors or more"):
-        skeleton_rig.fit_skeleton_rig([{1: takes[0][1]}])
+        calibrate.fit_skeleton_rig([{1: takes[0][1]}])
 
 
 def test_files_are_grouped_into_takes(tmp_path):
@@ -108,9 +107,9 @@ def test_files_are_grouped_into_takes(tmp_path):
     paths = []
     for action in (1, 2):
         for camera, track in ntu.synthetic_take(rig, action, 1, frames=30, seed=action).items():
-            paths.append(tmp_path / formats.NtuName(1, camera, 1, 1, action).file_name())
+            paths.append(tmp_path / ntu.NtuName(1, camera, 1, 1, action).file_name())
             formats.write_ntu_skeleton(paths[-1], track)
-    takes = takes_of_files(paths)
+    takes = calibrate.takes_of_files(paths)
     assert [sorted(t) for t in takes] == [[1, 2, 3], [1, 2, 3]]
     # Other files: one take until a sensor repeats.
     model = mm.kinect_v2()
@@ -118,5 +117,5 @@ def test_files_are_grouped_into_takes(tmp_path):
         track = ntu.synthetic_take(rig, 1, 1, frames=30, seed=3)[1]
         formats.write_skeleton_csv(tmp_path / f"{name}.csv", [formats.SkeletonTrack(
             track.times_us, track.body_ids, track.positions, track.states, sensor)], model.joint_names)
-    takes = takes_of_files([tmp_path / f"{n}.csv" for n in ("a0", "a1", "b0", "b1")])
+    takes = calibrate.takes_of_files([tmp_path / f"{n}.csv" for n in ("a0", "a1", "b0", "b1")])
     assert [sorted(t) for t in takes] == [[0, 1], [0, 1]]
