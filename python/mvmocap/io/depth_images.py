@@ -11,6 +11,7 @@ __all__ = ["parse_intrinsics", "read_depth_image"]
 
 
 def parse_intrinsics(text: str | None):
+    """'fx,fy,cx,cy' (pixels, as --intrinsics takes them) as a tuple; None for None."""
     if text is None:
         return None
     try:
