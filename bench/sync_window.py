@@ -15,7 +15,7 @@ import argparse
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import synthetic
+from mvmocap.sim import poses
 
 PERIOD_US = 33_333
 
@@ -25,7 +25,7 @@ def fused_frames(window_ms: float, phase_ms: float, frames: int) -> int:
     settings.apply("method", "average")
     settings.apply("sync-window", str(window_ms))
     engine = mm.Engine(settings)
-    pose = synthetic.place(synthetic.pose(), position=(0.0, 0.95, 2.5))[None]
+    pose = poses.place(poses.pose(), position=(0.0, 0.95, 2.5))[None]
     tracked = np.full((1, 25), 2)
     events = sorted((1_000_000 + f * PERIOD_US + sensor * int(phase_ms * 1000), sensor, f)
                     for f in range(frames) for sensor in (0, 1))

@@ -13,6 +13,7 @@ try:
         BodyProfile,
         CalibrationError,
         ConfidenceOptions,
+        DEPTH_RANGE_M,
         DepthCamera,
         Engine,
         Frame,
@@ -21,6 +22,7 @@ try:
         FuserOptions,
         IcpOptions,
         IcpResult,
+        MeasureOptions,
         RecordingWriter,
         Rig,
         SensorStats,
@@ -64,14 +66,15 @@ except ImportError as exc:  # pragma: no cover - only when the package was not b
         "(see README.md), which builds it."
     ) from exc
 
-from .net import Recording, SensorClient, Server, read_recording
+from .io.recording import Recording, read_recording
+from .net import SensorClient, Server
 
 
 def __getattr__(name):  # mm.batch, imported when first used (it brings pandas and Dask along)
     if name == "batch":
         import importlib
 
-        return importlib.import_module(".batch", __name__)
+        return importlib.import_module(".workflows.batch", __name__)
     raise AttributeError(f"module 'mvmocap' has no attribute {name!r}")
 
 __all__ = [
@@ -79,6 +82,7 @@ __all__ = [
     "BodyProfile",
     "CalibrationError",
     "ConfidenceOptions",
+    "DEPTH_RANGE_M",
     "DepthCamera",
     "Engine",
     "Frame",
@@ -87,6 +91,7 @@ __all__ = [
     "FuserOptions",
     "IcpOptions",
     "IcpResult",
+    "MeasureOptions",
     "Recording",
     "RecordingWriter",
     "Rig",

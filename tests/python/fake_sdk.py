@@ -20,7 +20,7 @@ CC = shutil.which("cc") or shutil.which("gcc")
 MINGW_CC, MINGW_CXX = shutil.which("x86_64-w64-mingw32-gcc-posix"), shutil.which("x86_64-w64-mingw32-g++-posix")
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC", "-shared", "-fvisibility=hidden"]
 
-# Kinect axes (x left, y up, z forward: mm.depthsim.look_at) to the Azure Kinect depth camera's
+# Kinect axes (x left, y up, z forward: mvmocap.sim.depth.look_at) to the Azure Kinect depth camera's
 # (x right, y down, z forward): half a turn about z.
 KINECT_TO_K4A = np.diag([-1.0, -1.0, 1.0])
 

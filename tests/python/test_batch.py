@@ -16,8 +16,11 @@ import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import batch, cli, ntu
-from mvmocap.formats import SkeletonTrack, read_ntu_skeleton, write_ntu_skeleton
+from mvmocap import cli, io as formats
+from mvmocap.io.ntu import read_ntu_skeleton, write_ntu_skeleton
+from mvmocap.io.tracks import SkeletonTrack
+from mvmocap.sim import ntu_dataset as ntu
+from mvmocap.workflows import batch
 
 from conftest import needs, write_sim_recording
 
@@ -77,9 +80,9 @@ def test_the_ntu_writer_writes_what_the_reader_reads(tmp_path):
     np.testing.assert_array_equal(back.states[seen], states[seen])
     tracked = seen[..., None] & (states > 0)
     np.testing.assert_allclose(back.positions[tracked], positions[tracked], rtol=1e-6)
-    assert ntu.parse_name("x/S001C002P003R001A004.skeleton") == ntu.NtuName(1, 2, 3, 1, 4)
-    assert ntu.parse_name("S001C002P003R001A004.skeleton").sample == "S001P003R001A004"
-    assert ntu.parse_name("notes.skeleton") is None
+    assert formats.parse_name("x/S001C002P003R001A004.skeleton") == formats.NtuName(1, 2, 3, 1, 4)
+    assert formats.parse_name("S001C002P003R001A004.skeleton").sample == "S001P003R001A004"
+    assert formats.parse_name("notes.skeleton") is None
 
 
 def test_the_synthetic_data_set_has_the_ntu_layout(dataset):
@@ -135,7 +138,7 @@ def test_a_sample_equals_the_same_fusion_done_by_hand(tmp_path):
     data.mkdir()
     for action in (1, 2):
         for camera, track in ntu.synthetic_take(ntu.synthetic_rig(1), action, 1, frames=90, start=0, seed=action).items():
-            write_ntu_skeleton(data / ntu.NtuName(1, camera, 1, 1, action).file_name(), track)
+            write_ntu_skeleton(data / formats.NtuName(1, camera, 1, 1, action).file_name(), track)
     assert (batch.run(data, out, methods=["physical"], workers=0)["status"] == "ok").all()
     tracks = {c: read_ntu_skeleton(data / f"S001C00{c}P001R001A001.skeleton", sensor_id=c) for c in (1, 2, 3)}
     rig = mm.Rig.load(str(out / "rigs" / "S001.json"))
@@ -211,7 +214,8 @@ def test_per_take_calibration_writes_a_rig_per_sample(dataset, tmp_path):
 
 def test_the_recordings_layout(tmp_path):
     """Server recordings with their rig beside them; one without a rig is recorded as failed."""
-    from mvmocap import sim, synthetic
+    from mvmocap import sim
+    from mvmocap.sim import poses as synthetic
 
     truth = synthetic.walking(40)
     rig = sim.ring_of_sensors(2, seed=1)

@@ -1,11 +1,14 @@
-"""A whole rig from skeletons (mvmocap.calibrate.fit_skeleton_rig): time offsets, pooled takes,
+"""A whole rig from skeletons (mvmocap.calibration.skeleton_rig.fit_skeleton_rig): time offsets, pooled takes,
 joint refinement and its report, on the simulator's NTU-like rigs whose true poses are known."""
 
 import numpy as np
 import pytest
 
 import mvmocap as mm
-from mvmocap import calibrate, formats, ntu, sim
+from mvmocap import io as formats
+from mvmocap import sim
+from mvmocap.sim import ntu_dataset as ntu
+from mvmocap.workflows import calibrate
 
 CAMERAS = (2, 1, 3)  # the synthetic rig's sensors, left to right
 VOLUME = np.random.default_rng(0).uniform([-0.5, 0.0, -0.5], [0.5, 1.8, 0.5], (200, 3))  # where people are

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from mvmocap import progress
+from mvmocap import _progress
+from mvmocap.workflows import batch
 
 from .common import CliError, add_command, print_rows
 
@@ -42,14 +43,13 @@ def add_to(sub) -> None:
 
 
 def run(args) -> int:
-    from mvmocap import batch
 
     if args.calibration_samples < 1:
         raise CliError("--calibration-samples: at least 1")
     table = batch.run(args.input, args.out, layout=args.layout, methods=args.method, workers=args.workers,
                       scheduler=args.scheduler, calibrate_per=args.calibrate_per, limit=args.limit,
                       retry_failed=args.retry_failed, calibration_samples=args.calibration_samples,
-                      progress=progress.bar("fusing", args.quiet, "samples"),
+                      progress=_progress.bar("fusing", args.quiet, "samples"),
                       log=lambda line: print(line, file=sys.stderr))
     ok = table[table["status"] == "ok"]
     methods = args.method or [c[: -len("_leg_spread_mm")] for c in table.columns

@@ -6,7 +6,9 @@ import json
 from pathlib import Path
 
 import mvmocap as mm
-from mvmocap import progress
+from mvmocap import _progress
+from mvmocap.calibration.clouds import capture_cloud
+from mvmocap.io.depth_images import parse_intrinsics, read_depth_image
 
 from .common import CliError, add_command
 
@@ -23,8 +25,8 @@ def add_to(sub) -> None:
     p.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels (default: from the device's field of view)")
     p.add_argument("--frames", type=int, default=30, help="frames to read")
     p.add_argument("--no-median", action="store_true", help="keep the last frame instead of the median")
-    p.add_argument("--min-depth", type=float, default=0.5, help="metres")
-    p.add_argument("--max-depth", type=float, default=4.5, help="metres")
+    p.add_argument("--min-depth", type=float, default=mm.DEPTH_RANGE_M[0], help="metres")
+    p.add_argument("--max-depth", type=float, default=mm.DEPTH_RANGE_M[1], help="metres")
     p.add_argument("--convention", default="kinect", choices=["kinect", "optical"],
                    help="axes: kinect (x left, y up, like the skeletons) or optical (x right, y down)")
     p.add_argument("--record", help="also record the frames read to this .oni file")
@@ -35,7 +37,6 @@ def add_to(sub) -> None:
 
 
 def run(args) -> int:
-    from mvmocap.calibrate import capture_cloud, parse_intrinsics, read_depth_image
 
     if args.list:
         devices = mm.list_devices()
@@ -60,7 +61,7 @@ def run(args) -> int:
     else:
         points, info = capture_cloud(args.device, args.frames, k, not args.no_median, args.record,
                                      args.min_depth, args.max_depth, args.convention,
-                                     progress.bar("capturing", unit="frames"))
+                                     _progress.bar("capturing", unit="frames"))
     if len(points) == 0:
         raise CliError(f"no depth readings between {args.min_depth} and {args.max_depth} m: nothing written")
     mm.write_point_cloud(args.out, points)

@@ -1,49 +1,22 @@
-"""The NTU RGB+D layout: sample names, and a synthetic data set in that layout written by the simulator.
+"""A synthetic data set in the NTU RGB+D layout, written by the simulator.
 
-NTU RGB+D names every file ``S###C###P###R###A###.skeleton``: setup, camera, performer,
-replication, action. The cameras C001-C003 of one sample recorded the same performance at once
+NTU RGB+D names every file ``S###C###P###R###A###.skeleton`` (`mvmocap.io.NtuName`): setup, camera,
+performer, replication, action. The cameras C001-C003 of one sample recorded the same performance at once
 from -45, 0 and +45 degrees (C001 in the middle); a setup fixes their heights and distances.
 """
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from . import mocap, sim
-from .formats import SkeletonTrack, write_ntu_skeleton
+from ..io.ntu import NtuName, write_ntu_skeleton
+from ..io.tracks import SkeletonTrack
+from . import mocap
+from .sensors import ring_of_sensors, simulate
 
-__all__ = ["NtuName", "parse_name", "synthetic_rig", "synthetic_take", "write_synthetic"]
-
-_NAME = re.compile(r"^S(\d{3})C(\d{3})P(\d{3})R(\d{3})A(\d{3})$")
-
-
-@dataclass(frozen=True)
-class NtuName:
-    setup: int
-    camera: int
-    performer: int
-    replication: int
-    action: int
-
-    @property
-    def sample(self) -> str:
-        """The name without the camera: what the files of one performance share."""
-        return f"S{self.setup:03d}P{self.performer:03d}R{self.replication:03d}A{self.action:03d}"
-
-    def file_name(self) -> str:
-        return (f"S{self.setup:03d}C{self.camera:03d}P{self.performer:03d}R{self.replication:03d}"
-                f"A{self.action:03d}.skeleton")
-
-
-def parse_name(path) -> NtuName | None:
-    """The parts of an NTU file name (``S001C002P003R001A027.skeleton``), or None if it is not one."""
-    m = _NAME.match(Path(path).name.split(".")[0])
-    return NtuName(*(int(g) for g in m.groups())) if m else None
-
+__all__ = ["synthetic_rig", "synthetic_take", "write_synthetic"]
 
 # The synthetic performances: (bundled CMU clip, first frame at 30 Hz) per action.
 _ACTIONS = (("cmu_131_01", 40), ("cmu_131_03", 60), ("cmu_131_01", 120), ("cmu_131_03", 150))
@@ -68,7 +41,7 @@ def synthetic_rig(setup: int, seed: int = 0) -> list:
     """A setup's three virtual cameras (C002, C001, C003 from left to right on a 90 degree arc, the
     person facing C001), at the setup's own distance and height."""
     rng = np.random.default_rng([seed, setup])
-    return sim.ring_of_sensors(3, radius=2.6 + 0.4 * rng.random(), height=0.8 + 0.5 * rng.random(),
+    return ring_of_sensors(3, radius=2.6 + 0.4 * rng.random(), height=0.8 + 0.5 * rng.random(),
                                yaw_deg=180.0, arc_deg=90.0, seed=seed + setup)
 
 
@@ -77,7 +50,7 @@ def synthetic_take(rig, action: int, performer: int, frames: int = 100, seed: in
     """One performance (a bundled CMU clip, scaled to the performer; `start`: from this frame at
     30 Hz instead of the action's own) as the rig's cameras report it: {camera: SkeletonTrack} on
     NTU's 30 Hz frame clock, dropped frames without a body."""
-    outputs = sim.simulate(_truth(action, performer, frames, start), rig, seed=seed)
+    outputs = simulate(_truth(action, performer, frames, start), rig, seed=seed)
     tracks = {}
     for o, camera in zip(outputs, (2, 1, 3)):
         kept = o.sent

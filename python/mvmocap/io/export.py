@@ -2,7 +2,7 @@
 
 Every writer takes one person's fused track (`fused_track`): times (F,) in seconds from the first
 frame, positions (F, N, 3) metres in the rig's world frame (NaN where NotTracked), states (F, N)
-and confidence (F, N; NaN where the fused frames carry none). Files are written whole or not at all (`mvmocap.fileio`).
+and confidence (F, N; NaN where the fused frames carry none). Files are written whole or not at all (`mvmocap._fileio`).
 
 Axes: mvmocap's world is Y up (a floor-aligned rig) or a reference camera's frame (Y up, Z
 forward). CSV keeps it as it is. TRC (OpenSim: Y up) and C3D (labs: Z up) get the same
@@ -17,11 +17,14 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
+import c3d
 import numpy as np
 
-from . import _core
-from .fileio import atomic_path
-from .net import read_recording
+from .. import _core
+from .._fileio import atomic_path
+from ..sim.mocap import read_bvh
+from ..sim.poses import pose as rest_pose
+from .recording import read_recording
 
 __all__ = ["FusedTrack", "fused_track", "write_csv", "read_csv", "write_trc", "read_trc", "write_c3d", "write_bvh",
            "bvh_joint_positions", "export", "FORMATS"]
@@ -164,8 +167,6 @@ def read_trc(path) -> tuple[list[str], np.ndarray, np.ndarray]:
 def write_c3d(path, track: FusedTrack) -> None:
     """Virtual markers at the joints (labels = joint names), millimetres, Z up, with the `c3d`
     package; a NotTracked joint is an invalid point (residual -1), as C3D marks a hidden marker."""
-    import c3d
-
     writer = c3d.Writer(point_rate=float(track.rate_hz), analog_rate=0.0, point_scale=-1.0, point_units="mm  ")
     writer.set_point_labels([name[:30] for name in track.joint_names])
     points = _z_up_mm(np.nan_to_num(track.positions))
@@ -240,13 +241,11 @@ def write_bvh(path, track: FusedTrack, model=None, profile=None, scale: float = 
     segment to the fused direction. Forward kinematics of the file gives back the fused skeleton
     with the profile's bone lengths (`bvh_joint_positions`). Centimetres by default (`scale`).
     A joint nobody saw keeps its last direction (the rest pose before the first)."""
-    from . import synthetic
-
     model = model or _core.kinect_v2()
     if model.num_joints != len(track.joint_names):
         raise ValueError("model: not the track's skeleton")
     parents = np.array(model.parents)
-    rest = synthetic.pose()
+    rest = rest_pose()
     if rest.shape[0] != model.num_joints:
         raise ValueError(f"model: BVH export needs a rest pose for '{model.name}' (only kinect_v2 has one)")
     root = int(np.flatnonzero(parents < 0)[0])
@@ -318,8 +317,6 @@ def write_bvh(path, track: FusedTrack, model=None, profile=None, scale: float = 
 
 def bvh_joint_positions(path, model=None, scale: float = 0.01) -> np.ndarray:
     """(F, N, 3) metres: forward kinematics of a BVH that write_bvh wrote, at the model's joints."""
-    from .mocap import read_bvh
-
     model = model or _core.kinect_v2()
     bvh = read_bvh(path)
     every = bvh.positions(scale)
