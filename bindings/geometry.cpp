@@ -80,10 +80,29 @@ Named after the frames it maps, e.g. ``T_world_sensor`` maps sensor coordinates 
         return std::string(buf);
       });
 
+  Dataclass<RansacOptions>(m, "RansacOptions", R"doc(
+rigid_transform()'s outlier rejection; the defaults are the C++ core's.
+
+enabled : reject outlier pairs by RANSAC before the fit.
+inlier_threshold : metres: a pair is an inlier when |R s + t - d| is at most this.
+max_iterations : minimal samples of 3 pairs, at most.
+confidence : stop early once an all-inlier sample has been drawn with this probability.
+seed : of the random samples.
+)doc")
+      .field("enabled", &RansacOptions::enabled)
+      .field("inlier_threshold", &RansacOptions::inlier_threshold)
+      .field("max_iterations", &RansacOptions::max_iterations)
+      .field("confidence", &RansacOptions::confidence)
+      .field("seed", &RansacOptions::seed)
+      .done();
+
   m.def(
       "rigid_transform",
-      [](const py::object& src, const py::object& dst, const py::object& weights, bool ransac,
-         double inlier_threshold, int max_iterations, std::uint64_t seed) {
+      [](const py::object& src, const py::object& dst, const py::object& weights, const py::object& ransac,
+         const py::kwargs& fields) {
+        const bool flag = py::isinstance<py::bool_>(ransac);
+        RansacOptions opt = options_with<RansacOptions>("rigid_transform", flag ? py::none() : ransac, fields);
+        if (flag) opt.enabled = ransac.cast<bool>();
         DoubleArray s = float_array(src, "src", {{{-1, 3}, "(M, 3)"}});
         DoubleArray d = float_array(dst, "dst", {{{-1, 3}, "(M, 3)"}});
         if (d.shape(0) != s.shape(0))
@@ -94,16 +113,10 @@ Named after the frames it maps, e.g. ``T_world_sensor`` maps sensor coordinates 
           DoubleArray wa = float_array(weights, "weights", {{{s.shape(0)}, "(M,)"}});
           w.assign(wa.data(), wa.data() + wa.size());
         }
-        RansacOptions opt;
-        opt.enabled = ransac;
-        opt.inlier_threshold = inlier_threshold;
-        opt.max_iterations = max_iterations;
-        opt.seed = seed;
         RigidFit fit = fit_rigid(to_points(s), to_points(d), w, opt);
         return from_fit(fit);
       },
       py::arg("src"), py::arg("dst"), py::arg("weights") = py::none(), py::kw_only(), py::arg("ransac") = false,
-      py::arg("inlier_threshold") = 0.05, py::arg("max_iterations") = 1000, py::arg("seed") = 0,
       R"doc(
 Least-squares rigid transform mapping src onto dst (Kabsch/Umeyama, no scale, no reflection).
 
@@ -111,7 +124,9 @@ Parameters
 ----------
 src, dst : (M, 3) arrays, metres; M >= 3 non-collinear pairs.
 weights : (M,) non-negative array, optional.
-ransac : reject outlier pairs first (pairs farther than ``inlier_threshold`` metres).
+ransac : True to reject outlier pairs first, or RansacOptions (its defaults otherwise: no RANSAC).
+**fields : any field of RansacOptions by name (``inlier_threshold=0.02``, ``seed=3``); they
+    override ``ransac``'s.
 
 Returns
 -------

@@ -9,7 +9,7 @@ import numpy.typing
 import os
 import typing
 import typing_extensions
-__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DEPTH_RANGE_M', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MeasureOptions', 'MvmocapIOError', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'joint_mapping', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
+__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DEPTH_RANGE_M', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MeasureOptions', 'MvmocapIOError', 'RansacOptions', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'joint_mapping', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
 class MvmocapIOError(OSError):
     pass
 class TrackingState(enum.IntEnum):
@@ -164,6 +164,59 @@ class Transform:
         """
         (3,) translation, metres
         """
+class RansacOptions:
+    """
+    rigid_transform()'s outlier rejection; the defaults are the C++ core's.
+    
+    enabled : reject outlier pairs by RANSAC before the fit.
+    inlier_threshold : metres: a pair is an inlier when |R s + t - d| is at most this.
+    max_iterations : minimal samples of 3 pairs, at most.
+    confidence : stop early once an all-inlier sample has been drawn with this probability.
+    seed : of the random samples.
+    """
+    __hash__: typing.ClassVar[None] = None
+    __match_args__: typing.ClassVar[tuple] = ('enabled', 'inlier_threshold', 'max_iterations', 'confidence', 'seed')
+    enabled: bool
+    def __copy__(self) -> RansacOptions:
+        ...
+    def __deepcopy__(self, memo: dict) -> RansacOptions:
+        ...
+    def __eq__(self, other: typing.Any) -> typing.Any:
+        ...
+    def __init__(self, **kwargs) -> None:
+        """
+        Any field by name; the others keep the C++ defaults.
+        """
+    def __repr__(self) -> str:
+        ...
+    def todict(self) -> dict:
+        """
+        The fields as a dict (nested options as dicts, arrays as lists).
+        """
+    @property
+    def confidence(self) -> float:
+        ...
+    @confidence.setter
+    def confidence(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def inlier_threshold(self) -> float:
+        ...
+    @inlier_threshold.setter
+    def inlier_threshold(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def max_iterations(self) -> int:
+        ...
+    @max_iterations.setter
+    def max_iterations(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def seed(self) -> int:
+        ...
+    @seed.setter
+    def seed(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
 class MeasureOptions:
     """
     How a body profile is measured (BodyProfile.measure, BodyProfile.from_views); the defaults are the
@@ -1184,7 +1237,7 @@ def read_point_cloud(path: os.PathLike | str | bytes) -> typing.Annotated[numpy.
     """
     Reads a .pcd or .ply cloud as (P, 3) float64 metres; NaN points are dropped.
     """
-def rigid_transform(src: typing.Any, dst: typing.Any, weights: typing.Any = None, *, ransac: bool = False, inlier_threshold: typing.SupportsFloat | typing.SupportsIndex = 0.05, max_iterations: typing.SupportsInt | typing.SupportsIndex = 1000, seed: typing.SupportsInt | typing.SupportsIndex = 0) -> Transform:
+def rigid_transform(src: typing.Any, dst: typing.Any, weights: typing.Any = None, *, ransac: typing.Any = False, **kwargs) -> Transform:
     """
     Least-squares rigid transform mapping src onto dst (Kabsch/Umeyama, no scale, no reflection).
     
@@ -1192,7 +1245,9 @@ def rigid_transform(src: typing.Any, dst: typing.Any, weights: typing.Any = None
     ----------
     src, dst : (M, 3) arrays, metres; M >= 3 non-collinear pairs.
     weights : (M,) non-negative array, optional.
-    ransac : reject outlier pairs first (pairs farther than ``inlier_threshold`` metres).
+    ransac : True to reject outlier pairs first, or RansacOptions (its defaults otherwise: no RANSAC).
+    **fields : any field of RansacOptions by name (``inlier_threshold=0.02``, ``seed=3``); they
+        override ``ransac``'s.
     
     Returns
     -------

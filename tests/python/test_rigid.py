@@ -51,6 +51,17 @@ def test_ransac_rejects_outliers(seed, outlier_fraction):
     assert rotation_error_deg(T.rotation, rot) < 0.2
     assert np.linalg.norm(T.translation - trans) < 0.005
     np.testing.assert_array_equal(T.inliers, ~bad)
+    # The same settings as an options object: every field reachable, the keywords overriding it.
+    options = mm.RansacOptions(enabled=True, inlier_threshold=0.5, confidence=0.9999, seed=seed)
+    again = mm.rigid_transform(src, dst, ransac=options, inlier_threshold=0.02)
+    np.testing.assert_array_equal(again.inliers, T.inliers)
+
+
+def test_ransac_options_are_checked_by_name():
+    assert mm.RansacOptions().todict() == {"enabled": False, "inlier_threshold": 0.05, "max_iterations": 1000,
+                                           "confidence": 0.999, "seed": 0}
+    with pytest.raises(TypeError, match="threshold"):
+        mm.rigid_transform(np.eye(3), np.eye(3), threshold=0.1)
 
 
 def test_transform_api():

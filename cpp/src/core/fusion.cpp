@@ -41,14 +41,15 @@ std::string position_label(int f, int k, int n, bool batch) {
   return s + std::to_string(k) + ", " + std::to_string(n) + "]";
 }
 
-// Eq. 2, joint by joint over the sensors (the sums in registers, sensors in order); K: the sensor
+// Eq. 2 (the confidence-weighted mean), joint by joint over the sensors (the sums in registers, sensors in order); K: the sensor
 // count when known at compile time (0: k). Branch-free: a joint that is not used (NotTracked, or
 // no weight) adds 0 and its position (maybe NaN) is never read into a sum. given: the raw weights,
 // or (Weigh) the terms, weighted here by sw[state]; used: the weights used, unnormalised;
 // inv_total: 1 / each joint's total weight, 0 where it has none.
 template <int K, bool Weigh>
-void eq2(int k, int n, const double* given, const double* __restrict sw, const std::uint8_t* __restrict states,
-         const double* __restrict positions, double* used, double* __restrict inv_total, const FusedSkeletonView& out) {
+void weighted_mean(int k, int n, const double* given, const double* __restrict sw,
+                   const std::uint8_t* __restrict states, const double* __restrict positions, double* used,
+                   double* __restrict inv_total, const FusedSkeletonView& out) {
   const int sensors = K > 0 ? K : k;
   double* __restrict op = out.positions;
   std::uint8_t* __restrict os = out.states;
@@ -78,14 +79,14 @@ void eq2(int k, int n, const double* given, const double* __restrict sw, const s
   }
 }
 
-// eq2 for k sensors, unrolled for 2-4.
+// The weighted mean for k sensors, unrolled for 2-4.
 template <bool Weigh>
-auto eq2_for(int k) {
+auto weighted_mean_kernel(int k) {
   switch (k) {
-    case 2: return &eq2<2, Weigh>;
-    case 3: return &eq2<3, Weigh>;
-    case 4: return &eq2<4, Weigh>;
-    default: return &eq2<0, Weigh>;
+    case 2: return &weighted_mean<2, Weigh>;
+    case 3: return &weighted_mean<3, Weigh>;
+    case 4: return &weighted_mean<4, Weigh>;
+    default: return &weighted_mean<0, Weigh>;
   }
 }
 
@@ -259,7 +260,7 @@ void Fuser::Impl::fuse_unchecked(Weights& weights, const SensorSkeletons& given,
   double* raw = raw_weights_.data();
   const detail::Eq2Weights w = weights.weigh(c, in, frame, raw);
   double* __restrict inv_total = inv_total_.data();
-  const auto fuse = w.state_weights ? eq2_for<true>(k) : eq2_for<false>(k);
+  const auto fuse = w.state_weights ? weighted_mean_kernel<true>(k) : weighted_mean_kernel<false>(k);
   fuse(k, n, w.given, w.state_weights, in.states, in.positions, raw, inv_total, out);
   if (out.weights)
     for (int s = 0; s < k; ++s) {
