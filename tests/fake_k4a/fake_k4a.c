@@ -120,9 +120,46 @@ API int k4a_device_get_calibration(device *d, int depth_mode, int color_resoluti
   return 0;
 }
 
+/* Whether the SDK would take this configuration: the wired-sync rules of its documentation (a
+ * subordinate needs a cable in sync-in, a master one in sync-out and its colour camera on; only a
+ * subordinate is delayed, by one frame period at most) and synchronized_images_only's. */
+static int config_refused(const fake_script *s, const configuration_t *c) {
+  static const uint32_t period_us[3] = {1000000 / 5, 1000000 / 15, 1000000 / 30};
+  if (s->fail_cameras || c->depth_mode == 0) return 1;
+  if (c->camera_fps < 0 || c->camera_fps > 2 || c->wired_sync_mode < 0 || c->wired_sync_mode > 2) return 1;
+  if (c->wired_sync_mode == 2 && !s->sync_in) return 1;
+  if (c->wired_sync_mode == 1 && (!s->sync_out || c->color_resolution == 0)) return 1;
+  if (c->wired_sync_mode == 2 && c->subordinate_delay_off_master_usec > period_us[c->camera_fps]) return 1;
+  if (c->wired_sync_mode != 2 && c->subordinate_delay_off_master_usec != 0) return 1;
+  if (c->synchronized_images_only && c->color_resolution == 0) return 1;
+  return 0;
+}
+
+API int k4a_device_get_sync_jack(device *d, bool *sync_in, bool *sync_out) {
+  (void)d;
+  fake_script *s = fake_script_get();
+  if (s->fail_sync_jack) return 1;
+  *sync_in = s->sync_in != 0;
+  *sync_out = s->sync_out != 0;
+  return 0;
+}
+
 API int k4a_device_start_cameras(device *d, const configuration_t *config) {
   fake_script *s = fake_script_get();
-  if (s->fail_cameras || config->depth_mode == 0) return 1;
+  const int refused = config_refused(s, config);
+  if (s->config_log[0]) {
+    FILE *f = fopen(s->config_log, "a");
+    if (!f) fake_die("config_log does not open");
+    fprintf(f,
+            "color_format %d color_resolution %d depth_mode %d camera_fps %d synchronized_images_only %d "
+            "depth_delay_off_color_usec %d wired_sync_mode %d subordinate_delay_off_master_usec %u "
+            "disable_streaming_indicator %d result %d\n",
+            config->color_format, config->color_resolution, config->depth_mode, config->camera_fps,
+            (int)config->synchronized_images_only, (int)config->depth_delay_off_color_usec, config->wired_sync_mode,
+            (unsigned)config->subordinate_delay_off_master_usec, (int)config->disable_streaming_indicator, refused);
+    fclose(f);
+  }
+  if (refused) return 1;
   d->started = 1;
   d->depth_mode = config->depth_mode;
   pthread_mutex_lock(&lock);

@@ -34,7 +34,9 @@ typedef struct {
   float fx, fy, cx, cy;
   int queue;           /* the tracker's queue: captures waiting beyond this are refused */
   double process_ms;   /* the tracker's time per capture */
-  int fail_open, fail_calibration, fail_cameras, fail_tracker;
+  int fail_open, fail_calibration, fail_cameras, fail_tracker, fail_sync_jack;
+  int sync_in, sync_out; /* a cable in the sync-in / sync-out jack (default: neither) */
+  char config_log[1024]; /* k4a_device_start_cameras appends the configuration it was given here */
   int fail_pop_after;  /* >= 0: k4abt_tracker_pop_result fails once this many results are out (-1: never) */
   char depth_raw[1024]; /* width x height uint16 frames (mm), played in turn */
   int pace;            /* 1: captures come at their timestamps' pace */
@@ -98,7 +100,12 @@ static fake_script *fake_script_get(void) {
       }
       else if (!strcmp(word, "cameras")) s->fail_cameras = 1;
       else if (!strcmp(word, "tracker")) s->fail_tracker = 1;
+      else if (!strcmp(word, "sync_jack")) s->fail_sync_jack = 1;
       else fake_die("unknown fail");
+    } else if (!strcmp(word, "sync_jack")) {
+      if (sscanf(p, "%d %d", &s->sync_in, &s->sync_out) != 2) fake_die("sync_jack needs IN OUT (0 or 1)");
+    } else if (!strcmp(word, "config_log")) {
+      sscanf(p, "%1023s", s->config_log);
     } else if (!strcmp(word, "depth_raw")) {
       sscanf(p, "%1023s", s->depth_raw);
     } else if (!strcmp(word, "frame") || !strcmp(word, "timeout") || !strcmp(word, "unplug") ||

@@ -69,15 +69,20 @@ def camera_mm(T_world_sensor, world_points: np.ndarray) -> np.ndarray:
 
 
 def write_script(path: Path, events, *, devices=("000000000001",), queue=3, process_ms=0.0, fail=None,
-                 depth_raw=None, depth_size=(320, 288), intrinsics=(252.0, 252.0, 160.0, 144.0), pace=True, epoch_ns=0) -> Path:
+                 depth_raw=None, depth_size=(320, 288), intrinsics=(252.0, 252.0, 160.0, 144.0), pace=True, epoch_ns=0,
+                 sync_jack=(False, False), config_log=None) -> Path:
     """The script (tests/fake_k4a/script.h). `events`: ("frame", t_us, [(body_id, xyz_mm (32, 3),
     confidence (32,)), ...]), ("timeout",), ("unplug", tries) or ("read_error",) (a recording's).
     `fail`: a step that fails ("open", "calibration", "cameras", "tracker", or "pop N": the tracker's
     results fail after N), or several in a tuple. `epoch_ns`: time.monotonic_ns() of the first frame
-    (several fakes playing one moment at once); 0: when the cameras start."""
+    (several fakes playing one moment at once); 0: when the cameras start. `sync_jack`: (a cable in
+    sync-in, one in sync-out); "fail sync_jack": they do not read. `config_log`: a file each
+    k4a_device_start_cameras appends its configuration to (read_config_log)."""
     lines = [f"devices {' '.join(devices)}", f"depth_size {depth_size[0]} {depth_size[1]}",
              "intrinsics " + " ".join(map(str, intrinsics)), f"queue {queue}", f"process_ms {process_ms}",
-             f"pace {int(pace)}", f"epoch_ns {int(epoch_ns)}"]
+             f"pace {int(pace)}", f"epoch_ns {int(epoch_ns)}", f"sync_jack {int(sync_jack[0])} {int(sync_jack[1])}"]
+    if config_log:
+        lines.append(f"config_log {config_log}")
     for step in ((fail,) if isinstance(fail, str) else fail or ()):
         lines.append(f"fail {step}")
     if depth_raw:
@@ -98,6 +103,18 @@ def write_script(path: Path, events, *, devices=("000000000001",), queue=3, proc
             raise ValueError(f"unknown event {event[0]!r}")
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def read_config_log(path: Path) -> list[dict]:
+    """The configurations the fake k4a_device_start_cameras was given, in order: each a dict of
+    k4a_device_configuration_t's fields (ints) and "result" (0 started, 1 refused)."""
+    if not path.exists():
+        return []
+    configs = []
+    for line in path.read_text().splitlines():
+        words = line.split()
+        configs.append({k: int(v) for k, v in zip(words[::2], words[1::2])})
+    return configs
 
 
 def build_no_socket(folder: Path) -> Path:
