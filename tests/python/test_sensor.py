@@ -87,7 +87,8 @@ def test_help_lists_the_options_and_exit_codes():
         done = subprocess.run(cmd, capture_output=True, text=True, timeout=30)
         assert done.returncode == 0
         for text in ("--playback FILE.mkv", "--capture-cloud FILE.pcd", "--processing MODE", "libk4abt.so.1.1",
-                     "exit codes:", "5 Body Tracking 1.0.x"):
+                     "exit codes:", "5 Body Tracking 1.0.x", "--sync MODE", "--sync-delay-us N",
+                     "The master runs its colour camera", "Start the subordinates first", "160 x its place"):
             assert text in done.stdout, text
     done = subprocess.run(sensor_cmd("--version"), capture_output=True, text=True, timeout=30)
     assert done.stdout.strip() == f"mvmocap-sensor {mm.__version__}"
@@ -110,6 +111,18 @@ def test_help_lists_the_options_and_exit_codes():
     (["--source", "k4a", "--capture-cloud", "a.pcd", "--to", "127.0.0.1:9750"], "--capture-cloud takes no --to"),
     (["--source", "k4a", "--colour", "on"], "unknown option --colour"),
     (["--source"], "--source needs a value"),
+    (["--source", "k4a", "--sync", "slave"], "--sync: 'slave' is not standalone, master or subordinate"),
+    (["--source", "k4a", "--sync-delay-us", "160"], "--sync-delay-us is for --sync subordinate only"),
+    (["--source", "k4a", "--sync", "master", "--sync-delay-us", "0"], "--sync-delay-us is for --sync subordinate only"),
+    (["--source", "k4a", "--sync", "subordinate", "--sync-delay-us", "-160"], "--sync-delay-us: '-160' is not an integer"),
+    (["--source", "k4a", "--sync", "subordinate", "--sync-delay-us", "33334"],
+     "--sync-delay-us: '33334' is more than one frame period at 30 fps (0..33333)"),
+    (["--source", "k4a", "--sync", "subordinate", "--sync-delay-us", "70000", "--fps", "15"],
+     "--sync-delay-us: '70000' is more than one frame period at 15 fps (0..66666)"),
+    (["--source", "k4a", "--sync", "subordinate", "--sync-delay-us", "200001", "--fps", "5"],
+     "--sync-delay-us: '200001' is not an integer in 0..200000"),
+    (["--source", "k4a", "--playback", "take.mkv", "--sync", "master"], "--playback takes no --sync or --sync-delay-us"),
+    (["--source", "k4a", "--playback", "take.mkv", "--sync", "standalone"], "--playback takes no --sync"),
 ])
 def test_a_bad_option_is_named_and_exits_2(args, message):
     done = subprocess.run(sensor_cmd(*args), capture_output=True, text=True, timeout=30)
@@ -192,6 +205,92 @@ def test_a_signal_stops_it_cleanly(tmp_path, sdk, sig):
     report = json.loads((tmp_path / "r.json").read_text())
     assert 10 < report["captures"] < 300 and report["sent"] == len(frames) == report["enqueued"]
     assert "mvmocap-sensor: stopped:" in err
+
+
+@pytest.mark.parametrize("sync, jacks, colour", [
+    ([], (False, False), (3, 0, 0)),                                    # standalone: no colour, as before
+    (["--sync", "standalone"], (True, True), (3, 0, 0)),
+    (["--sync", "master"], (False, True), (0, 1, 1)),                   # 720p MJPG, captures with both images
+    (["--sync", "subordinate", "--sync-delay-us", "160"], (True, False), (3, 0, 0)),
+    (["--sync", "subordinate", "--sync-delay-us", "33333"], (True, True), (3, 0, 0)),  # one frame period
+    (["--sync", "subordinate"], (True, False), (3, 0, 0)),
+], ids=["default", "standalone", "master", "subordinate-160", "subordinate-period", "subordinate-0"])
+def test_the_sync_mode_reaches_the_sdk_and_is_said(tmp_path, sdk, sync, jacks, colour):
+    """--sync and --sync-delay-us arrive in k4a_device_configuration_t's wired_sync_mode and
+    subordinate_delay_off_master_usec (the fake logs the configuration it is started with); a master
+    runs its colour camera with synchronized images; the start line, the status line and --report
+    say the mode."""
+    mode = sync[1] if sync else "standalone"
+    delay = int(sync[3]) if len(sync) > 2 else 0
+    events = frames_of(azure_walk(12) * 1000.0)
+    if mode == "subordinate":
+        events[:0] = [("timeout",)]  # no capture until the master runs
+    script = fake_sdk.write_script(tmp_path / "s.txt", events, sync_jack=jacks, config_log=tmp_path / "config.txt")
+    done, frames = run_sensor(sdk, script, *sync, "--frames", 12, "--status", 0.1, "--report", tmp_path / "r.json")
+    assert done.returncode == 0, done.stderr
+    assert len(frames) == 12
+    [config] = fake_sdk.read_config_log(tmp_path / "config.txt")
+    assert config["wired_sync_mode"] == {"standalone": 0, "master": 1, "subordinate": 2}[mode]
+    assert config["subordinate_delay_off_master_usec"] == delay
+    assert (config["color_format"], config["color_resolution"], config["synchronized_images_only"]) == colour
+    assert config["depth_mode"] == 2 and config["camera_fps"] == 2 and config["depth_delay_off_color_usec"] == 0
+    assert config["disable_streaming_indicator"] == 0 and config["result"] == 0
+    said = f"sync {mode}" + (f" +{delay} us" if mode == "subordinate" else "")
+    assert f"streaming to 127.0.0.1:" in done.stderr and f"(unsigned), {said}\n" in done.stderr
+    assert f"datagrams sent, {said}\n" in done.stderr  # the status line
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["sync"] == mode and report["sync_delay_us"] == delay
+    waiting = "no capture yet: a subordinate captures once its master runs (start the master last)"
+    assert (waiting in done.stderr) == (mode == "subordinate")
+    no_delay = "warning: --sync subordinate with no delay"
+    assert (no_delay in done.stderr) == (mode == "subordinate" and delay == 0)
+
+
+@pytest.mark.parametrize("sync, jacks, script_fail, message", [
+    (["--sync", "subordinate", "--sync-delay-us", "160"], (False, True), None,
+     "--sync subordinate: no cable in the device's sync-in jack (k4a_device_get_sync_jack); connect it to the "
+     "sync-out of the master or of the subordinate before it"),
+    (["--sync", "master"], (True, False), None,
+     "--sync master: no cable in the device's sync-out jack (k4a_device_get_sync_jack); the SDK does not start a "
+     "master without one"),
+    # The jacks do not read: the SDK's own k4a_device_start_cameras refuses the subordinate.
+    (["--sync", "subordinate", "--sync-delay-us", "320"], (False, False), "sync_jack",
+     "the depth camera does not start (k4a_device_start_cameras refused 30 fps, --sync subordinate, delay 320 us; "
+     "a subordinate needs a cable in its sync-in jack)"),
+    (["--sync", "master"], (False, False), "sync_jack",
+     "the cameras do not start (k4a_device_start_cameras refused depth and colour 720p MJPG, 30 fps, --sync master; "
+     "a master needs a cable in its sync-out jack)"),
+], ids=["subordinate-no-sync-in", "master-no-sync-out", "subordinate-refused-by-the-sdk", "master-refused-by-the-sdk"])
+def test_a_sync_cable_missing_is_named_and_exits_7(tmp_path, sdk, sync, jacks, script_fail, message):
+    script = fake_sdk.write_script(tmp_path / "s.txt", frames_of(azure_walk(3) * 1000.0), sync_jack=jacks,
+                                   fail=script_fail, config_log=tmp_path / "config.txt")
+    done, frames = run_sensor(sdk, script, *sync, "--frames", 3)
+    assert done.returncode == 7, done.stderr
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("mvmocap-sensor: " + message), done.stderr
+    assert not frames
+    configs = fake_sdk.read_config_log(tmp_path / "config.txt")
+    if script_fail:  # the cameras were asked to start, and refused
+        assert "warning: the sync jacks do not read (k4a_device_get_sync_jack failed)" in done.stderr
+        assert [c["result"] for c in configs] == [1]
+    else:  # refused before the cameras were asked to start
+        assert configs == [] and done.stderr.count("\n") == 1
+
+
+def test_a_recording_with_sync_is_refused(tmp_path, sdk_with_record):
+    """--playback with --sync: a recording has no sync cable; refused as a bad option, before anything
+    is loaded (the --sync-delay-us of a subordinate too)."""
+    take = fake_sdk.write_recording(tmp_path / "take.mkv")
+    script = fake_sdk.write_script(tmp_path / "s.txt", frames_of(azure_walk(3) * 1000.0))
+    for sync in (["--sync", "subordinate"], ["--sync", "subordinate", "--sync-delay-us", "160"], ["--sync-delay-us", "0"]):
+        done, frames = run_sensor(sdk_with_record, script, "--playback", take, *sync)
+        assert done.returncode == 2, done.stderr
+        assert done.stderr == ("mvmocap-sensor: --playback takes no --sync or --sync-delay-us (a recording has no "
+                               "sync cable) (see --help)\n") and not frames
+    done, frames = run_sensor(sdk_with_record, script, "--playback", take, "--report", tmp_path / "r.json")
+    assert done.returncode == 0 and len(frames) == 3, done.stderr
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["sync"] == "none" and report["sync_delay_us"] == 0
 
 
 def build_variant(tmp_path_factory, tracker):

@@ -27,8 +27,9 @@ struct Camera {
 
   /// Failure(kPlayback) when the file does not open as a recording or has no calibration.
   void open_recording(const K4aRecord& r, const std::string& path);
-  /// Takes the opened device `d` and starts its depth camera; Failure(kCameras) when its
-  /// calibration does not read or the camera does not start (the device is closed then).
+  /// Takes the opened device `d` and starts its depth camera (and, for --sync master, its colour
+  /// camera) in the wired sync mode of --sync; Failure(kCameras) when its calibration does not
+  /// read, a sync cable it needs is not in its jack, or the cameras do not start.
   void start(const Options& o, k4a::device_t d);
   void close();
 };

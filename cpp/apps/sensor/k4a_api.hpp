@@ -3,6 +3,7 @@
 // 1.1) that mvmocap-sensor uses, declared here from Microsoft's public API documentation so that
 // building needs neither SDK: the libraries are loaded at run time (sdk.hpp). Layouts and values
 // are the documented C ABI of those versions; only what this program touches is declared.
+#include <cstddef>
 #include <cstdint>
 
 namespace mvmocap::k4a {
@@ -29,12 +30,17 @@ enum depth_mode_t : int {
   DEPTH_MODE_WFOV_UNBINNED = 4,
   DEPTH_MODE_PASSIVE_IR = 5,
 };
-enum color_resolution_t : int { COLOR_RESOLUTION_OFF = 0 };
-enum image_format_t : int { IMAGE_FORMAT_COLOR_BGRA32 = 3, IMAGE_FORMAT_DEPTH16 = 4 };
+enum color_resolution_t : int { COLOR_RESOLUTION_OFF = 0, COLOR_RESOLUTION_720P = 1 };
+enum image_format_t : int { IMAGE_FORMAT_COLOR_MJPG = 0, IMAGE_FORMAT_COLOR_BGRA32 = 3, IMAGE_FORMAT_DEPTH16 = 4 };
 enum fps_t : int { FRAMES_PER_SECOND_5 = 0, FRAMES_PER_SECOND_15 = 1, FRAMES_PER_SECOND_30 = 2 };
-enum wired_sync_mode_t : int { WIRED_SYNC_MODE_STANDALONE = 0 };
+enum wired_sync_mode_t : int {
+  WIRED_SYNC_MODE_STANDALONE = 0,
+  WIRED_SYNC_MODE_MASTER = 1,
+  WIRED_SYNC_MODE_SUBORDINATE = 2,
+};
 enum calibration_type_t : int { CALIBRATION_TYPE_DEPTH = 0, CALIBRATION_TYPE_COLOR = 1 };
 
+// k4a_device_configuration_t, passed by pointer to k4a_device_start_cameras: 36 bytes.
 struct device_configuration_t {
   image_format_t color_format;
   color_resolution_t color_resolution;
@@ -105,6 +111,12 @@ struct skeleton_t {
   joint_t joints[kJointCount];
 };
 
+static_assert(sizeof(device_configuration_t) == 36 && offsetof(device_configuration_t, synchronized_images_only) == 16 &&
+                  offsetof(device_configuration_t, depth_delay_off_color_usec) == 20 &&
+                  offsetof(device_configuration_t, wired_sync_mode) == 24 &&
+                  offsetof(device_configuration_t, subordinate_delay_off_master_usec) == 28 &&
+                  offsetof(device_configuration_t, disable_streaming_indicator) == 32,
+              "k4a_device_configuration_t's documented layout");
 static_assert(sizeof(calibration_t) == 1032, "k4a_calibration_t's documented layout");
 static_assert(sizeof(joint_t) == 32 && sizeof(skeleton_t) == 1024, "k4abt_skeleton_t's documented layout");
 

@@ -46,6 +46,16 @@ options:
   --depth-mode MODE         nfov_unbinned, nfov_2x2binned, wfov_unbinned, wfov_2x2binned
                             (default nfov_unbinned)
   --fps 5|15|30             camera frame rate (default 30; wfov_unbinned: 15 at most)
+  --sync MODE               wired sync over the 3.5 mm sync cables: standalone (default: no
+                            sync), master, subordinate. The master runs its colour camera too
+                            (720p MJPG, captures with both images), as the SDK needs for the
+                            sync signal. Start the subordinates first, the master last. The SDK
+                            refuses a subordinate without a cable in its sync-in jack and a
+                            master without one in its sync-out jack (exit 7)
+  --sync-delay-us N         a subordinate's delay off the master, microseconds, 0 to one frame
+                            period (33333 at 30 fps); give each subordinate 160 x its place in
+                            the chain (160, 320, ...) so that the depth lasers do not interfere
+                            (default 0). Only with --sync subordinate
   --sdk-dir DIR             look for the SDK's libraries in DIR first
   --capture-cloud FILE.pcd  write the per-pixel median of --frames depth frames (default 30) as a
                             point cloud (metres, the same camera frame as the skeletons) and exit
@@ -58,7 +68,8 @@ options:
 exit codes:
   0 done   1 no datagram could be sent / --report cannot be written   2 bad option
   3 an SDK library not found   4 a library lacks a function   5 Body Tracking 1.0.x (1.1 needed)
-  6 no device / the device does not open   7 calibration or cameras do not start
+  6 no device / the device does not open
+  7 calibration or cameras do not start (with --sync: no cable in the jack it needs)
   8 the tracker does not start / fails while running
   9 the server's address does not resolve / no socket
   10 the recording does not open or read   11 no depth for the cloud / it cannot be written
@@ -89,6 +100,14 @@ double to_number(const std::string& opt, const std::string& v, double lo) {
 }
 
 }  // namespace
+
+const char* sync_name(k4a::wired_sync_mode_t mode) {
+  return mode == k4a::WIRED_SYNC_MODE_MASTER        ? "master"
+         : mode == k4a::WIRED_SYNC_MODE_SUBORDINATE ? "subordinate"
+                                                    : "standalone";
+}
+
+long frame_period_us(int fps) { return 1000000L / fps; }
 
 Failure usage(const std::string& what) { return Failure(kUsage, what + " (see --help)"); }
 
@@ -154,6 +173,14 @@ Options parse(int argc, char** argv) {
     } else if (arg == "--fps") {
       if (v != "5" && v != "15" && v != "30") throw usage("--fps: '" + v + "' is not 5, 15 or 30");
       o.fps = std::atoi(v.c_str());
+    } else if (arg == "--sync") {
+      if (v == "standalone") o.sync = k4a::WIRED_SYNC_MODE_STANDALONE;
+      else if (v == "master") o.sync = k4a::WIRED_SYNC_MODE_MASTER;
+      else if (v == "subordinate") o.sync = k4a::WIRED_SYNC_MODE_SUBORDINATE;
+      else throw usage("--sync: '" + v + "' is not standalone, master or subordinate");
+      o.sync_given = true;
+    } else if (arg == "--sync-delay-us") {
+      o.sync_delay_us = to_integer(arg, v, 0, frame_period_us(5));
     } else if (arg == "--sdk-dir") {
       o.sdk_dir = v;
     } else if (arg == "--capture-cloud") {
@@ -172,6 +199,13 @@ Options parse(int argc, char** argv) {
   if (o.frames > 0 && o.seconds >= 0) throw usage("give one of --frames and --seconds");
   if (o.depth_mode == k4a::DEPTH_MODE_WFOV_UNBINNED && o.fps == 30)
     throw usage("--depth-mode wfov_unbinned runs at 15 fps at most: add --fps 15 or 5");
+  if (!o.playback.empty() && (o.sync_given || o.sync_delay_us >= 0))
+    throw usage("--playback takes no --sync or --sync-delay-us (a recording has no sync cable)");
+  if (o.sync_delay_us >= 0 && o.sync != k4a::WIRED_SYNC_MODE_SUBORDINATE)
+    throw usage("--sync-delay-us is for --sync subordinate only (the SDK delays only a subordinate)");
+  if (o.sync_delay_us > frame_period_us(o.fps))
+    throw usage("--sync-delay-us: '" + std::to_string(o.sync_delay_us) + "' is more than one frame period at " +
+                std::to_string(o.fps) + " fps (0.." + std::to_string(frame_period_us(o.fps)) + ")");
   if (!o.cloud.empty()) {
     if (!o.host.empty() || o.sensor_id >= 0 || !o.keys.empty() || processing_given || !o.model.empty())
       throw usage("--capture-cloud takes no --to, --sensor-id, --keys, --processing or --model");

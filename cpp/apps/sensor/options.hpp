@@ -19,7 +19,17 @@ struct Options {
   k4a::depth_mode_t depth_mode = k4a::DEPTH_MODE_NFOV_UNBINNED;
   int fps = 30;
   double status = 5.0;
+  k4a::wired_sync_mode_t sync = k4a::WIRED_SYNC_MODE_STANDALONE;
+  bool sync_given = false;
+  long sync_delay_us = -1;  // --sync-delay-us; -1: not given (0 is used)
 };
+
+/// "standalone", "master" or "subordinate".
+const char* sync_name(k4a::wired_sync_mode_t mode);
+
+/// One frame period at `fps`, microseconds, as the SDK computes it (1000000 / fps): the largest
+/// subordinate delay it accepts.
+long frame_period_us(int fps);
 
 /// The options, or Failure(kUsage) naming what is wrong; --help and --version print and exit 0.
 Options parse(int argc, char** argv);

@@ -102,6 +102,8 @@ void load(K4a& s, const std::string& dir) {
   bind(s.lib, s.device_get_calibration, "k4a_device_get_calibration");
   bind(s.lib, s.device_start_cameras, "k4a_device_start_cameras");
   bind(s.lib, s.device_stop_cameras, "k4a_device_stop_cameras");
+  if (s.lib.symbol("k4a_device_get_sync_jack") != nullptr)
+    bind(s.lib, s.device_get_sync_jack, "k4a_device_get_sync_jack");
   bind(s.lib, s.device_get_capture, "k4a_device_get_capture");
   bind(s.lib, s.capture_get_depth_image, "k4a_capture_get_depth_image");
   bind(s.lib, s.capture_release, "k4a_capture_release");

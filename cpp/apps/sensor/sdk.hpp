@@ -62,6 +62,9 @@ struct K4a {
                                           k4a::calibration_t*);
   k4a::result_t (*device_start_cameras)(k4a::device_t, const k4a::device_configuration_t*);
   void (*device_stop_cameras)(k4a::device_t);
+  // Only for --sync master/subordinate (nullptr if the library lacks it; a standalone device runs
+  // without it).
+  k4a::result_t (*device_get_sync_jack)(k4a::device_t, bool*, bool*) = nullptr;
   k4a::wait_result_t (*device_get_capture)(k4a::device_t, k4a::capture_t*, std::int32_t);
   k4a::image_t (*capture_get_depth_image)(k4a::capture_t);
   void (*capture_release)(k4a::capture_t);

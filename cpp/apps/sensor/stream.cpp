@@ -22,6 +22,14 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// The sync mode as the status lines say it: "sync subordinate +160 us", "sync master", ...
+std::string sync_said(const Options& o) {
+  if (!o.playback.empty()) return "a recording (no sync)";
+  std::string said = std::string("sync ") + sync_name(o.sync);
+  if (o.sync == k4a::WIRED_SYNC_MODE_SUBORDINATE) said += " +" + std::to_string(std::max(0L, o.sync_delay_us)) + " us";
+  return said;
+}
+
 struct Counts {
   std::atomic<long> captures{0}, dropped{0}, timeouts{0}, enqueued{0}, results{0}, sent{0}, send_errors{0};
   std::atomic<int> bodies{0};
@@ -53,9 +61,9 @@ struct Stream {
     const long results = counts.results.load();
     std::fprintf(stderr,
                  "mvmocap-sensor: sensor %d: %.1f fps, %d bodies, %ld dropped (tracker queue full), %ld timeouts, "
-                 "%ld datagrams sent\n",
+                 "%ld datagrams sent, %s\n",
                  o.sensor_id, (results - last_results) / dt, counts.bodies.load(), counts.dropped.load(),
-                 counts.timeouts.load(), counts.sent.load());
+                 counts.timeouts.load(), counts.sent.load(), sync_said(o).c_str());
     std::fflush(stderr);
     last_status = now;
     last_results = results;
@@ -200,7 +208,13 @@ struct Stream {
       } else {
         const k4a::wait_result_t r = k4a_sdk.device_get_capture(cam.device, &capture, 1000);
         if (r == k4a::WAIT_TIMEOUT) {
-          counts.timeouts.fetch_add(1);
+          // A subordinate captures nothing until its master runs: said once, it goes on waiting.
+          if (counts.timeouts.fetch_add(1) == 0 && counts.captures.load() == 0 &&
+              o.sync == k4a::WIRED_SYNC_MODE_SUBORDINATE) {
+            std::fprintf(stderr, "mvmocap-sensor: sensor %d: no capture yet: a subordinate captures once its master "
+                                 "runs (start the master last)\n", o.sensor_id);
+            std::fflush(stderr);
+          }
           continue;
         }
         if (r != k4a::WAIT_SUCCEEDED) {
@@ -250,7 +264,9 @@ void write_report(const Options& o, Counts& c, double p50, double p99) {
   const std::string tmp = o.report + ".tmp";
   {
     std::ofstream f(tmp);
-    f << "{\"sensor_id\": " << o.sensor_id << ", \"captures\": " << c.captures << ", \"enqueued\": " << c.enqueued
+    const long delay_us = o.sync == k4a::WIRED_SYNC_MODE_SUBORDINATE ? std::max(0L, o.sync_delay_us) : 0L;
+    f << "{\"sensor_id\": " << o.sensor_id << ", \"sync\": \"" << (o.playback.empty() ? sync_name(o.sync) : "none")
+      << "\", \"sync_delay_us\": " << delay_us << ", \"captures\": " << c.captures << ", \"enqueued\": " << c.enqueued
       << ", \"dropped\": " << c.dropped << ", \"timeouts\": " << c.timeouts << ", \"results\": " << c.results
       << ", \"sent\": " << c.sent << ", \"send_errors\": " << c.send_errors << ", \"reconnects\": " << c.reconnects
       << ", \"latency_us\": {\"count\": " << c.latency_us.size() << ", \"median\": " << p50 << ", \"p99\": " << p99
@@ -305,9 +321,12 @@ int stream(const Options& o) {
     std::string opened;
     cam.start(o, open_device(k4a_sdk, o, serial, &opened));
     if (serial.empty()) serial = opened;  // a reconnect looks for this very device
-    std::fprintf(stderr, "mvmocap-sensor: sensor %d: device %s streaming to %s:%u (%s)\n", o.sensor_id,
+    std::fprintf(stderr, "mvmocap-sensor: sensor %d: device %s streaming to %s:%u (%s), %s\n", o.sensor_id,
                  opened.empty() ? std::to_string(o.device).c_str() : opened.c_str(), o.host.c_str(), o.port,
-                 key.empty() ? "unsigned" : "signed");
+                 key.empty() ? "unsigned" : "signed", sync_said(o).c_str());
+    if (o.sync == k4a::WIRED_SYNC_MODE_SUBORDINATE && o.sync_delay_us <= 0)
+      std::fprintf(stderr, "mvmocap-sensor: warning: --sync subordinate with no delay: its depth laser fires with "
+                           "the master's; give each subordinate --sync-delay-us 160 x its place in the chain\n");
     std::fflush(stderr);
     while (s.run(cam) && !g_stop.load()) {
       cam.close();
