@@ -157,11 +157,14 @@ def write_sim_recording(path, outputs):
                          int(o.timestamps_us[f] - o.sensor.clock_offset_us + 2000))
 
 
-def truth_at_own_timestamps(fused_times_us, truth_times_us, within_us=2000):
+def truth_at_own_timestamps(fused_times_us, truth_times_us, within_us=8333):
     """For each fused frame, the index of the truth frame captured at that frame's own timestamp:
     one constant clock shift for the whole run (the sender's clock against the file's times),
     chosen as the one that puts the most fused frames within `within_us` of a truth frame; then
-    every fused frame must land on one. Returns an int array, one index per fused frame."""
+    every fused frame must land on one. The server's clock-offset estimate settles as the least
+    delayed datagrams arrive, so its stamps move by the network delay's spread (milliseconds on a
+    loaded machine): the default tolerance is a quarter of a 30 fps frame, which still tells each
+    frame from its neighbours. Returns an int array, one index per fused frame."""
     fused = np.asarray(fused_times_us, dtype=np.int64)
     truth = np.asarray(truth_times_us, dtype=np.int64)
     best, best_hits = None, -1
