@@ -48,15 +48,20 @@ AuthKey key_of(const py::object& key) {
 
 py::bytes encode(int sensor_id, long long sequence, long long timestamp_us, const py::object& positions,
                  const py::object& states, const py::object& body_ids, const py::object& confidence,
-                 const py::object& key) {
+                 const py::object& key, long long age_us, int version) {
   if (sensor_id < 0 || sensor_id > 65535) throw py::value_error("sensor_id: must be 0..65535");
   if (sequence < 0 || sequence > 0xFFFFFFFFLL) throw py::value_error("sequence: must be 0..2**32-1");
+  if (age_us < 0 || age_us > 0xFFFFFFFFLL) throw py::value_error("age_us: must be 0..2**32-1 microseconds");
+  if (version != 1 && version != 2) throw py::value_error("version: must be 1 or 2");
+  if (version == 1 && age_us != 0) throw py::value_error("age_us: version 1 has no age at send");
   DoubleArray p = float_array(positions, "positions", {{{-1, -1, 3}, "(B, N, 3)"}});
   auto s = state_array(states, "states", {p.shape(0), p.shape(1)});
   Frame f;
   f.sensor_id = static_cast<std::uint16_t>(sensor_id);
   f.sequence = static_cast<std::uint32_t>(sequence);
   f.timestamp_us = timestamp_us;
+  f.age_us = static_cast<std::uint32_t>(age_us);
+  f.version = static_cast<std::uint8_t>(version);
   f.joints = static_cast<int>(p.shape(1));
   f.positions.assign(p.data(), p.data() + p.size());
   f.states.assign(s.data(), s.data() + s.size());
@@ -123,6 +128,9 @@ void define_protocol(py::module_& m) {
       .def_readonly("sensor_id", &Frame::sensor_id, "sender's sensor id (65535: a server's fused frame)")
       .def_readonly("sequence", &Frame::sequence)
       .def_readonly("timestamp_us", &Frame::timestamp_us, "capture time, microseconds on the sender's clock")
+      .def_readonly("age_us", &Frame::age_us,
+                    "microseconds from capture to sending on the sender's clock (version 2; 0 from version 1)")
+      .def_readonly("version", &Frame::version, "the datagram's protocol version (1 or 2)")
       .def_readonly("tagged", &Frame::tagged, "it carried an authentication tag (checked only when decoded with a key)")
       .def_property_readonly("body_ids", &ids_of, "(B,) uint64 tracking ids")
       .def_property_readonly("positions", &positions_of, "(B, N, 3) metres; NaN where NotTracked")
@@ -143,13 +151,15 @@ void define_protocol(py::module_& m) {
 
   m.def("encode_frame", &encode, py::arg("sensor_id"), py::arg("sequence"), py::arg("timestamp_us"),
         py::arg("positions"), py::arg("states"), py::arg("body_ids") = py::none(), py::arg("confidence") = py::none(),
-        py::kw_only(), py::arg("key") = py::none(),
+        py::kw_only(), py::arg("key") = py::none(), py::arg("age_us") = 0, py::arg("version") = 2,
         R"doc(
 Encodes one sensor frame as a datagram (docs/protocol.md).
 
 positions: (B, N, 3) metres in the sensor's camera space; states: (B, N); body_ids: (B,) integers
 (default 0..B-1); confidence: optional (B, N); key: this sensor's shared key (bytes): the datagram
-is signed with HMAC-SHA256. ValueError naming what is wrong (shapes, states, NaN/inf where a
+is signed with HMAC-SHA256. age_us: microseconds from the capture to this send, on the
+sender's clock (its pipeline latency; default 0: sent as it was captured, or unknown). version: 2
+(default) or 1, the old header without the age. ValueError naming what is wrong (shapes, states, NaN/inf where a
 joint is tracked, more than the protocol's 8192 bytes, a key of the wrong size).
 )doc");
   m.def("decode_frame", &decode, py::arg("data"), py::kw_only(), py::arg("key") = py::none(),

@@ -65,7 +65,18 @@ void define_server(py::module_& m) {
       .def_readonly("replayed", &SensorStats::replayed)
       .def_readonly("wrong_source", &SensorStats::wrong_source, "from another address than the rig's source")
       .def_readonly("dropouts", &SensorStats::dropouts, "times it went silent")
-      .def_readonly("clock_offset_us", &SensorStats::clock_offset_us, "server clock - sensor clock (with the least delay)")
+      .def_readonly("clock_offset_us", &SensorStats::clock_offset_us,
+                    "server clock - sensor clock (with the least network delay, without its pipeline latency)")
+      .def_readonly("protocol_version", &SensorStats::protocol_version,
+                    "of its last datagram (1: no age at send, its latency is inside its offset)")
+      .def_readonly("latency_p50_us", &SensorStats::latency_p50_us,
+                    "median capture-to-send latency of its last 1024 frames, its own clock; -1: unknown (version 1)")
+      .def_readonly("latency_p99_us", &SensorStats::latency_p99_us, "99th percentile of the same; -1: unknown")
+      .def_readonly("drift_ppm", &SensorStats::drift_ppm,
+                    "its clock's drift against the server's, ppm (positive: it runs slow); 0 until fitted")
+      .def_readonly("clock_steps", &SensorStats::clock_steps, "steps of its clock found (offset estimated anew)")
+      .def_readonly("clock_suspect", &SensorStats::clock_suspect,
+                    "frames far later than its offset allows (delayed, or a clock set back): not fused")
       .def("__repr__", [](const SensorStats& s) {
         return "<SensorStats " + std::to_string(s.sensor_id) + (s.live ? " live" : " gone") + ", received " +
                std::to_string(s.received) + ">";

@@ -17,8 +17,8 @@ inline const mvmocap::AuthKey& key() {
 // Writes a valid tag (when the flags ask for one and there is room) and a valid CRC-32.
 inline void seal(std::vector<std::uint8_t>& d) {
   using namespace mvmocap::protocol;
-  if (d.size() < kHeaderSize + kChecksumSize) return;
-  if ((d[5] & kFlagAuthTag) && d.size() >= kHeaderSize + kTagSize + kChecksumSize) {
+  if (d.size() < kHeaderSizeV1 + kChecksumSize) return;
+  if ((d[5] & kFlagAuthTag) && d.size() >= kHeaderSizeV1 + kTagSize + kChecksumSize) {
     const std::size_t signed_bytes = d.size() - kTagSize - kChecksumSize;
     key().tag(d.data(), signed_bytes, d.data() + signed_bytes);
   }

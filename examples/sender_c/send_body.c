@@ -90,7 +90,7 @@ int main(int argc, char **argv) {
       positions[j][2] = BODY[j][2] + 2.5f;
       states[j] = MVM_TRACKED;
     }
-    code = mvm_sender_send(sender, now_us(), 1, 25, &id, &positions[0][0], states, NULL);
+    code = mvm_sender_send_aged(sender, now_us(), 0, 1, 25, &id, &positions[0][0], states, NULL); /* sent as captured */
     if (code != MVM_OK) {
       fprintf(stderr, "send_body: frame %d: %s: %s\n", f, mvm_strerror(code), mvm_sender_error(sender));
       mvm_sender_close(sender);

@@ -552,6 +552,11 @@ class Frame:
     def __repr__(self) -> str:
         ...
     @property
+    def age_us(self) -> int:
+        """
+        microseconds from capture to sending on the sender's clock (version 2; 0 from version 1)
+        """
+    @property
     def body_ids(self) -> numpy.typing.NDArray[numpy.uint64]:
         """
         (B,) uint64 tracking ids
@@ -588,6 +593,11 @@ class Frame:
     def timestamp_us(self) -> int:
         """
         capture time, microseconds on the sender's clock
+        """
+    @property
+    def version(self) -> int:
+        """
+        the datagram's protocol version (1 or 2)
         """
 class RecordedFrame:
     """
@@ -893,7 +903,22 @@ class SensorStats:
     @property
     def clock_offset_us(self) -> int:
         """
-        server clock - sensor clock (with the least delay)
+        server clock - sensor clock (with the least network delay, without its pipeline latency)
+        """
+    @property
+    def clock_steps(self) -> int:
+        """
+        steps of its clock found (offset estimated anew)
+        """
+    @property
+    def clock_suspect(self) -> int:
+        """
+        frames far later than its offset allows (delayed, or a clock set back): not fused
+        """
+    @property
+    def drift_ppm(self) -> float:
+        """
+        its clock's drift against the server's, ppm (positive: it runs slow); 0 until fitted
         """
     @property
     def dropouts(self) -> int:
@@ -914,6 +939,16 @@ class SensorStats:
         captured before the last fused frame: dropped
         """
     @property
+    def latency_p50_us(self) -> float:
+        """
+        median capture-to-send latency of its last 1024 frames, its own clock; -1: unknown (version 1)
+        """
+    @property
+    def latency_p99_us(self) -> float:
+        """
+        99th percentile of the same; -1: unknown
+        """
+    @property
     def live(self) -> bool:
         """
         sending now (not silent past the sensor timeout)
@@ -924,6 +959,11 @@ class SensorStats:
     @property
     def out_of_order(self) -> int:
         ...
+    @property
+    def protocol_version(self) -> int:
+        """
+        of its last datagram (1: no age at send, its latency is inside its offset)
+        """
     @property
     def received(self) -> int:
         """
@@ -1160,13 +1200,15 @@ def depth_to_points(depth: typing.Annotated[numpy.typing.ArrayLike, numpy.uint16
     (fx, fy, cx, cy) in pixels. convention "kinect": Kinect camera space (x to the sensor's left, y up,
     z forward), the skeletons' space; "optical": x right, y down (PCL, OpenNI, OpenCV).
     """
-def encode_frame(sensor_id: typing.SupportsInt | typing.SupportsIndex, sequence: typing.SupportsInt | typing.SupportsIndex, timestamp_us: typing.SupportsInt | typing.SupportsIndex, positions: typing.Any, states: typing.Any, body_ids: typing.Any = None, confidence: typing.Any = None, *, key: typing.Any = None) -> bytes:
+def encode_frame(sensor_id: typing.SupportsInt | typing.SupportsIndex, sequence: typing.SupportsInt | typing.SupportsIndex, timestamp_us: typing.SupportsInt | typing.SupportsIndex, positions: typing.Any, states: typing.Any, body_ids: typing.Any = None, confidence: typing.Any = None, *, key: typing.Any = None, age_us: typing.SupportsInt | typing.SupportsIndex = 0, version: typing.SupportsInt | typing.SupportsIndex = 2) -> bytes:
     """
     Encodes one sensor frame as a datagram (docs/protocol.md).
     
     positions: (B, N, 3) metres in the sensor's camera space; states: (B, N); body_ids: (B,) integers
     (default 0..B-1); confidence: optional (B, N); key: this sensor's shared key (bytes): the datagram
-    is signed with HMAC-SHA256. ValueError naming what is wrong (shapes, states, NaN/inf where a
+    is signed with HMAC-SHA256. age_us: microseconds from the capture to this send, on the
+    sender's clock (its pipeline latency; default 0: sent as it was captured, or unknown). version: 2
+    (default) or 1, the old header without the age. ValueError naming what is wrong (shapes, states, NaN/inf where a
     joint is tracked, more than the protocol's 8192 bytes, a key of the wrong size).
     """
 def find_floor(points: typing.Any, up: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., threshold: typing.SupportsFloat | typing.SupportsIndex = 0.02) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"], float, int]:

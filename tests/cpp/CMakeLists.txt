@@ -29,6 +29,8 @@ endforeach()
 add_executable(test_sender test_sender.c)
 target_link_libraries(test_sender PRIVATE mvmocap::sender_static)
 target_include_directories(test_sender PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
+# The clock estimator is header-only and private: the server tests reach it directly.
+target_include_directories(test_server PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
 set_target_properties(test_sender PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
 add_test(NAME sender COMMAND test_sender)
 set_tests_properties(sender PROPERTIES LABELS unit-sender PASS_REGULAR_EXPRESSION "every check passed")

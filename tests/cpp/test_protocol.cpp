@@ -54,8 +54,10 @@ TEST(Protocol, RoundTripKeepsEverythingToFloatPrecision) {
   const Frame f = two_bodies();
   const std::vector<std::uint8_t> d = encode_frame(f);
   EXPECT_EQ(d.size(), protocol::datagram_size(2, 25, false));
-  EXPECT_EQ(d.size(), 24u + 2u * (8u + 25u * 13u) + 4u);
+  EXPECT_EQ(d.size(), 28u + 2u * (8u + 25u * 13u) + 4u);
   const Frame g = decode_frame(d.data(), d.size());
+  EXPECT_EQ(g.version, 2);
+  EXPECT_EQ(g.age_us, f.age_us);
   EXPECT_EQ(g.sensor_id, 7);
   EXPECT_EQ(g.sequence, 0xFFFFFFF0u);
   EXPECT_EQ(g.timestamp_us, -1234567890123LL);
@@ -106,7 +108,7 @@ TEST(Protocol, DecoderNamesWhatIsWrong) {
   d[0] = 'X';
   EXPECT_TRUE(rejects(d, "magic"));
   d = good;
-  d[4] = 2;
+  d[4] = 3;
   EXPECT_TRUE(rejects(d, "version"));
   d = good;
   d[5] = 0x04;
@@ -122,14 +124,49 @@ TEST(Protocol, DecoderNamesWhatIsWrong) {
   reseal(d);
   EXPECT_TRUE(rejects(d, "counts"));
   d = good;
-  d[24 + 8 + 25 * 12] = 9;  // first body's first state
+  d[28 + 8 + 25 * 12] = 9;  // first body's first state
   reseal(d);
   EXPECT_TRUE(rejects(d, "not a tracking state"));
   d = good;
   const std::uint32_t nan_bits = 0x7FC00000u;
-  for (int i = 0; i < 4; ++i) d[24 + 8 + i] = static_cast<std::uint8_t>(nan_bits >> (8 * i));
+  for (int i = 0; i < 4; ++i) d[28 + 8 + i] = static_cast<std::uint8_t>(nan_bits >> (8 * i));
   reseal(d);
   EXPECT_TRUE(rejects(d, "NaN"));
+}
+
+TEST(Protocol, Version2CarriesTheAgeAtSendAndVersion1StillDecodes) {
+  Frame f = two_bodies();
+  f.age_us = 250123;
+  const std::vector<std::uint8_t> v2 = encode_frame(f);
+  ASSERT_EQ(v2[4], 2);
+  EXPECT_EQ(v2[24] | v2[25] << 8 | v2[26] << 16 | static_cast<std::uint32_t>(v2[27]) << 24, 250123u);  // offset 24
+  const Frame g = decode_frame(v2.data(), v2.size());
+  EXPECT_EQ(g.age_us, 250123u);
+  EXPECT_EQ(g.version, 2);
+  f.version = 1;
+  f.age_us = 0;
+  const std::vector<std::uint8_t> v1 = encode_frame(f);
+  EXPECT_EQ(v1[4], 1);
+  EXPECT_EQ(v1.size(), v2.size() - 4);
+  EXPECT_EQ(v1.size(), protocol::datagram_size(2, 25, false, false, 1));
+  // Version 1 is version 2 without bytes 24..27: the bodies are the same bytes.
+  EXPECT_TRUE(std::equal(v1.begin() + 24, v1.end() - 4, v2.begin() + 28));
+  const Frame h = decode_frame(v1.data(), v1.size());
+  EXPECT_EQ(h.version, 1);
+  EXPECT_EQ(h.age_us, 0u);
+  EXPECT_EQ(h.timestamp_us, g.timestamp_us);
+  EXPECT_EQ(h.states, g.states);
+  // The minimum is version 1's 28 bytes; a version-2 header needs 32.
+  Frame empty;
+  empty.joints = 25;
+  empty.version = 1;
+  EXPECT_EQ(encode_frame(empty).size(), protocol::kMinDatagram);
+  empty.version = 2;
+  std::vector<std::uint8_t> e2 = encode_frame(empty);
+  EXPECT_EQ(e2.size(), protocol::kMinDatagram + 4);
+  EXPECT_TRUE(rejects({e2.begin(), e2.begin() + 30}, "truncated"));
+  empty.version = 3;
+  EXPECT_THROW(encode_frame(empty), std::invalid_argument);
 }
 
 TEST(Protocol, RandomBytesAndMutationsNeverCrash) {

@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <fstream>
 
+#include "server/clock.hpp"
 #include "test_helpers.hpp"
 
 using namespace mvmocap;
@@ -22,12 +23,15 @@ namespace {
 constexpr std::int64_t kPeriod = 33333;  // 30 Hz
 
 std::vector<std::uint8_t> datagram(int sensor, std::uint32_t seq, std::int64_t timestamp, double dx,
-                                   int bodies = 1, const AuthKey* key = nullptr) {
+                                   int bodies = 1, const AuthKey* key = nullptr, std::uint32_t age_us = 0,
+                                   int version = protocol::kVersion) {
   const SkeletonModel m = kinect_v2();
   Frame f;
   f.sensor_id = static_cast<std::uint16_t>(sensor);
   f.sequence = seq;
   f.timestamp_us = timestamp;
+  f.age_us = age_us;
+  f.version = static_cast<std::uint8_t>(version);
   f.joints = 25;
   for (int b = 0; b < bodies; ++b) {
     std::vector<double> p = test::standing(m);
@@ -556,4 +560,159 @@ TEST(Engine, SensorsOfTwoModelsFuseIntoTheServersModelByJointNames) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("rig: sensor 1's model: "), std::string::npos) << e.what();
   }
+}
+
+// The clock estimator on its own: arrivals = send instant on the sensor clock + offset + delay.
+namespace {
+struct ClockRun {
+  detail::SensorClock clock;
+  std::int64_t window = 30000000;
+  std::vector<detail::SensorClock::Sample> samples;
+  std::uint64_t rng = 1;
+  std::int64_t jitter() {  // 0..3 ms of network delay above the 1 ms minimum, most of it small
+    rng = rng * 6364136223846793005ULL + 1442695040888963407ULL;
+    const double u = static_cast<double>(rng >> 11) / 9007199254740992.0;
+    return 1000 + static_cast<std::int64_t>(3000.0 * u * u * u);
+  }
+};
+}  // namespace
+
+TEST(SensorClock, LatencyIsNotTakenForOffset) {
+  // 250 ms from capture to send: the offset is the clock difference and the network delay only.
+  ClockRun r;
+  const std::int64_t offset = 7000000;  // server - sensor
+  for (int i = 0; i < 300; ++i) {
+    const std::int64_t server_capture = 1000000 + i * kPeriod;
+    const std::int64_t sent = server_capture + 250000 - offset;  // on the sensor's clock
+    r.clock.add(server_capture + 250000 + r.jitter(), sent, r.window);
+  }
+  EXPECT_NEAR(static_cast<double>(r.clock.offset(1000000 + 300 * kPeriod)), offset + 1000.0, 300.0);
+  // A capture timestamp moves to its true instant, not 250 ms late.
+  const std::int64_t capture_sensor = 1000000 + 299 * kPeriod - offset;
+  EXPECT_NEAR(static_cast<double>(r.clock.to_server(capture_sensor, 1000000 + 300 * kPeriod)),
+              1000000.0 + 299 * kPeriod, 1500.0);
+}
+
+TEST(SensorClock, FollowsADriftOf50Ppm) {
+  ClockRun r;
+  const double ppm = 50.0;  // the sensor's clock slow by 50 ppm: 3 ms a minute
+  double worst = 0.0;
+  for (int i = 0; i < 30 * 120; ++i) {  // two minutes at 30 Hz
+    const std::int64_t t = i * kPeriod;
+    const std::int64_t sent = t - static_cast<std::int64_t>(std::llround(t * ppm * 1e-6)) - 5000000;
+    const std::int64_t now = t + r.jitter();
+    ASSERT_NE(r.clock.add(now, sent, r.window), detail::SensorClock::Sample::Stepped) << i;
+    const double truth = static_cast<double>(t - sent) + 1000.0;
+    if (t > 20000000) worst = std::max(worst, std::abs(static_cast<double>(r.clock.offset(now)) - truth));
+  }
+  EXPECT_TRUE(r.clock.drift_known());
+  EXPECT_NEAR(r.clock.drift_ppm(), ppm, 5.0);
+  EXPECT_LT(worst, 500.0);  // microseconds, after the fit has 20 s of data
+}
+
+TEST(SensorClock, AStepIsFoundAndRecoveredWithinASecond) {
+  for (const std::int64_t step : {std::int64_t{-200000}, std::int64_t{200000}, std::int64_t{-3600000000LL},
+                                  std::int64_t{3600000000LL}}) {
+    ClockRun r;
+    std::int64_t offset = 1000000, stepped_at = -1;
+    for (int i = 0; i < 30 * 20; ++i) {
+      const std::int64_t t = i * kPeriod;
+      if (i == 30 * 10) offset += step;  // the sensor's clock set back (step > 0) or ahead
+      const std::int64_t now = t + r.jitter();
+      const auto sample = r.clock.add(now, t - offset, r.window);
+      if (sample == detail::SensorClock::Sample::Stepped) {
+        EXPECT_EQ(stepped_at, -1) << "one step, found once";
+        stepped_at = t;
+        EXPECT_NEAR(static_cast<double>(r.clock.step_us()), static_cast<double>(step), 5000.0);
+      }
+      // After the first frame of a step back (which could be one delayed datagram), held out until found.
+      if (i > 30 * 10 && stepped_at < 0) EXPECT_NE(sample, detail::SensorClock::Sample::Fine) << i;
+      if (i >= 30 * 11) EXPECT_NEAR(static_cast<double>(r.clock.offset(now)), offset + 1000.0, 3000.0) << step;
+    }
+    ASSERT_GE(stepped_at, 0) << step;
+    EXPECT_LT(stepped_at - 10 * 30 * kPeriod, 1000000) << step;
+  }
+}
+
+TEST(SensorClock, AClockOnePercentFastIsFollowedAndMemoryStaysBounded) {
+  ClockRun r;
+  for (int i = 0; i < 30 * 60; ++i) {
+    const std::int64_t t = i * kPeriod;
+    const std::int64_t sent = t + t / 100;  // 1 % fast
+    const std::int64_t now = t + r.jitter();
+    ASSERT_NE(r.clock.add(now, sent, r.window), detail::SensorClock::Sample::Stepped) << i;
+  }
+  EXPECT_NEAR(r.clock.drift_ppm(), -10000.0, 200.0);
+  const std::int64_t t = 30 * 60 * kPeriod;
+  EXPECT_NEAR(static_cast<double>(r.clock.offset(t)), static_cast<double>(-t / 100) + 1000.0, 2000.0);
+  // A flood: 100 kHz for 60 s keeps at most one bucket per 100 ms of the window.
+  detail::SensorClock flood;
+  for (std::int64_t a = 0; a < 60000000; a += 10) flood.add(a, a - 5, 30000000);
+  EXPECT_LE(flood.buckets(), 301u);
+}
+
+TEST(Engine, TwoLatenciesAreFusedAtTheirCaptureInstants) {
+  // Sensor 0: a Kinect v2 at 60 ms, sensor 1: an Azure Kinect at 250 ms, clocks 3 s apart, both
+  // seeing one person walk at 1 m/s. Version 2 datagrams: fused frames pair equal captures. (The
+  // groups wait long enough for the slower tracker: grouping is not what this tests.)
+  ServerOptions o;
+  o.max_wait_ms = 300.0;
+  Harness h(o);
+  const std::int64_t latency[2] = {60000, 250000}, clock_minus_server[2] = {0, 3000000};
+  std::vector<std::pair<std::int64_t, int>> events;  // (arrival, sensor*10000 + frame)
+  for (int frame = 0; frame < 90; ++frame)
+    for (int s = 0; s < 2; ++s) events.push_back({frame * kPeriod + latency[s] + 1000 + 100 * s, s * 10000 + frame});
+  std::sort(events.begin(), events.end());
+  for (const auto& [arrival, code] : events) {
+    const int s = code / 10000, frame = code % 10000;
+    const std::int64_t capture = frame * kPeriod;
+    const double x = 1.0 * static_cast<double>(capture) * 1e-6;  // where the person was at its capture
+    h.deliver(datagram(s, frame, capture + clock_minus_server[s], x, 1, nullptr,
+                       static_cast<std::uint32_t>(latency[s])), arrival);
+  }
+  h.flush(100 * kPeriod + 400000);
+  for (int s = 0; s < 2; ++s) {
+    EXPECT_NEAR(static_cast<double>(h.sensor(s).clock_offset_us), -clock_minus_server[s] + 1000.0 + 100 * s, 200.0);
+    EXPECT_NEAR(h.sensor(s).latency_p50_us, static_cast<double>(latency[s]), 1.0);
+    EXPECT_EQ(h.sensor(s).protocol_version, 2);
+  }
+  int both = 0;
+  for (const Frame& f : h.fused) {
+    ASSERT_EQ(f.bodies(), 1);
+    // The fused position is the mean of both sensors' views, where the person was at the fused
+    // frame's instant (its timestamp is the capture + the 1 ms least network delay): frames paired
+    // one period apart would be 17 mm off, paired by arrival (190 ms apart) 95 mm.
+    const double expected = static_cast<double>(f.timestamp_us - 1000) * 1e-6;
+    if (std::abs(f.positions[0] - test::standing(kinect_v2())[0] - expected) < 2e-4) ++both;
+  }
+  EXPECT_GE(both, 80);
+}
+
+TEST(Engine, AVersion1SensorIsSaidOnceToHaveItsLatencyInItsOffset) {
+  Harness h;
+  for (int i = 0; i < 10; ++i) h.deliver(datagram(0, i, i * kPeriod, 0.0, 1, nullptr, 0, 1), i * kPeriod + 80000);
+  EXPECT_EQ(std::count_if(h.log.begin(), h.log.end(),
+                          [](const std::string& l) { return l.find("sensor 0 sends protocol version 1") != std::string::npos; }),
+            1);
+  EXPECT_EQ(h.sensor(0).protocol_version, 1);
+  EXPECT_EQ(h.sensor(0).latency_p50_us, -1.0);
+  EXPECT_NEAR(static_cast<double>(h.sensor(0).clock_offset_us), 80000.0, 1.0);  // latency and delay together
+}
+
+TEST(Engine, AClockStepIsLoggedNamingTheSensor) {
+  Harness h;
+  std::int64_t offset = 0;
+  for (int i = 0; i < 90; ++i) {
+    if (i == 45) offset = -3600000000LL;  // the sensor's clock jumps an hour ahead
+    for (int s = 0; s < 2; ++s)
+      h.deliver(datagram(s, i, i * kPeriod - (s == 1 ? offset : 0), 0.0, 1, nullptr, 20000), i * kPeriod + 21000 + 100 * s);
+  }
+  const auto said = std::find_if(h.log.begin(), h.log.end(), [](const std::string& l) {
+    return l.find("sensor 1: its clock stepped ahead by 3600000.0 ms") != std::string::npos;
+  });
+  EXPECT_NE(said, h.log.end());
+  EXPECT_EQ(h.sensor(1).clock_steps, 1u);
+  EXPECT_EQ(h.sensor(0).clock_steps, 0u);
+  EXPECT_GE(h.fused.size(), 85u);
+  for (std::size_t i = 60; i < h.fused.size(); ++i) EXPECT_NEAR(h.fused[i].positions[0], test::standing(kinect_v2())[0], 1e-6);
 }

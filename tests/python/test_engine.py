@@ -61,3 +61,44 @@ def test_statistics_read_back_from_their_json():
     back = mm.ServerStats.from_json(stats.to_json())
     assert back.to_json() == stats.to_json() and back.sensor(2).received == 1
     assert "sensor     2 live" in str(back)
+
+
+def test_two_trackers_of_different_latency_are_fused_at_their_capture_instants():
+    """A Kinect v2 (60 ms from capture to send) and an Azure Kinect (250 ms), clocks 4 s apart, one
+    person walking at 1 m/s: with the age at send (protocol version 2) both sensors' frames of one
+    instant are fused together, where the person was then; the offsets hold no latency."""
+    engine = mm.Engine(settings(method="average", max_wait=300))
+    pose = synthetic.place(synthetic.pose(), position=(0.0, 0.95, 2.5))
+    latency, clock_minus_server = {0: 60_000, 1: 250_000}, {0: 0, 1: 4_000_000}
+    events = sorted((f * PERIOD_US + latency[s] + 1000, s, f) for f in range(60) for s in (0, 1))
+    fused = []
+    for arrival, s, f in events:
+        capture = f * PERIOD_US
+        moved = pose + [capture * 1e-6, 0, 0]  # where the person was at the capture
+        data = mm.encode_frame(s, f, capture + clock_minus_server[s], moved[None], np.full((1, 25), 2),
+                               age_us=latency[s])
+        fused += engine.receive(data, arrival).fused
+        fused += engine.tick(arrival).fused
+    fused += engine.flush(10_000_000).fused
+    stats = engine.stats()
+    for s in (0, 1):
+        assert abs(stats.sensor(s).clock_offset_us - (1000 - clock_minus_server[s])) <= 100
+        assert stats.sensor(s).latency_p50_us == latency[s] and stats.sensor(s).latency_p99_us == latency[s]
+        assert stats.sensor(s).protocol_version == 2
+    frames = [mm.decode_frame(f.datagram) for f in fused]
+    assert len(frames) >= 55
+    # The fused frame's timestamp is the capture (+ the 1 ms least delay); its position is where the
+    # person was then. Pairing by arrival would put the views 190 ms (19 cm) apart.
+    good = [abs(fr.positions[0, 0, 0] - pose[0, 0] - (fr.timestamp_us - 1000) * 1e-6) < 2e-4 for fr in frames]
+    assert sum(good) >= 55
+
+
+def test_a_version_1_sensor_is_said_once_to_have_its_latency_in_its_offset():
+    engine = mm.Engine(settings())
+    said = []
+    for f in range(5):
+        data = mm.encode_frame(2, f, f * PERIOD_US, np.zeros((1, 25, 3)), np.full((1, 25), 2), version=1)
+        said += engine.receive(data, f * PERIOD_US + 80_000).log
+    assert sum("sensor 2 sends protocol version 1" in line for line in said) == 1
+    s = engine.stats().sensor(2)
+    assert s.protocol_version == 1 and s.latency_p50_us == -1 and s.clock_offset_us == 80_000

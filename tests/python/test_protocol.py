@@ -24,7 +24,7 @@ def test_round_trip(standing):
     states = tracked(2, 25)
     states[1, 4] = 0
     data = mm.encode_frame(9, 41, 1_700_000_000_000_000, two, states, body_ids=[2**63 + 5, 7])
-    assert isinstance(data, bytes) and len(data) == 24 + 2 * (8 + 25 * 13) + 4
+    assert isinstance(data, bytes) and len(data) == 28 + 2 * (8 + 25 * 13) + 4
     # The checksum is zlib's CRC-32 over everything before it: any sender can produce it.
     assert struct.unpack("<I", data[-4:])[0] == zlib.crc32(data[:-4])
     f = mm.decode_frame(data)
@@ -37,6 +37,26 @@ def test_round_trip(standing):
     assert f.confidence is None
     conf = mm.decode_frame(mm.encode_frame(1, 0, 0, two, states, confidence=np.full((2, 25), 0.5))).confidence
     np.testing.assert_allclose(conf[mask], 0.5)
+
+
+def test_version_2_carries_the_age_at_send_and_version_1_still_decodes(standing):
+    data = mm.encode_frame(9, 41, 1_700_000_000_000_000, standing[None], tracked(1, 25), age_us=250_000)
+    assert data[4] == 2 and struct.unpack("<I", data[24:28])[0] == 250_000
+    f = mm.decode_frame(data)
+    assert (f.version, f.age_us, f.timestamp_us) == (2, 250_000, 1_700_000_000_000_000)
+    old = mm.encode_frame(9, 41, 1_700_000_000_000_000, standing[None], tracked(1, 25), version=1)
+    assert old[4] == 1 and len(old) == len(data) - 4 and old[24:-4] == data[28:-4]
+    g = mm.decode_frame(old)
+    assert (g.version, g.age_us) == (1, 0)
+    np.testing.assert_array_equal(g.positions, f.positions)
+    with pytest.raises(ValueError, match="age_us"):
+        mm.encode_frame(0, 0, 0, standing[None], tracked(1, 25), age_us=-1)
+    with pytest.raises(ValueError, match="age_us"):
+        mm.encode_frame(0, 0, 0, standing[None], tracked(1, 25), age_us=2**32)
+    with pytest.raises(ValueError, match="version 1 has no age"):
+        mm.encode_frame(0, 0, 0, standing[None], tracked(1, 25), age_us=5, version=1)
+    with pytest.raises(ValueError, match="version"):
+        mm.encode_frame(0, 0, 0, standing[None], tracked(1, 25), version=3)
 
 
 def test_encode_errors_name_the_argument(standing):

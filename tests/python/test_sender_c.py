@@ -48,6 +48,13 @@ def lib(tmp_path_factory):
     c.mvm_encode.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.POINTER(ctypes.c_size_t), ctypes.c_uint16,
                              ctypes.c_uint32, ctypes.c_int64, ctypes.c_uint32, ctypes.c_uint32, ctypes.c_void_p,
                              ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
+    c.mvm_encode_aged.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.POINTER(ctypes.c_size_t), ctypes.c_uint16,
+                                  ctypes.c_uint32, ctypes.c_int64, ctypes.c_uint32, ctypes.c_uint32, ctypes.c_uint32,
+                                  ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+                                  ctypes.c_size_t]
+    c.mvm_sender_send_aged.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_uint32, ctypes.c_uint32,
+                                       ctypes.c_uint32, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+                                       ctypes.c_void_p]
     c.mvm_datagram_size.restype = ctypes.c_size_t
     c.mvm_datagram_size.argtypes = [ctypes.c_uint32, ctypes.c_uint32, ctypes.c_int, ctypes.c_int]
     c.mvm_strerror.restype = ctypes.c_char_p
@@ -75,8 +82,8 @@ def test_the_header_s_error_codes_are_the_documented_ones():
         assert f"#define {name} {value} " in header or f"#define {name} {value}\n" in header, name
 
 
-def encode(lib, sensor, seq, t, positions, states, ids=None, confidence=None, key=None, capacity=8192):
-    """mvm_encode through ctypes: (code, bytes)."""
+def encode(lib, sensor, seq, t, positions, states, ids=None, confidence=None, key=None, capacity=8192, age=None):
+    """mvm_encode (version 1), or with an age mvm_encode_aged (version 2), through ctypes: (code, bytes)."""
     positions = np.ascontiguousarray(positions, np.float32)
     states = np.ascontiguousarray(states, np.uint8)
     b, n = states.shape
@@ -84,9 +91,12 @@ def encode(lib, sensor, seq, t, positions, states, ids=None, confidence=None, ke
     size = ctypes.c_size_t(0)
     ids_arr = None if ids is None else np.ascontiguousarray(ids, np.uint64)
     conf = None if confidence is None else np.ascontiguousarray(confidence, np.float32)
-    code = lib.mvm_encode(buf, capacity, ctypes.byref(size), sensor, seq, t, b, n,
-                          None if ids_arr is None else ids_arr.ctypes.data, positions.ctypes.data, states.ctypes.data,
-                          None if conf is None else conf.ctypes.data, key, 0 if key is None else len(key))
+    rest = (b, n, None if ids_arr is None else ids_arr.ctypes.data, positions.ctypes.data, states.ctypes.data,
+            None if conf is None else conf.ctypes.data, key, 0 if key is None else len(key))
+    if age is None:
+        code = lib.mvm_encode(buf, capacity, ctypes.byref(size), sensor, seq, t, *rest)
+    else:
+        code = lib.mvm_encode_aged(buf, capacity, ctypes.byref(size), sensor, seq, t, age, *rest)
     return code, buf.raw[:size.value]
 
 
@@ -97,18 +107,22 @@ def frame(bodies=2, joints=25, seed=0):
     return positions, states
 
 
+@pytest.mark.parametrize("age", [None, 0, 250_000, 2**32 - 1])
 @pytest.mark.parametrize("confidence, key", [(False, None), (True, None), (False, bytes(range(32))),
                                              (True, b"k" * 16), (True, b"\x01" * 64)])
-def test_datagrams_are_the_core_s_byte_for_byte(lib, confidence, key):
+def test_datagrams_are_the_core_s_byte_for_byte(lib, confidence, key, age):
+    """mvm_encode writes version 1 (no age); mvm_encode_aged version 2 with its age at send."""
     positions, states = frame()
     conf = np.linspace(0.0, 1.0, states.size).reshape(states.shape).astype(np.float32) if confidence else None
     ids = np.array([72057594037927936, 5], np.uint64)
-    code, data = encode(lib, 3, 4_000_000_000, -123456789, positions, states, ids, conf, key)
+    code, data = encode(lib, 3, 4_000_000_000, -123456789, positions, states, ids, conf, key, age=age)
     assert code == 0
-    assert len(data) == lib.mvm_datagram_size(2, 25, int(confidence), int(key is not None))
+    assert len(data) == lib.mvm_datagram_size(2, 25, int(confidence), int(key is not None)) + (0 if age is None else 4)
+    version = {"version": 1} if age is None else {"version": 2, "age_us": age}
     assert data == mm.encode_frame(3, 4_000_000_000, -123456789, positions.astype(np.float64), states, ids,
-                                   None if conf is None else conf.astype(np.float64), key=key)
+                                   None if conf is None else conf.astype(np.float64), key=key, **version)
     decoded = mm.decode_frame(data, key=key)
+    assert (decoded.version, decoded.age_us) == (version["version"], version.get("age_us", 0))
     assert decoded.sensor_id == 3 and decoded.sequence == 4_000_000_000 and decoded.timestamp_us == -123456789
     tracked = states > 0
     np.testing.assert_array_equal(decoded.positions[tracked], positions[tracked])
@@ -166,6 +180,25 @@ def test_the_sender_s_error_codes(lib):
     assert lib.mvm_sender_send(s, 0, 1, 25, None, p.ctypes.data, st.ctypes.data, None) == CODES["MVM_ESEND"]
     assert lib.mvm_sender_error(s).startswith(b"sendto:") and lib.mvm_sender_sequence(s) == 0
     lib.mvm_sender_close(s)
+
+
+def test_the_sender_sends_version_1_and_with_an_age_version_2(lib):
+    import socket
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(5)
+    s = ctypes.c_void_p()
+    assert lib.mvm_sender_open(ctypes.byref(s), b"127.0.0.1", rx.getsockname()[1], 4, None, 0) == 0
+    positions, states = frame(1)
+    p, st = np.ascontiguousarray(positions), np.ascontiguousarray(states)
+    assert lib.mvm_sender_send(s, 1000, 1, 25, None, p.ctypes.data, st.ctypes.data, None) == 0
+    assert lib.mvm_sender_send_aged(s, 2000, 250_000, 1, 25, None, p.ctypes.data, st.ctypes.data, None) == 0
+    first, second = mm.decode_frame(rx.recv(9000)), mm.decode_frame(rx.recv(9000))
+    assert (first.version, first.age_us, first.sequence) == (1, 0, 0)
+    assert (second.version, second.age_us, second.sequence, second.timestamp_us) == (2, 250_000, 1, 2000)
+    assert lib.mvm_sender_sequence(s) == 2
+    lib.mvm_sender_close(s)
+    rx.close()
 
 
 def test_no_socket_left_gives_its_error_code(tmp_path, lib):

@@ -128,8 +128,20 @@ struct Stream {
       const std::uint64_t system_ns = device_time ? 0 : bt.frame_get_system_timestamp_nsec(frame);
       const std::int64_t t_us = system_ns != 0 ? static_cast<std::int64_t>(system_ns / 1000)
                                                : static_cast<std::int64_t>(bt.frame_get_device_timestamp_usec(frame));
-      const int rc = mvm_sender_send(sender, t_us, kept, k4a::kJointCount, ids.data(), positions.data(),
-                                     states.data(), confidence.data());
+      // The age at send: this PC's monotonic clock now minus the capture's system timestamp (the
+      // same clock), i.e. the capture-to-send latency of the tracker. A device timestamp is on the
+      // camera's own clock, unrelated to this one: sent as version 1 (no age).
+      int rc;
+      if (system_ns != 0) {
+        const std::int64_t now_us =
+            std::chrono::duration_cast<std::chrono::microseconds>(Clock::now().time_since_epoch()).count();
+        const std::int64_t age = std::clamp<std::int64_t>(now_us - t_us, 0, 0xFFFFFFFFLL);
+        rc = mvm_sender_send_aged(sender, t_us, static_cast<std::uint32_t>(age), kept, k4a::kJointCount, ids.data(),
+                                  positions.data(), states.data(), confidence.data());
+      } else {
+        rc = mvm_sender_send(sender, t_us, kept, k4a::kJointCount, ids.data(), positions.data(), states.data(),
+                             confidence.data());
+      }
       const auto t1 = Clock::now();
       bt.frame_release(frame);
       counts.bodies.store(static_cast<int>(kept));

@@ -1,6 +1,6 @@
 #pragma once
 // The wire format of skeleton frames (docs/protocol.md): one UDP datagram per sensor frame,
-// little-endian, version 1. Encoding checks its input; decoding checks everything and never
+// little-endian, version 2 (version 1 still read). Encoding checks its input; decoding checks everything and never
 // allocates more than the datagram's own size implies.
 #include <cstdint>
 #include <string>
@@ -11,8 +11,11 @@
 namespace mvmocap {
 
 namespace protocol {
-constexpr std::uint8_t kVersion = 1;
-constexpr std::size_t kHeaderSize = 24;
+constexpr std::uint8_t kVersion = 2;             ///< what encoders write by default
+constexpr std::uint8_t kVersionV1 = 1;           ///< still read (and written on request)
+constexpr std::size_t kHeaderSize = 28;          ///< version 2: version 1's and the uint32 age at send
+constexpr std::size_t kHeaderSizeV1 = 24;
+constexpr std::size_t kMinDatagram = 28;         ///< bytes: a version-1 header and the checksum
 constexpr std::size_t kChecksumSize = 4;
 constexpr std::size_t kMaxDatagram = 8192;       ///< bytes; larger frames are refused
 constexpr int kMaxBodies = 16;
@@ -23,8 +26,10 @@ constexpr std::uint16_t kFusedSensorId = 0xFFFF;  ///< the sensor id of a server
 constexpr std::uint8_t kFlagConfidence = 0x01;   ///< per-joint confidence follows each body's states
 constexpr std::uint8_t kFlagAuthTag = 0x02;      ///< an HMAC-SHA256 tag precedes the checksum
 constexpr std::size_t kTagSize = 32;
+/// Header size of a version (1 or 2).
+constexpr std::size_t header_size(int version) { return version == 1 ? kHeaderSizeV1 : kHeaderSize; }
 /// Size of a datagram with this content.
-std::size_t datagram_size(int bodies, int joints, bool confidence, bool tagged = false);
+std::size_t datagram_size(int bodies, int joints, bool confidence, bool tagged = false, int version = kVersion);
 }  // namespace protocol
 
 /// One sensor frame: B bodies of N joints in the sensor's camera space (metres).
@@ -32,6 +37,10 @@ struct Frame {
   std::uint16_t sensor_id = 0;
   std::uint32_t sequence = 0;
   std::int64_t timestamp_us = 0;          ///< capture time on the sender's own clock
+  /// Version 2: microseconds from capture to sending, on the sender's clock (its pipeline
+  /// latency). Decoded from version 1: 0 (unknown).
+  std::uint32_t age_us = 0;
+  std::uint8_t version = protocol::kVersion;  ///< encoded as (1 or 2); decoded: what it was
   int joints = 0;                         ///< N
   std::vector<std::uint64_t> body_ids;    ///< B
   std::vector<double> positions;          ///< B x N x 3 (float32 on the wire)

@@ -77,6 +77,18 @@ MVM_API int mvm_encode(uint8_t *buf, size_t capacity, size_t *size, uint16_t sen
                        const float *positions_m, const uint8_t *states, const float *confidence,
                        const uint8_t *key, size_t key_len);
 
+/* Bytes a version-2 datagram has beyond the version-1 size mvm_datagram_size gives: its age at send. */
+#define MVM_AGE_SIZE 4
+
+/* mvm_encode, writing a version-2 datagram that also says age_us: the microseconds from the capture
+ * (timestamp_us) to this send, measured on the sender's own clock (its pipeline latency). The
+ * server then separates that latency from its clock offset. mvm_encode writes version 1, which has
+ * no age: the server cannot tell its latency from its clock offset. */
+MVM_API int mvm_encode_aged(uint8_t *buf, size_t capacity, size_t *size, uint16_t sensor_id, uint32_t sequence,
+                            int64_t timestamp_us, uint32_t age_us, uint32_t num_bodies, uint32_t num_joints,
+                            const uint64_t *body_ids, const float *positions_m, const uint8_t *states,
+                            const float *confidence, const uint8_t *key, size_t key_len);
+
 typedef struct mvm_sender mvm_sender;
 
 /* Opens a sender of sensor_id (0..65534) to host:port (a name, an IPv4 or an IPv6 address); the
@@ -90,6 +102,12 @@ MVM_API int mvm_sender_open(mvm_sender **out, const char *host, uint16_t port, u
 MVM_API int mvm_sender_send(mvm_sender *s, int64_t timestamp_us, uint32_t num_bodies, uint32_t num_joints,
                             const uint64_t *body_ids, const float *positions_m, const uint8_t *states,
                             const float *confidence);
+
+/* mvm_sender_send with the frame's age at send (as for mvm_encode_aged): a version-2 datagram.
+ * Take age_us from the clock the tracker's capture time is on, just before calling. */
+MVM_API int mvm_sender_send_aged(mvm_sender *s, int64_t timestamp_us, uint32_t age_us, uint32_t num_bodies,
+                                 uint32_t num_joints, const uint64_t *body_ids, const float *positions_m,
+                                 const uint8_t *states, const float *confidence);
 
 /* The last failure of this sender in words ("" when none); valid until its next call. */
 MVM_API const char *mvm_sender_error(const mvm_sender *s);

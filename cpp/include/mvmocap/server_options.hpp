@@ -40,7 +40,7 @@ struct ServerOptions {
   double max_wait_ms = 30.0;            ///< a group waits at most this long for a late sensor
   double sensor_timeout_s = 1.0;        ///< a silent sensor leaves fusion after this
   double association_distance_m = 0.5;  ///< bodies closer than this are one person
-  double offset_window_s = 10.0;        ///< clock offsets: minimum delay over this window
+  double offset_window_s = 30.0;        ///< clock offsets: the span of the drift fit of the delays' lower envelope
   /// Sensors the server keeps state for; datagrams of further sensor ids are dropped and counted
   /// (a flood of made-up ids cannot grow the server without bound).
   int max_sensors = 64;
@@ -59,7 +59,14 @@ struct SensorStats {
   std::uint64_t wrong_source = 0;     ///< from another address than the rig's source for it
   std::uint64_t dropouts = 0;  ///< times it went silent past the timeout
   bool live = false;
-  std::int64_t clock_offset_us = 0;  ///< server clock - sensor clock (incl. the minimum delay)
+  std::int64_t clock_offset_us = 0;  ///< server clock - sensor clock (incl. the minimum network delay)
+  int protocol_version = 0;          ///< of its last datagram (1: no age at send, latency inside the offset)
+  /// Pipeline latency (capture to send, its own clock; protocol version 2) of its last 1024
+  /// frames; -1 when unknown (version 1, or no frame yet).
+  double latency_p50_us = -1.0, latency_p99_us = -1.0;
+  double drift_ppm = 0.0;            ///< its clock against the server's (positive: it runs slow); 0 until fitted
+  std::uint64_t clock_steps = 0;     ///< steps of its clock found (the offset estimated anew)
+  std::uint64_t clock_suspect = 0;   ///< frames far later than its offset allows, held out of fusion
 };
 
 struct ServerStats {

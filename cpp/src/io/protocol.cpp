@@ -68,9 +68,9 @@ std::uint32_t crc32(const std::uint8_t* data, std::size_t size, std::uint32_t cr
   return ~crc;
 }
 
-std::size_t protocol::datagram_size(int bodies, int joints, bool confidence, bool tagged) {
+std::size_t protocol::datagram_size(int bodies, int joints, bool confidence, bool tagged, int version) {
   const std::size_t per_body = 8 + static_cast<std::size_t>(joints) * (12 + 1 + (confidence ? 4 : 0));
-  return kHeaderSize + static_cast<std::size_t>(bodies) * per_body + (tagged ? kTagSize : 0) + kChecksumSize;
+  return header_size(version) + static_cast<std::size_t>(bodies) * per_body + (tagged ? kTagSize : 0) + kChecksumSize;
 }
 
 void encode_frame(const Frame& f, std::vector<std::uint8_t>& out, const AuthKey* key) {
@@ -91,7 +91,9 @@ void encode_frame(const Frame& f, std::vector<std::uint8_t>& out, const AuthKey*
   if (conf && f.confidence.size() != bn) throw std::invalid_argument("confidence: wrong number of values");
   if (f.timestamp_us > kMaxTimestamp || f.timestamp_us < -kMaxTimestamp)
     throw std::invalid_argument("timestamp_us: " + std::to_string(f.timestamp_us) + " is beyond +-2**60 microseconds");
-  const std::size_t size = datagram_size(b, n, conf, key != nullptr);
+  if (f.version != kVersion && f.version != kVersionV1)
+    throw std::invalid_argument("version: " + std::to_string(f.version) + ", this build writes 1 or 2");
+  const std::size_t size = datagram_size(b, n, conf, key != nullptr, f.version);
   if (size > kMaxDatagram)
     throw std::invalid_argument("frame: " + std::to_string(size) + " bytes encoded, the protocol allows at most " +
                                 std::to_string(kMaxDatagram) + " (send fewer bodies or joints)");
@@ -112,7 +114,7 @@ void encode_frame(const Frame& f, std::vector<std::uint8_t>& out, const AuthKey*
   std::uint8_t* p = out.data() + start;
   std::memcpy(p, kMagic, 4);
   p += 4;
-  put<std::uint8_t>(p, kVersion);
+  put<std::uint8_t>(p, f.version);
   put<std::uint8_t>(p, (conf ? kFlagConfidence : 0) | (key ? kFlagAuthTag : 0));
   put<std::uint16_t>(p, f.sensor_id);
   put<std::uint32_t>(p, f.sequence);
@@ -120,6 +122,7 @@ void encode_frame(const Frame& f, std::vector<std::uint8_t>& out, const AuthKey*
   put<std::uint8_t>(p, static_cast<std::uint8_t>(b));
   put<std::uint8_t>(p, static_cast<std::uint8_t>(n));
   put<std::uint16_t>(p, 0);
+  if (f.version >= 2) put<std::uint32_t>(p, f.age_us);
   for (int bi = 0; bi < b; ++bi) {
     put<std::uint64_t>(p, f.body_ids[bi]);
     const std::size_t base = static_cast<std::size_t>(bi) * n;
@@ -145,16 +148,16 @@ std::vector<std::uint8_t> encode_frame(const Frame& frame, const AuthKey* key) {
 
 bool verify_datagram(const std::uint8_t* data, std::size_t size, const AuthKey& key) {
   using namespace protocol;
-  if (size < kHeaderSize + kTagSize + kChecksumSize || !(data[5] & kFlagAuthTag)) return false;
+  if (size < kMinDatagram || !(data[5] & kFlagAuthTag) || size < header_size(data[4]) + kTagSize + kChecksumSize)
+    return false;
   const std::size_t signed_bytes = size - kTagSize - kChecksumSize;
   return key.verify(data, signed_bytes, data + signed_bytes);
 }
 
 bool decode_frame(const std::uint8_t* data, std::size_t size, Frame& f, std::string& reason) {
   using namespace protocol;
-  if (size < kHeaderSize + kChecksumSize) {
-    reason = "truncated: " + std::to_string(size) + " bytes, a datagram has at least " +
-             std::to_string(kHeaderSize + kChecksumSize);
+  if (size < kMinDatagram) {
+    reason = "truncated: " + std::to_string(size) + " bytes, a datagram has at least " + std::to_string(kMinDatagram);
     return false;
   }
   if (std::memcmp(data, kMagic, 4) != 0) {
@@ -163,8 +166,13 @@ bool decode_frame(const std::uint8_t* data, std::size_t size, Frame& f, std::str
   }
   const std::uint8_t* p = data + 4;
   const auto version = get<std::uint8_t>(p);
-  if (version != kVersion) {
-    reason = "unsupported version " + std::to_string(version) + " (this build reads " + std::to_string(kVersion) + ")";
+  if (version != kVersion && version != kVersionV1) {
+    reason = "unsupported version " + std::to_string(version) + " (this build reads 1 and 2)";
+    return false;
+  }
+  if (size < header_size(version) + kChecksumSize) {
+    reason = "truncated: " + std::to_string(size) + " bytes, a version " + std::to_string(version) +
+             " datagram has at least " + std::to_string(header_size(version) + kChecksumSize);
     return false;
   }
   const auto flags = get<std::uint8_t>(p);
@@ -178,11 +186,12 @@ bool decode_frame(const std::uint8_t* data, std::size_t size, Frame& f, std::str
   const auto timestamp = static_cast<std::int64_t>(get<std::uint64_t>(p));
   const int b = get<std::uint8_t>(p), n = get<std::uint8_t>(p);
   const auto reserved = get<std::uint16_t>(p);
+  const std::uint32_t age = version >= 2 ? get<std::uint32_t>(p) : 0;
   if (b > kMaxBodies || n < 1 || n > kMaxJoints || reserved != 0) {
     reason = "bad counts: " + std::to_string(b) + " bodies of " + std::to_string(n) + " joints";
     return false;
   }
-  const std::size_t expected = datagram_size(b, n, conf, tagged);
+  const std::size_t expected = datagram_size(b, n, conf, tagged, version);
   if (size != expected) {
     reason = "length " + std::to_string(size) + " bytes, the header implies " + std::to_string(expected);
     return false;
@@ -200,6 +209,8 @@ bool decode_frame(const std::uint8_t* data, std::size_t size, Frame& f, std::str
   f.sensor_id = sensor;
   f.sequence = sequence;
   f.timestamp_us = timestamp;
+  f.age_us = age;
+  f.version = version;
   f.joints = n;
   f.tagged = tagged;
   f.body_ids.resize(b);

@@ -1,4 +1,5 @@
-/* The embeddable sender (mvmocap/sender.h): the protocol's datagram, version 1, and a UDP socket. */
+/* The embeddable sender (mvmocap/sender.h): the protocol's datagram, version 2 (version 1 from the
+ * calls without an age), and a UDP socket. */
 #if !defined(_WIN32) && !defined(_POSIX_C_SOURCE)
 #define _POSIX_C_SOURCE 200112L /* getaddrinfo under -std=c99 */
 #endif
@@ -105,7 +106,7 @@ static int check_key(const uint8_t *key, size_t key_len, char *why, size_t why_l
 
 /* mvm_encode, saying in `why` what is wrong. */
 static int encode(uint8_t *buf, size_t capacity, size_t *size, uint16_t sensor_id, uint32_t sequence,
-                  int64_t timestamp_us, uint32_t num_bodies, uint32_t num_joints, const uint64_t *body_ids,
+                  int64_t timestamp_us, int version, uint32_t age_us, uint32_t num_bodies, uint32_t num_joints, const uint64_t *body_ids,
                   const float *positions, const uint8_t *states, const float *confidence, const uint8_t *key,
                   size_t key_len, char *why, size_t why_len) {
   size_t need, b, j, n;
@@ -162,7 +163,8 @@ static int encode(uint8_t *buf, size_t capacity, size_t *size, uint16_t sensor_i
       return MVM_EINVAL;
     }
   }
-  need = mvm_datagram_size(num_bodies, num_joints, confidence != NULL, key_len > 0);
+  need = mvm_datagram_size(num_bodies, num_joints, confidence != NULL, key_len > 0) +
+         (version >= 2 ? MVM_AGE_SIZE : 0);
   if (need > MVM_MAX_DATAGRAM) {
     say(why, why_len, "%lu bodies of %lu joints take %lu bytes, past the protocol's 8192: send fewer",
         (unsigned long)num_bodies, (unsigned long)num_joints, (unsigned long)need);
@@ -175,7 +177,7 @@ static int encode(uint8_t *buf, size_t capacity, size_t *size, uint16_t sensor_i
   p = buf;
   memcpy(p, "MVMC", 4);
   p += 4;
-  *p++ = 1;
+  *p++ = (uint8_t)version;
   *p++ = (uint8_t)((confidence != NULL ? 1u : 0u) | (key_len > 0 ? 2u : 0u));
   p = put16(p, sensor_id);
   p = put32(p, sequence);
@@ -184,6 +186,7 @@ static int encode(uint8_t *buf, size_t capacity, size_t *size, uint16_t sensor_i
   *p++ = (uint8_t)num_joints;
   *p++ = 0;
   *p++ = 0;
+  if (version >= 2) p = put32(p, age_us);
   for (b = 0; b < num_bodies; ++b) {
     const uint8_t *st = states + b * num_joints;
     const float *xyz = positions + 3 * b * num_joints;
@@ -211,7 +214,15 @@ int mvm_encode(uint8_t *buf, size_t capacity, size_t *size, uint16_t sensor_id, 
                int64_t timestamp_us, uint32_t num_bodies, uint32_t num_joints, const uint64_t *body_ids,
                const float *positions_m, const uint8_t *states, const float *confidence, const uint8_t *key,
                size_t key_len) {
-  return encode(buf, capacity, size, sensor_id, sequence, timestamp_us, num_bodies, num_joints, body_ids,
+  return encode(buf, capacity, size, sensor_id, sequence, timestamp_us, 1, 0, num_bodies, num_joints, body_ids,
+                positions_m, states, confidence, key, key_len, NULL, 0);
+}
+
+int mvm_encode_aged(uint8_t *buf, size_t capacity, size_t *size, uint16_t sensor_id, uint32_t sequence,
+                    int64_t timestamp_us, uint32_t age_us, uint32_t num_bodies, uint32_t num_joints,
+                    const uint64_t *body_ids, const float *positions_m, const uint8_t *states,
+                    const float *confidence, const uint8_t *key, size_t key_len) {
+  return encode(buf, capacity, size, sensor_id, sequence, timestamp_us, 2, age_us, num_bodies, num_joints, body_ids,
                 positions_m, states, confidence, key, key_len, NULL, 0);
 }
 
@@ -280,9 +291,9 @@ int mvm_sender_open(mvm_sender **out, const char *host, uint16_t port, uint16_t 
   return MVM_OK;
 }
 
-int mvm_sender_send(mvm_sender *s, int64_t timestamp_us, uint32_t num_bodies, uint32_t num_joints,
-                    const uint64_t *body_ids, const float *positions_m, const uint8_t *states,
-                    const float *confidence) {
+static int send_frame(mvm_sender *s, int64_t timestamp_us, int version, uint32_t age_us, uint32_t num_bodies,
+                      uint32_t num_joints, const uint64_t *body_ids, const float *positions_m, const uint8_t *states,
+                      const float *confidence) {
   size_t size;
   int code;
   if (s == NULL) return MVM_EINVAL;
@@ -291,7 +302,8 @@ int mvm_sender_send(mvm_sender *s, int64_t timestamp_us, uint32_t num_bodies, ui
     say(s->error, sizeof s->error, "the sender did not open");
     return MVM_ESOCKET;
   }
-  code = encode(s->buffer, sizeof s->buffer, &size, s->sensor_id, s->sequence, timestamp_us, num_bodies, num_joints,
+  code = encode(s->buffer, sizeof s->buffer, &size, s->sensor_id, s->sequence, timestamp_us, version, age_us,
+                num_bodies, num_joints,
                 body_ids, positions_m, states, confidence, s->key, s->key_len, s->error, sizeof s->error);
   if (code != MVM_OK) return code;
 #ifdef _WIN32
@@ -305,6 +317,18 @@ int mvm_sender_send(mvm_sender *s, int64_t timestamp_us, uint32_t num_bodies, ui
   }
   s->sequence++;
   return MVM_OK;
+}
+
+int mvm_sender_send(mvm_sender *s, int64_t timestamp_us, uint32_t num_bodies, uint32_t num_joints,
+                    const uint64_t *body_ids, const float *positions_m, const uint8_t *states,
+                    const float *confidence) {
+  return send_frame(s, timestamp_us, 1, 0, num_bodies, num_joints, body_ids, positions_m, states, confidence);
+}
+
+int mvm_sender_send_aged(mvm_sender *s, int64_t timestamp_us, uint32_t age_us, uint32_t num_bodies,
+                         uint32_t num_joints, const uint64_t *body_ids, const float *positions_m,
+                         const uint8_t *states, const float *confidence) {
+  return send_frame(s, timestamp_us, 2, age_us, num_bodies, num_joints, body_ids, positions_m, states, confidence);
 }
 
 const char *mvm_sender_error(const mvm_sender *s) { return s != NULL ? s->error : "no sender"; }

@@ -95,7 +95,7 @@ bool Admission::allowed(int id) const {
 void Admission::malformed(const std::uint8_t* data, std::size_t size, SensorTable& sensors,
                           EngineCounters& counters) const {
   // Attribute it to a sensor when the header at least says which one.
-  if (size >= protocol::kHeaderSize && std::memcmp(data, "MVMC", 4) == 0) {
+  if (size >= protocol::kHeaderSizeV1 && std::memcmp(data, "MVMC", 4) == 0) {
     const int id = data[6] | (data[7] << 8);
     auto it = sensors.find(id);
     if (it != sensors.end()) {

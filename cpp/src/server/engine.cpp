@@ -86,6 +86,75 @@ struct Engine::Impl {
     out.log.clear();
   }
 
+  static std::string ms(std::int64_t us) {
+    char text[48];
+    std::snprintf(text, sizeof text, "%+.1f ms", static_cast<double>(us) / 1000.0);
+    return text;
+  }
+  // The frame's send instant on the sensor's clock: its capture plus its age at send (version 2);
+  // version 1 says no age, so its capture (its latency then stays inside the offset).
+  static std::int64_t sent_instant(const Frame& f) { return f.timestamp_us + static_cast<std::int64_t>(f.age_us); }
+
+  // The sensor's clock against the server's, from this frame (in `scratch`, arrived at `now`): the
+  // offset (network delay only), the latency, drift and steps. `capture` is the frame's capture
+  // instant on the server's clock, capture_instant(). False: the frame is suspect (hold_out).
+  bool follow_clock(SensorState& s, int id, std::int64_t now, std::int64_t& capture) {
+    const std::string who = "sensor " + std::to_string(id);
+    s.stats.protocol_version = scratch.version;
+    if (scratch.version < 2) {
+      if (!s.said_v1) {
+        s.said_v1 = true;
+        out.log.push_back(who + " sends protocol version 1 (no age at send): its pipeline latency cannot be "
+                                "separated from its clock offset, so its frames are placed that much late");
+      }
+    } else {
+      s.ages[s.age_count++ % s.ages.size()] = scratch.age_us;
+    }
+    if (s.stats.received > 1 && scratch.timestamp_us < s.last_timestamp && scratch.sequence == s.max_sequence &&
+        !s.said_backwards) {
+      s.said_backwards = true;
+      out.log.push_back(who + ": its timestamps go backwards (frame " + std::to_string(scratch.sequence) + " " +
+                        ms(scratch.timestamp_us - s.last_timestamp) + " after the one before it)");
+    }
+    if (scratch.sequence == s.max_sequence) s.last_timestamp = scratch.timestamp_us;
+    const SensorClock::Sample sample = s.clock.add(now, sent_instant(scratch), offset_window);
+    s.stats.clock_offset_us = s.clock.offset(now);
+    s.stats.drift_ppm = s.clock.drift_ppm();
+    if (sample == SensorClock::Sample::Stepped) {
+      ++s.stats.clock_steps;
+      if (s.steps_said++ < 5)
+        out.log.push_back(who + ": its clock stepped " + (s.clock.step_us() > 0 ? "back" : "ahead") + " by " +
+                          ms(std::llabs(s.clock.step_us())).substr(1) + " (NTP, or its PC restarted); offset estimated anew" +
+                          (s.steps_said == 5 ? " (further steps are only counted)" : ""));
+    }
+    if (s.clock.drift_known() && std::abs(s.stats.drift_ppm) > 1000.0 && !s.said_drift) {
+      s.said_drift = true;
+      char text[160];
+      std::snprintf(text, sizeof text, ": its clock runs %+.0f ppm against the server's (%.2f %%; PCs differ by "
+                    "10-50 ppm): followed, but check it", s.stats.drift_ppm, s.stats.drift_ppm * 1e-4);
+      out.log.push_back(who + text);
+    }
+    capture = capture_instant(s, scratch, now);
+    return sample != SensorClock::Sample::Suspect;
+  }
+
+  // A frame far later than the sensor's offset allows (a delayed datagram, or the start of a step
+  // back of its clock): not fused at a guessed instant.
+  void hold_out(SensorState& s, int id, std::int64_t now) {
+    if (s.stats.clock_suspect++ < 3)
+      out.log.push_back("sensor " + std::to_string(id) + ": frame " + std::to_string(scratch.sequence) + " arrived " +
+                        ms(now - sent_instant(scratch) - s.stats.clock_offset_us).substr(1) +
+                        " later than its clock offset allows (a delayed datagram, or its clock set back); not fused" +
+                        (s.stats.clock_suspect == 3 ? " (further ones are only counted)" : ""));
+  }
+
+  /// A frame's capture instant on the server's clock: its capture timestamp plus the sensor's
+  /// clock offset at `now`. The offset comes from the send instants, so a tracker's latency moves
+  /// the frame back to when it was captured rather than being taken for clock offset.
+  static std::int64_t capture_instant(const SensorState& s, const Frame& f, std::int64_t now) {
+    return s.clock.to_server(f.timestamp_us, now);
+  }
+
   void receive(const std::uint8_t* data, std::size_t size, std::int64_t now, const SourceAddress& from) {
     std::string reason;
     if (!decode_frame(data, size, scratch, reason)) {
@@ -101,7 +170,11 @@ struct Engine::Impl {
       s.stats.live = true;
       admission.new_stream(s);
       // Its clock offset is kept (one new sample is a noisy estimate) unless its clock was reset.
-      if (std::llabs(now - scratch.timestamp_us - s.offset.offset()) > kClockResetUs) s.offset.clear();
+      if (!s.clock.empty() && std::llabs(now - sent_instant(scratch) - s.clock.offset(now)) > kClockResetUs) {
+        out.log.push_back("sensor " + std::to_string(id) + ": its clock moved by " +
+                          ms(now - sent_instant(scratch) - s.clock.offset(now)) + " while it was away; estimated anew");
+        s.clock.clear();
+      }
       if (std::find(known.begin(), known.end(), id) == known.end()) {
         known.insert(std::upper_bound(known.begin(), known.end(), id), id);
         for (Track& t : tracks.all()) t.fuser = make_person_fuser(fusing, model, known);  // the sensor count changed; ids stay
@@ -112,10 +185,9 @@ struct Engine::Impl {
     ++s.stats.received;
     s.last_arrival = now;
     grouper.arrived(now);
-    s.offset.add(now, now - scratch.timestamp_us, offset_window);
-    s.stats.clock_offset_us = s.offset.offset();
     out.accepted = true;
-    const std::int64_t capture = scratch.timestamp_us + s.stats.clock_offset_us;
+    std::int64_t capture = 0;
+    const bool trusted = follow_clock(s, id, now, capture);
     if (grouper.late(capture)) {
       if (s.stats.late++ < 3)
         out.log.push_back("sensor " + std::to_string(id) + ": frame " + std::to_string(scratch.sequence) +
@@ -124,6 +196,7 @@ struct Engine::Impl {
                           (s.stats.late == 3 ? " (further late frames are only counted)" : ""));
       return;
     }
+    if (!trusted) return hold_out(s, id, now);
     ready.clear();
     if (!grouper.place(id, scratch, capture, now, ready)) ++s.stats.late;
     emit_ready(now);
@@ -255,7 +328,19 @@ const std::vector<std::string>& Engine::warnings() const { return impl_->warning
 
 ServerStats Engine::stats() const {
   ServerStats st;
-  for (const auto& [id, s] : impl_->sensors) st.sensors.push_back(s.stats);
+  for (const auto& [id, s] : impl_->sensors) {
+    SensorStats& x = st.sensors.emplace_back(s.stats);
+    const std::size_t n = std::min(s.age_count, s.ages.size());
+    if (n == 0 || s.stats.protocol_version < 2) continue;  // unknown: -1
+    std::vector<std::uint32_t> ages(s.ages.begin(), s.ages.begin() + static_cast<std::ptrdiff_t>(n));
+    auto at = [&](double q) {
+      auto k = ages.begin() + static_cast<std::ptrdiff_t>(std::min(n - 1, static_cast<std::size_t>(q * static_cast<double>(n))));
+      std::nth_element(ages.begin(), k, ages.end());
+      return static_cast<double>(*k);
+    };
+    x.latency_p50_us = at(0.5);
+    x.latency_p99_us = at(0.99);
+  }
   st.malformed_unattributed = impl_->counters.malformed_unattributed;
   st.over_sensor_limit = impl_->counters.over_sensor_limit;
   st.unknown_sensor = impl_->counters.unknown_sensor;

@@ -1,5 +1,6 @@
 #pragma once
 // What the engine keeps per sensor: its counters, its sequence window and its clock offset.
+#include <array>
 #include <cstdint>
 #include <map>
 
@@ -10,7 +11,12 @@ namespace mvmocap::detail {
 
 struct SensorState {
   SensorStats stats;
-  OffsetEstimator offset;
+  SensorClock clock;
+  std::array<std::uint32_t, 1024> ages{};  // the last frames' age at send (version 2), a ring
+  std::size_t age_count = 0;               // ages written in all (the ring holds the last 1024)
+  bool said_v1 = false, said_backwards = false, said_drift = false;
+  std::int64_t last_timestamp = 0;         // of its newest frame in sequence (timestamps going backwards)
+  std::uint64_t steps_said = 0;
   std::int64_t last_arrival = 0;
   std::int64_t newest_timestamp = 0;  // of the stream's accepted frames (replay window)
   bool has_sequence = false;

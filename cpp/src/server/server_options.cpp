@@ -40,7 +40,9 @@ std::string ServerStats::to_json() const {
                     {"duplicate", s.duplicate}, {"out_of_order", s.out_of_order}, {"late", s.late},
                     {"rejected", s.rejected}, {"unauthenticated", s.unauthenticated}, {"forged", s.forged},
                     {"replayed", s.replayed}, {"wrong_source", s.wrong_source}, {"dropouts", s.dropouts},
-                    {"clock_offset_us", s.clock_offset_us}});
+                    {"clock_offset_us", s.clock_offset_us}, {"protocol_version", s.protocol_version},
+                    {"latency_p50_us", s.latency_p50_us}, {"latency_p99_us", s.latency_p99_us},
+                    {"drift_ppm", s.drift_ppm}, {"clock_steps", s.clock_steps}, {"clock_suspect", s.clock_suspect}});
   doc["sensors"] = list;
   return doc.dump();
 }
@@ -72,6 +74,12 @@ ServerStats ServerStats::from_json(const std::string& text) {
                                  {"dropouts", &x.dropouts}})
         *field = s.at(name).get<std::uint64_t>();
       x.clock_offset_us = s.at("clock_offset_us").get<std::int64_t>();
+      x.protocol_version = s.value("protocol_version", 0);  // absent from older servers' lines
+      x.latency_p50_us = s.value("latency_p50_us", -1.0);
+      x.latency_p99_us = s.value("latency_p99_us", -1.0);
+      x.drift_ppm = s.value("drift_ppm", 0.0);
+      x.clock_steps = s.value("clock_steps", std::uint64_t{0});
+      x.clock_suspect = s.value("clock_suspect", std::uint64_t{0});
       st.sensors.push_back(x);
     }
     return st;
@@ -95,7 +103,7 @@ std::string ServerStats::to_text() const {
     std::snprintf(line, sizeof line,
                   "  sensor %5d %-4s received %llu malformed %llu duplicate %llu out-of-order %llu late %llu "
                   "rejected %llu unauthenticated %llu forged %llu replayed %llu wrong-source %llu dropouts %llu "
-                  "offset %+.3f s\n",
+                  "offset %+.3f s",
                   s.sensor_id, s.live ? "live" : "gone", static_cast<unsigned long long>(s.received),
                   static_cast<unsigned long long>(s.malformed), static_cast<unsigned long long>(s.duplicate),
                   static_cast<unsigned long long>(s.out_of_order), static_cast<unsigned long long>(s.late),
@@ -103,6 +111,14 @@ std::string ServerStats::to_text() const {
                   static_cast<unsigned long long>(s.forged), static_cast<unsigned long long>(s.replayed),
                   static_cast<unsigned long long>(s.wrong_source), static_cast<unsigned long long>(s.dropouts),
                   s.clock_offset_us * 1e-6);
+    out += line;
+    if (s.latency_p50_us >= 0)
+      std::snprintf(line, sizeof line, " latency p50 %.1f ms p99 %.1f ms", s.latency_p50_us * 1e-3, s.latency_p99_us * 1e-3);
+    else
+      std::snprintf(line, sizeof line, " latency unknown (protocol v%d)", s.protocol_version);
+    out += line;
+    std::snprintf(line, sizeof line, " drift %+.1f ppm clock-steps %llu clock-suspect %llu\n", s.drift_ppm,
+                  static_cast<unsigned long long>(s.clock_steps), static_cast<unsigned long long>(s.clock_suspect));
     out += line;
   }
   return out;

@@ -93,7 +93,8 @@ def replay(tracks: Sequence[SkeletonTrack], host: str, port: int, speed: float =
                 keep = t.body_ids[i] >= 0
                 stamp = int(t.times_us[i]) if keep_timestamps else start_wall + int(due * 1e6)
                 clients[sensor].send(t.positions[i][keep], t.states[i][keep], timestamp_us=stamp,
-                                     body_ids=t.body_ids[i][keep].astype(np.uint64))
+                                     body_ids=t.body_ids[i][keep].astype(np.uint64),
+                                     age_us=0 if keep_timestamps else None)  # the file's clock is not ours
                 sent += 1
                 if progress:
                     progress(sent, total)

@@ -142,7 +142,7 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
                     # The sensor's clock, its time scaled as the stream is (faster than real time).
                     stamp = o.timestamps_us[0] + (o.timestamps_us[f] - o.timestamps_us[0]) / speed
                     client.send(np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None],
-                                timestamp_us=int(stamp))
+                                timestamp_us=int(stamp), age_us=0)  # the simulated clock is not ours
             streaming(f + 1, frames)
             time.sleep(max(0.0, t0 + (f + 1) / (FPS * speed) - time.monotonic()))
         fused = list(server.frames(timeout=1.0))
