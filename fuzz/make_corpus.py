@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 import mvmocap as mm
-from mvmocap import synthetic
+from mvmocap.sim import poses as synthetic
 
 ROOT = Path(__file__).resolve().parent / "corpus"
 KEY = bytes([0x42]) * 32  # fuzz_common.hpp's key
@@ -36,6 +36,8 @@ def datagrams() -> dict[str, bytes]:
         "two_bodies": mm.encode_frame(3, 4, 1_100_000, two, np.repeat(states, 2, 0), body_ids=[7, 2**63]),
         "no_bodies": mm.encode_frame(0, 5, 1_133_333, np.zeros((0, 25, 3)), np.zeros((0, 25), np.uint8)),
         "azure": mm.encode_frame(0, 6, 1_166_666, np.zeros((1, 32, 3)), np.full((1, 32), 2, np.uint8)),
+        "v2_aged": mm.encode_frame(4, 7, 1_200_000, walk[3][None], states, age_us=250_000, key=KEY),
+        "v1_one_body": mm.encode_frame(0, 8, 1_233_333, walk[0][None], states, version=1),
     }
 
 
