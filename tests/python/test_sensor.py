@@ -150,6 +150,9 @@ def test_what_it_sends_is_the_tracker_s_bodies_in_metres_with_states_confidence_
     assert [f.sequence for f in frames] == list(range(29))
     t = np.array([f.timestamp_us for f in frames])
     assert np.all(np.diff(t) > 20000) and started <= t[0] and t[-1] <= ended  # this PC's monotonic clock, paced
+    # Version 2: the age at send is the same clock's now minus the capture, within the run.
+    assert all(f.version == 2 for f in frames)
+    assert all(0 <= f.age_us and f.timestamp_us + f.age_us <= ended for f in frames)
     assert frames[5].positions.shape == (0, 32, 3)
     states = np.where(levels[0] == NONE, 0, np.where(levels[0] == LOW, 1, 2))
     for k, f in enumerate(frames):
@@ -680,6 +683,7 @@ def test_playback_of_a_recording_through_the_real_libk4arecord(tmp_path, sdk):
     assert done.returncode == 0, done.stderr
     assert f"playing {tmp_path / 'take.mkv'}" in done.stderr and "stopped: 20 captures, 20 body frames sent" in done.stderr
     assert [f.timestamp_us for f in frames] == list(times)
+    assert all(f.version == 1 for f in frames)  # the device's clock: no age to tell
     assert all(list(f.body_ids) == [9] for f in frames)
     np.testing.assert_allclose(np.stack([f.positions[0] for f in frames]), walk, atol=2e-6)
     done = subprocess.run(sensor_cmd("--source", "k4a", "--sdk-dir", folder, "--playback", tmp_path / "take.mkv",
