@@ -3,7 +3,8 @@
 Two sensors at 30 fps, 150 frames each, the second capturing `phase` ms after the first, fed to the
 server's engine (mm.Engine, no socket) at their capture times plus 2 ms; the table counts the fused
 frames. 150 means every pair of frames was fused together; 300 that each sensor's frames were
-fused on their own, one view at a time.
+fused on their own, one view at a time. The rows: --fuse-at groups with each --sync-window, and
+--fuse-at instants (the sync window unused: one fused frame per output instant).
 
 Run: .venv/bin/python bench/sync_window.py [--frames 150] [--windows 12,20,33] [--phases 0,5,10,16,20,28]
 """
@@ -20,9 +21,10 @@ from mvmocap.sim import poses
 PERIOD_US = 33_333
 
 
-def fused_frames(window_ms: float, phase_ms: float, frames: int) -> int:
+def fused_frames(window_ms: float, phase_ms: float, frames: int, fuse_at: str = "groups") -> int:
     settings = mm.ServerSettings()
     settings.apply("method", "average")
+    settings.apply("fuse-at", fuse_at)
     settings.apply("sync-window", str(window_ms))
     engine = mm.Engine(settings)
     pose = poses.place(poses.pose(), position=(0.0, 0.95, 2.5))[None]
@@ -48,6 +50,7 @@ def main() -> None:
     print(f"{'--sync-window':<16}" + "".join(f"{f'phase {p:g} ms':>14}" for p in phases))
     for w in windows:
         print(f"{w:<16g}" + "".join(f"{fused_frames(w, p, args.frames):>14}" for p in phases))
+    print(f"{'instants':<16}" + "".join(f"{fused_frames(12, p, args.frames, 'instants'):>14}" for p in phases))
 
 
 if __name__ == "__main__":

@@ -65,6 +65,7 @@ void define_server(py::module_& m) {
       .def_readonly("replayed", &SensorStats::replayed)
       .def_readonly("wrong_source", &SensorStats::wrong_source, "from another address than the rig's source")
       .def_readonly("dropouts", &SensorStats::dropouts, "times it went silent")
+      .def_readonly("buffered", &SensorStats::buffered, "fusing at instants: its frames held for interpolation (bounded)")
       .def_readonly("clock_offset_us", &SensorStats::clock_offset_us, "server clock - sensor clock (with the least delay)")
       .def("__repr__", [](const SensorStats& s) {
         return "<SensorStats " + std::to_string(s.sensor_id) + (s.live ? " live" : " gone") + ", received " +

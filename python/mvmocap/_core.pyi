@@ -891,6 +891,11 @@ class SensorStats:
     def __repr__(self) -> str:
         ...
     @property
+    def buffered(self) -> int:
+        """
+        fusing at instants: its frames held for interpolation (bounded)
+        """
+    @property
     def clock_offset_us(self) -> int:
         """
         server clock - sensor clock (with the least delay)

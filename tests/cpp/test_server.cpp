@@ -452,8 +452,8 @@ TEST(ServerSettings, TheOptionTableDrivesHelpConfigAndApply) {
     ServerSettings b;
     EXPECT_NO_THROW(b.apply_config("{\"" + key + "\": \"" + o.default_value + "\"}", "test")) << o.name;
   }
-  EXPECT_NE(help.find("--sync-window MS          frames captured within this of each other are one frame (sensors not\n"
-                      "                            synchronised: about the frame interval, 33 at 30 fps) (default 12)"),
+  EXPECT_NE(help.find("--sync-window MS          groups: frames captured within this of each other are one frame\n"
+                      "                            (default 12)"),
             std::string::npos);
   ServerSettings s;
   s.apply("sync-window", "7.5");
@@ -556,4 +556,164 @@ TEST(Engine, SensorsOfTwoModelsFuseIntoTheServersModelByJointNames) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("rig: sensor 1's model: "), std::string::npos) << e.what();
   }
+}
+
+// Fusion at output instants (--fuse-at instants): sensors at their own rates and phases, one
+// person walking along x at 1 m/s. Each sensor's datagram arrives 1 ms after its capture (the
+// clock offset takes that 1 ms for the sensor's clock: a fused frame at t shows the body at t - 1 ms).
+namespace {
+constexpr double kSpeed = 1e-6;  // metres per microsecond along x
+
+struct Walker {
+  struct Sensor {
+    double rate;
+    std::int64_t phase;
+    std::uint32_t seq = 0;
+  };
+  std::vector<Sensor> sensors;
+  std::int64_t start = 1'000'000;
+  std::vector<std::uint8_t> frame(int k, std::int64_t capture) {
+    return datagram(k, sensors[k].seq++, clock_of(k, capture), kSpeed * static_cast<double>(capture - start));
+  }
+  // Every capture in [from, to) of the sensors `on` says are on, delivered in arrival order, ticked every ms.
+  template <class On>
+  void run(Harness& h, std::int64_t from, std::int64_t to, On on) {
+    std::vector<std::tuple<std::int64_t, int, std::int64_t>> events;  // arrival, sensor, capture
+    for (int k = 0; k < static_cast<int>(sensors.size()); ++k) {
+      const double period = 1e6 / sensors[k].rate;
+      for (int i = 0;; ++i) {
+        const auto c = start + sensors[k].phase + static_cast<std::int64_t>(std::llround(i * period));
+        if (c >= to) break;
+        if (c >= from && on(k, c)) events.emplace_back(c + 1000, k, c);
+      }
+    }
+    std::sort(events.begin(), events.end());
+    std::int64_t now = from;
+    for (const auto& [arrival, k, c] : events) {
+      for (; now + 1000 < arrival; now += 1000) h.tick(now);
+      now = arrival;
+      const auto d = frame(k, c);
+      h.take(h.server.receive(d.data(), d.size(), now));
+    }
+    for (; now < to + 200000; now += 1000) h.tick(now);
+  }
+};
+
+ServerOptions at_instants(double latency_ms = 50.0) {
+  ServerOptions o;
+  o.method = FusionMethod::Average;
+  o.fuse_at = ServerOptions::FuseAt::Instants;
+  o.latency_ms = latency_ms;
+  return o;
+}
+
+// The fused person's x against the truth at the fused frame's own instant (standing pose at x 0).
+double worst_error(const std::vector<Frame>& fused, std::int64_t start) {
+  const std::vector<double> standing = test::standing(kinect_v2());
+  double worst = 0.0;
+  for (const Frame& f : fused) {
+    EXPECT_EQ(f.bodies(), 1);
+    const double x = kSpeed * static_cast<double>(f.timestamp_us - 1000 - start);
+    for (int j = 0; j < 25; ++j) {
+      worst = std::max(worst, std::abs(f.positions[3 * j] - standing[3 * j] - x));
+      worst = std::max(worst, std::abs(f.positions[3 * j + 1] - standing[3 * j + 1]));
+    }
+  }
+  return worst;
+}
+
+void expect_one_per_instant(const std::vector<Frame>& fused, std::int64_t period) {
+  for (std::size_t i = 1; i < fused.size(); ++i) EXPECT_NEAR(fused[i].timestamp_us - fused[i - 1].timestamp_us, period, 1) << i;
+}
+}  // namespace
+
+TEST(EngineInstants, FreeRunningSensorsGiveOneExactFusedFramePerInstant) {
+  Harness h(at_instants());
+  Walker w{{{30.0, 0}, {30.0, 11000}, {30.0, 22000}}};
+  w.run(h, w.start, w.start + 3'000'000, [](int, std::int64_t) { return true; });
+  // 90 captures each: one fused frame per instant of sensor 0's grid (the first one's grid), not 270.
+  EXPECT_GE(h.fused.size(), 88u);
+  EXPECT_LE(h.fused.size(), 91u);
+  expect_one_per_instant(h.fused, 33333);
+  EXPECT_LT(worst_error(h.fused, w.start), 1e-5);  // linear motion: interpolation is exact
+}
+
+TEST(EngineInstants, MixedRatesFuseAtTheFastestSensorsRate) {
+  Harness h(at_instants());
+  Walker w{{{30.0, 0}, {30.0, 11000}, {15.0, 22000}}};
+  w.run(h, w.start, w.start + 3'000'000, [](int, std::int64_t) { return true; });
+  EXPECT_GE(h.fused.size(), 88u);
+  EXPECT_LE(h.fused.size(), 91u);
+  expect_one_per_instant(h.fused, 33333);
+  EXPECT_LT(worst_error(h.fused, w.start), 1e-5);
+  // An explicit rate: 60 Hz out of 30 fps sensors.
+  ServerOptions o = at_instants();
+  o.rate_hz = 60.0;
+  Harness h60(o);
+  Walker w60{{{30.0, 0}, {30.0, 11000}, {15.0, 22000}}};
+  w60.run(h60, w60.start, w60.start + 3'000'000, [](int, std::int64_t) { return true; });
+  EXPECT_GE(h60.fused.size(), 176u);
+  EXPECT_LE(h60.fused.size(), 182u);
+  expect_one_per_instant(h60.fused, 16667);
+  EXPECT_LT(worst_error(h60.fused, w60.start), 1e-5);
+}
+
+TEST(EngineInstants, ASensorSilentForHalfASecondIsLeftOutAndTakenBack) {
+  Harness h(at_instants());
+  Walker w{{{30.0, 0}, {30.0, 11000}, {30.0, 22000}}};
+  const std::int64_t gap_from = w.start + 1'000'000, gap_to = w.start + 1'500'000;
+  w.run(h, w.start, w.start + 3'000'000, [&](int k, std::int64_t c) { return k != 1 || c < gap_from || c >= gap_to; });
+  EXPECT_GE(h.fused.size(), 88u);
+  EXPECT_LE(h.fused.size(), 91u);
+  expect_one_per_instant(h.fused, 33333);
+  EXPECT_LT(worst_error(h.fused, w.start), 1e-5);
+  EXPECT_EQ(h.sensor(1).dropouts, 0u);  // under the 1 s timeout
+}
+
+TEST(EngineInstants, PredictionStopsOneFrameIntervalAfterTheLastFrame) {
+  Harness h(at_instants(0.0));  // latency 0: every instant predicted to the present
+  Walker w{{{30.0, 0}}};
+  w.run(h, w.start, w.start + 1'000'000, [](int, std::int64_t) { return true; });
+  ASSERT_FALSE(h.fused.empty());
+  const std::int64_t last_capture = w.start + 29 * 33333 + 1000;  // its last frame, on the server clock
+  EXPECT_LE(h.fused.back().timestamp_us, last_capture + 33333 + 1);
+  EXPECT_GT(h.fused.back().timestamp_us, last_capture);  // predicted past it
+  EXPECT_LT(worst_error(h.fused, w.start), 1e-5);        // linear motion: prediction exact too
+  // Predicted frames carry lowered confidence.
+  bool lowered = false;
+  for (const Frame& f : h.fused)
+    if (!f.confidence.empty() && f.confidence[0] < 0.99) lowered = true;
+  EXPECT_TRUE(lowered);
+}
+
+TEST(EngineInstants, AFloodingSensorHoldsABoundedBuffer) {
+  Harness h(at_instants(0.0));
+  for (int i = 0; i < 20000; ++i) {  // 20 kHz of valid frames for one second
+    const auto d = datagram(3, i, 1'000'000 + i * 50, 0.0);
+    h.take(h.server.receive(d.data(), d.size(), 1'001'000 + i * 50));
+    EXPECT_LE(h.server.stats().sensors[0].buffered, 64u);
+  }
+  h.tick(2'500'000);
+  EXPECT_LE(h.fused.size(), 242u);  // at most 240 Hz out however fast a sensor sends
+  EXPECT_GT(h.fused.size(), 200u);
+}
+
+TEST(EngineInstants, PeopleArrivingAndLeavingAreFused) {
+  Harness h(at_instants());
+  for (int i = 0; i < 60; ++i) {
+    const std::int64_t t = 1'000'000 + i * kPeriod;
+    const int bodies = (i >= 20 && i < 40) ? 2 : 1;  // a second person for 20 frames
+    for (int k = 0; k < 2; ++k) {
+      const auto d = datagram(k, i, clock_of(k, t + k * 11000), 0.0, bodies);
+      for (std::int64_t now = t + k * 11000; now < t + k * 11000 + 1000; now += 500) h.tick(now);
+      h.take(h.server.receive(d.data(), d.size(), t + k * 11000 + 1000));
+    }
+  }
+  h.flush(4'000'000);
+  int two = 0;
+  for (const Frame& f : h.fused) two += f.bodies() == 2;
+  EXPECT_GE(two, 18);
+  EXPECT_LE(two, 21);
+  EXPECT_GE(h.fused.size(), 58u);
+  EXPECT_LE(h.fused.size(), 61u);
 }

@@ -61,3 +61,67 @@ def test_statistics_read_back_from_their_json():
     back = mm.ServerStats.from_json(stats.to_json())
     assert back.to_json() == stats.to_json() and back.sensor(2).received == 1
     assert "sensor     2 live" in str(back)
+
+
+def _walk(engine, sensors, seconds=2.0, silent=lambda sensor, t: False):
+    """Sensors (rate Hz, phase us) see a standing person walking along x at 1 m/s; each datagram
+    arrives 1 ms after its capture; the engine is ticked every ms. Returns the fused frames."""
+    pose = synthetic.place(synthetic.pose(), position=(0.0, 0.95, 2.5))
+    start = 1_000_000
+    events = []
+    for sensor, (rate, phase) in enumerate(sensors):
+        f = 0
+        while (t := start + phase + round(f * 1e6 / rate)) < start + seconds * 1e6:
+            if not silent(sensor, t):
+                events.append((t + 1000, sensor, f, t))
+            f += 1
+    events.sort()
+    fused, now = [], start
+    for arrival, sensor, f, t in events:
+        while now + 1000 < arrival:
+            now += 1000
+            fused += engine.tick(now).fused
+        now = arrival
+        x = (t - start) * 1e-6
+        fused += engine.receive(mm.encode_frame(sensor, f, t, (pose + [x, 0, 0])[None], np.full((1, 25), 2)),
+                                arrival, "127.0.0.1:4000").fused
+    for _ in range(200):
+        now += 1000
+        fused += engine.tick(now).fused
+    return pose, start, fused
+
+
+def _check_exact(pose, start, fused):
+    for f in fused:
+        x = (f.frame.timestamp_us - 1000 - start) * 1e-6  # the offset takes the 1 ms delay for the clock's
+        np.testing.assert_allclose(f.frame.positions[0], pose + [x, 0, 0], atol=1e-5)
+    steps = np.diff([f.frame.timestamp_us for f in fused])
+    return steps
+
+
+@pytest.mark.parametrize("rates", [(30, 30, 30), (30, 30, 15)])
+def test_free_running_sensors_fuse_once_per_instant_and_exactly(rates):
+    engine = mm.Engine(settings(method="average", fuse_at="instants"))
+    sensors = [(rates[0], 0), (rates[1], 11_000), (rates[2], 22_000)]
+    pose, start, fused = _walk(engine, sensors)
+    assert 58 <= len(fused) <= 61  # one per instant at 30 Hz, not one per sensor frame
+    steps = _check_exact(pose, start, fused)
+    assert np.all(np.abs(steps - 33_333) <= 1)
+
+
+def test_a_silent_sensor_drops_out_and_the_instants_go_on():
+    engine = mm.Engine(settings(method="average", fuse_at="instants"))
+    sensors = [(30, 0), (30, 11_000), (30, 22_000)]
+    pose, start, fused = _walk(engine, sensors, silent=lambda s, t: s == 1 and 1_500_000 <= t < 2_000_000)
+    assert 58 <= len(fused) <= 61
+    steps = _check_exact(pose, start, fused)
+    assert np.all(np.abs(steps - 33_333) <= 1)
+    assert engine.stats().sensor(1).buffered <= 64
+
+
+def test_predictions_stop_one_interval_after_the_last_frame():
+    engine = mm.Engine(settings(method="average", fuse_at="instants", latency=0))
+    pose, start, fused = _walk(engine, [(30, 0)], seconds=1.0)
+    last_capture = start + 29 * 33_333 + 1000
+    assert last_capture < fused[-1].frame.timestamp_us <= last_capture + 33_334
+    _check_exact(pose, start, fused)

@@ -36,7 +36,14 @@ struct ServerOptions {
   std::string record;                   ///< recording file (raw and fused frames), empty: none
   double stats_interval_s = 0.0;        ///< 0: no periodic statistics
   bool stats_json = false;              ///< statistics as JSON lines instead of text
-  double sync_window_ms = 12.0;         ///< frames captured within this of each other are one group
+  /// Instants: one fused frame per instant of a regular grid (rate_hz), each sensor's bodies
+  /// interpolated to it or predicted a bounded horizon. Groups: the frames captured within
+  /// sync_window_ms of each other are fused together (sensors captured in lockstep).
+  enum class FuseAt { Instants, Groups };
+  FuseAt fuse_at = FuseAt::Groups;
+  double rate_hz = 0.0;                 ///< instants: output rate; 0: the fastest sensor's, as measured
+  double latency_ms = 40.0;             ///< instants: an instant is fused this long after it (0: predicted to now)
+  double sync_window_ms = 12.0;         ///< groups: frames captured within this of each other are one group
   double max_wait_ms = 30.0;            ///< a group waits at most this long for a late sensor
   double sensor_timeout_s = 1.0;        ///< a silent sensor leaves fusion after this
   double association_distance_m = 0.5;  ///< bodies closer than this are one person
@@ -58,6 +65,7 @@ struct SensorStats {
   std::uint64_t replayed = 0;         ///< validly signed but seen before or older than the stream
   std::uint64_t wrong_source = 0;     ///< from another address than the rig's source for it
   std::uint64_t dropouts = 0;  ///< times it went silent past the timeout
+  std::uint64_t buffered = 0;  ///< fusing at instants: its frames held for interpolation (bounded)
   bool live = false;
   std::int64_t clock_offset_us = 0;  ///< server clock - sensor clock (incl. the minimum delay)
 };

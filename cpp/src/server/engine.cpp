@@ -14,6 +14,7 @@
 #include "server/association.hpp"
 #include "server/fusion_output.hpp"
 #include "server/grouping.hpp"
+#include "server/instants.hpp"
 #include "server/profile_learner.hpp"
 #include "server/sensor_models.hpp"
 #include "server/sensors.hpp"
@@ -26,6 +27,12 @@ namespace {
 ServerOptions validated(ServerOptions o) {
   o.validate();
   return o;
+}
+
+// A frame's capture instant on the server's clock: its timestamp plus the sensor's clock offset.
+// The one place both fusion modes take it from.
+std::int64_t capture_instant(const SensorState& s, std::int64_t timestamp_us) {
+  return timestamp_us + s.stats.clock_offset_us;
 }
 }  // namespace
 
@@ -42,6 +49,8 @@ struct Engine::Impl {
   SensorModels models;  // each sensor's skeleton model, mapped into `model`
   Admission admission;
   Grouper grouper;
+  Instants instants;
+  bool at_instants;
   Tracks tracks;
   FusedFrameBuilder builder;
   std::vector<int> known;  // sensor ids in fusion order (sorted)
@@ -60,6 +69,8 @@ struct Engine::Impl {
         models(model, opt.rig),
         admission(opt, models),
         grouper(opt, sensors),
+        instants(opt.rate_hz, static_cast<std::int64_t>(opt.latency_ms * 1000.0)),
+        at_instants(opt.fuse_at == ServerOptions::FuseAt::Instants),
         tracks(opt.association_distance_m),
         builder(model.num_joints()) {
     timeout = static_cast<std::int64_t>(opt.sensor_timeout_s * 1e6);
@@ -100,6 +111,7 @@ struct Engine::Impl {
       if (!fresh) out.log.push_back("sensor " + std::to_string(id) + " is back");
       s.stats.live = true;
       admission.new_stream(s);
+      instants.forget(id);
       // Its clock offset is kept (one new sample is a noisy estimate) unless its clock was reset.
       if (std::llabs(now - scratch.timestamp_us - s.offset.offset()) > kClockResetUs) s.offset.clear();
       if (std::find(known.begin(), known.end(), id) == known.end()) {
@@ -115,7 +127,14 @@ struct Engine::Impl {
     s.offset.add(now, now - scratch.timestamp_us, offset_window);
     s.stats.clock_offset_us = s.offset.offset();
     out.accepted = true;
-    const std::int64_t capture = scratch.timestamp_us + s.stats.clock_offset_us;
+    const std::int64_t capture = capture_instant(s, scratch.timestamp_us);
+    if (at_instants) {
+      if (!instants.add(id, scratch, capture, now)) ++s.stats.late;  // not after its own newest frame
+      ready.clear();
+      instants.due(now, ready);
+      emit_ready(now);
+      return;
+    }
     if (grouper.late(capture)) {
       if (s.stats.late++ < 3)
         out.log.push_back("sensor " + std::to_string(id) + ": frame " + std::to_string(scratch.sequence) +
@@ -134,10 +153,14 @@ struct Engine::Impl {
       if (s.stats.live && now - s.last_arrival > timeout) {
         s.stats.live = false;
         ++s.stats.dropouts;
+        instants.forget(id);
         out.log.push_back("sensor " + std::to_string(id) + " went silent; fusing without it");
       }
     ready.clear();
-    grouper.due(now, ready);
+    if (at_instants)
+      instants.due(now, ready);
+    else
+      grouper.due(now, ready);
     emit_ready(now);
     tracks.forget_older(now, timeout);
   }
@@ -242,12 +265,17 @@ const EngineOutput& Engine::tick(std::int64_t now_us) {
 const EngineOutput& Engine::flush(std::int64_t now_us) {
   impl_->begin();
   impl_->ready.clear();
-  impl_->grouper.flush(impl_->ready);
+  if (impl_->at_instants)
+    impl_->instants.flush(impl_->ready);
+  else
+    impl_->grouper.flush(impl_->ready);
   impl_->emit_ready(now_us);
   return impl_->out;
 }
 
-std::int64_t Engine::next_deadline() const { return impl_->grouper.next_deadline(); }
+std::int64_t Engine::next_deadline() const {
+  return impl_->at_instants ? impl_->instants.next_deadline() : impl_->grouper.next_deadline();
+}
 
 const ServerOptions& Engine::options() const { return impl_->opt; }
 
@@ -255,7 +283,10 @@ const std::vector<std::string>& Engine::warnings() const { return impl_->warning
 
 ServerStats Engine::stats() const {
   ServerStats st;
-  for (const auto& [id, s] : impl_->sensors) st.sensors.push_back(s.stats);
+  for (const auto& [id, s] : impl_->sensors) {
+    st.sensors.push_back(s.stats);
+    st.sensors.back().buffered = impl_->instants.buffered(id);
+  }
   st.malformed_unattributed = impl_->counters.malformed_unattributed;
   st.over_sensor_limit = impl_->counters.over_sensor_limit;
   st.unknown_sensor = impl_->counters.unknown_sensor;

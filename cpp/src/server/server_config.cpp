@@ -93,7 +93,21 @@ const std::vector<Entry>& table() {
          s.options.stats_json = v == "json";
        },
        [](const S& s) { return std::string(s.options.stats_json ? "json" : "text"); }},
-      {option("sync-window", "MS", "frames captured within this of each other are one frame (sensors not synchronised: about the frame interval, 33 at 30 fps)"),
+      {option("fuse-at", "instants|groups",
+        "instants: one fused frame per output instant, each sensor's bodies interpolated to it (free-running sensors); "
+        "groups: the frames captured within --sync-window of each other fused together (wired-synchronised sensors)"),
+       [](S& s, K, K v) {
+         if (v != "instants" && v != "groups") throw std::invalid_argument("--fuse-at: '" + v + "' (instants or groups)");
+         s.options.fuse_at = v == "instants" ? ServerOptions::FuseAt::Instants : ServerOptions::FuseAt::Groups;
+       },
+       [](const S& s) { return std::string(s.options.fuse_at == ServerOptions::FuseAt::Instants ? "instants" : "groups"); }},
+      {option("rate", "HZ", "instants: output rate (0: the fastest sensor's, measured from its frames)"),
+       [](S& s, K k, K v) { s.options.rate_hz = number(k, v); },
+       [](const S& s) { return text_of(s.options.rate_hz); }},
+      {option("latency", "MS", "instants: each instant is fused this long after it (0: predicted to the present)"),
+       [](S& s, K k, K v) { s.options.latency_ms = number(k, v); },
+       [](const S& s) { return text_of(s.options.latency_ms); }},
+      {option("sync-window", "MS", "groups: frames captured within this of each other are one frame"),
        [](S& s, K k, K v) { s.options.sync_window_ms = number(k, v); },
        [](const S& s) { return text_of(s.options.sync_window_ms); }},
       {option("max-wait", "MS", "how long a frame waits for a late sensor"),

@@ -14,6 +14,10 @@ void ServerOptions::validate() const {
   };
   positive(sync_window_ms, "sync_window_ms");
   positive(max_wait_ms, "max_wait_ms");
+  if (!(std::isfinite(rate_hz) && rate_hz >= 0.0 && rate_hz <= 1000.0))
+    throw std::invalid_argument("rate must be 0 (the fastest sensor's) or up to 1000 Hz");
+  if (!(std::isfinite(latency_ms) && latency_ms >= 0.0 && latency_ms <= 1000.0))
+    throw std::invalid_argument("latency must be 0..1000 ms");
   positive(sensor_timeout_s, "sensor_timeout");
   positive(association_distance_m, "association_distance");
   positive(offset_window_s, "offset_window");
@@ -39,7 +43,7 @@ std::string ServerStats::to_json() const {
     list.push_back({{"id", s.sensor_id}, {"live", s.live}, {"received", s.received}, {"malformed", s.malformed},
                     {"duplicate", s.duplicate}, {"out_of_order", s.out_of_order}, {"late", s.late},
                     {"rejected", s.rejected}, {"unauthenticated", s.unauthenticated}, {"forged", s.forged},
-                    {"replayed", s.replayed}, {"wrong_source", s.wrong_source}, {"dropouts", s.dropouts},
+                    {"replayed", s.replayed}, {"wrong_source", s.wrong_source}, {"dropouts", s.dropouts}, {"buffered", s.buffered},
                     {"clock_offset_us", s.clock_offset_us}});
   doc["sensors"] = list;
   return doc.dump();
@@ -69,7 +73,7 @@ ServerStats ServerStats::from_json(const std::string& text) {
                                  {"duplicate", &x.duplicate}, {"out_of_order", &x.out_of_order}, {"late", &x.late},
                                  {"rejected", &x.rejected}, {"unauthenticated", &x.unauthenticated},
                                  {"forged", &x.forged}, {"replayed", &x.replayed}, {"wrong_source", &x.wrong_source},
-                                 {"dropouts", &x.dropouts}})
+                                 {"dropouts", &x.dropouts}, {"buffered", &x.buffered}})
         *field = s.at(name).get<std::uint64_t>();
       x.clock_offset_us = s.at("clock_offset_us").get<std::int64_t>();
       st.sensors.push_back(x);

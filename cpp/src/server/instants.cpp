@@ -1,0 +1,249 @@
+#include "server/instants.hpp"
+
+#include <algorithm>
+#include <limits>
+
+namespace mvmocap::detail {
+namespace {
+constexpr std::int64_t kDefaultInterval = 33'333;  // until a sensor's interval is measured (30 fps)
+constexpr std::int64_t kMinInterval = 1'000'000 / 240;
+constexpr std::size_t kIntervals = 15;       // capture intervals kept per sensor for its median
+constexpr std::int64_t kCatchUpInstants = 64;  // at most this many instants behind (a stalled caller)
+
+// Body b of frame f: index, or -1.
+int find_body(const Frame& f, std::uint64_t id) {
+  for (int b = 0; b < f.bodies(); ++b)
+    if (f.body_ids[b] == id) return b;
+  return -1;
+}
+
+// Appends body b of `from` to `out` (confidence scaled by `factor`, 1 where the sensor sent none).
+void append_body(const Frame& from, int b, double factor, bool with_confidence, Frame& out) {
+  const int n = from.joints;
+  const auto jn = static_cast<std::size_t>(b) * n;
+  out.body_ids.push_back(from.body_ids[b]);
+  out.positions.insert(out.positions.end(), from.positions.begin() + 3 * jn, from.positions.begin() + 3 * (jn + n));
+  out.states.insert(out.states.end(), from.states.begin() + jn, from.states.begin() + jn + n);
+  if (with_confidence)
+    for (int j = 0; j < n; ++j) out.confidence.push_back(factor * (from.confidence.empty() ? 1.0 : from.confidence[jn + j]));
+}
+}  // namespace
+
+namespace {
+std::int64_t median_of(const std::deque<std::int64_t>& intervals) {
+  if (intervals.empty()) return 0;
+  std::int64_t v[kIntervals];
+  std::copy(intervals.begin(), intervals.end(), v);
+  const std::size_t m = intervals.size() / 2;
+  std::nth_element(v, v + m, v + intervals.size());
+  return v[m];
+}
+
+// Copies a frame into storage that may already have the capacity (no allocation in steady state).
+void copy_into(const Frame& from, Frame& to) {
+  to.sensor_id = from.sensor_id;
+  to.sequence = from.sequence;
+  to.timestamp_us = from.timestamp_us;
+  to.joints = from.joints;
+  to.tagged = from.tagged;
+  to.body_ids.assign(from.body_ids.begin(), from.body_ids.end());
+  to.positions.assign(from.positions.begin(), from.positions.end());
+  to.states.assign(from.states.begin(), from.states.end());
+  to.confidence.assign(from.confidence.begin(), from.confidence.end());
+}
+}  // namespace
+
+Instants::Instants(double rate_hz, std::int64_t latency_us)
+    : rate_hz_(rate_hz),
+      latency_(latency_us),
+      period_(rate_hz > 0.0 ? std::max<std::int64_t>(1, static_cast<std::int64_t>(1e6 / rate_hz + 0.5))
+                            : kDefaultInterval) {}
+
+std::int64_t Instants::period() const { return period_; }
+
+std::size_t Instants::buffered(int sensor) const {
+  const auto it = buffers_.find(sensor);
+  return it == buffers_.end() ? 0 : it->second.frames.size();
+}
+
+bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::int64_t now) {
+  Buffer& buf = buffers_[sensor];
+  if (!buf.frames.empty() && capture <= buf.frames.back().capture) return false;
+  // Every sensor idle past its horizon: the grid resumes at this frame (its phase kept).
+  bool idle = true;
+  for (const auto& [id, b] : buffers_)
+    if (!b.frames.empty()) {
+      const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
+      idle = idle && b.frames.back().capture + h < next_;
+    }
+  if (!buf.frames.empty()) {
+    buf.intervals.push_back(capture - buf.frames.back().capture);
+    if (buf.intervals.size() > kIntervals) buf.intervals.pop_front();
+    buf.median = median_of(buf.intervals);
+    update_period();
+  }
+  if (buf.frames.size() >= kMaxBufferedFrames) {
+    spare_ = std::move(buf.frames.front().frame);
+    buf.frames.pop_front();
+  }
+  buf.frames.push_back({capture, now, std::move(spare_)});
+  copy_into(frame, buf.frames.back().frame);
+  spare_ = Frame();  // (moved from: made empty and valid)
+  if (!started_) {
+    started_ = true;
+    next_ = capture;
+  } else if (idle && next_ < capture) {
+    const std::int64_t p = period();
+    next_ += (capture - next_ + p - 1) / p * p;
+  }
+  return true;
+}
+
+void Instants::forget(int sensor) {
+  buffers_.erase(sensor);
+  update_period();
+}
+
+// The fastest sensor's interval, unless the rate is given.
+void Instants::update_period() {
+  if (rate_hz_ > 0.0) return;
+  std::int64_t p = std::numeric_limits<std::int64_t>::max();
+  for (const auto& [id, b] : buffers_)
+    if (b.median > 0) p = std::min(p, b.median);
+  period_ = p == std::numeric_limits<std::int64_t>::max() ? kDefaultInterval : std::max(p, kMinInterval);
+}
+
+bool Instants::body_at(int sensor, std::int64_t t, Frame& out) const {
+  const auto it = buffers_.find(sensor);
+  if (it == buffers_.end() || it->second.frames.empty()) return false;
+  const Buffer& buf = it->second;
+  const auto& fs = buf.frames;
+  const std::int64_t horizon = buf.interval() > 0 ? buf.interval() : kDefaultInterval;
+  const std::int64_t max_gap = 3 * horizon;  // one or two frames lost: still interpolated
+  const Frame& first = fs.front().frame;
+  out.sensor_id = first.sensor_id;
+  out.sequence = 0;
+  out.timestamp_us = t;
+  out.joints = first.joints;
+  out.tagged = false;
+  out.body_ids.clear();
+  out.positions.clear();
+  out.states.clear();
+  out.confidence.clear();
+  const int n = first.joints;
+  // The first frame captured at or after t.
+  const auto after = std::lower_bound(fs.begin(), fs.end(), t, [](const Stored& s, std::int64_t v) { return s.capture < v; });
+  if (after == fs.begin() && after->capture > t) return false;  // before the first frame
+  if (after != fs.end() && after->capture == t) {
+    copy_into(after->frame, out);
+    out.timestamp_us = t;
+    return out.bodies() > 0;
+  }
+  if (after != fs.end() && after->capture - std::prev(after)->capture <= max_gap) {
+    // Interpolated: per joint, the lower state and confidence of the two frames.
+    const Stored& a = *std::prev(after);
+    const Stored& b = *after;
+    const double w = static_cast<double>(t - a.capture) / static_cast<double>(b.capture - a.capture);
+    const bool conf = !a.frame.confidence.empty() || !b.frame.confidence.empty();
+    for (int ia = 0; ia < a.frame.bodies(); ++ia) {
+      const int ib = find_body(b.frame, a.frame.body_ids[ia]);
+      if (ib < 0) {
+        if (w < 0.5) append_body(a.frame, ia, 1.0, conf, out);  // gone in the next frame
+        continue;
+      }
+      out.body_ids.push_back(a.frame.body_ids[ia]);
+      const auto ja = static_cast<std::size_t>(ia) * n, jb = static_cast<std::size_t>(ib) * n;
+      for (int j = 0; j < n; ++j) {
+        const std::uint8_t s = std::min(a.frame.states[ja + j], b.frame.states[jb + j]);
+        out.states.push_back(s);
+        for (int c = 0; c < 3; ++c) {
+          const double pa = a.frame.positions[3 * (ja + j) + c], pb = b.frame.positions[3 * (jb + j) + c];
+          out.positions.push_back(s ? pa + w * (pb - pa) : 0.0);
+        }
+        if (conf)
+          out.confidence.push_back(std::min(a.frame.confidence.empty() ? 1.0 : a.frame.confidence[ja + j],
+                                            b.frame.confidence.empty() ? 1.0 : b.frame.confidence[jb + j]));
+      }
+    }
+    for (int ib = 0; ib < b.frame.bodies(); ++ib)  // new in the next frame
+      if (w >= 0.5 && find_body(a.frame, b.frame.body_ids[ib]) < 0) append_body(b.frame, ib, 1.0, conf, out);
+    return out.bodies() > 0;
+  }
+  // Predicted from the latest frame before t and the one before it, for at most one interval.
+  const auto last = std::prev(after);
+  const std::int64_t h = t - last->capture;
+  if (h > horizon) return false;
+  const double factor = 1.0 - 0.5 * static_cast<double>(h) / static_cast<double>(horizon);
+  const Frame& b = last->frame;
+  const bool moving = last != fs.begin() && last->capture - std::prev(last)->capture <= max_gap;
+  const Frame* a = moving ? &std::prev(last)->frame : nullptr;
+  const double v = moving ? static_cast<double>(h) / static_cast<double>(last->capture - std::prev(last)->capture) : 0.0;
+  for (int ib = 0; ib < b.bodies(); ++ib) {
+    const int ia = a ? find_body(*a, b.body_ids[ib]) : -1;
+    if (ia < 0) continue;  // no velocity: left out
+    append_body(b, ib, factor, true, out);
+    double* p = out.positions.data() + (out.positions.size() - 3 * static_cast<std::size_t>(n));
+    const auto ja = static_cast<std::size_t>(ia) * n, jb = static_cast<std::size_t>(ib) * n;
+    for (int j = 0; j < n; ++j)
+      if (a->states[ja + j] && b.states[jb + j])
+        for (int c = 0; c < 3; ++c) p[3 * j + c] += v * (b.positions[3 * (jb + j) + c] - a->positions[3 * (ja + j) + c]);
+  }
+  return out.bodies() > 0;
+}
+
+void Instants::make(std::int64_t t, std::vector<Slot>& ready) {
+  Slot slot;
+  slot.ref = t;
+  Frame f;
+  for (const auto& [id, buf] : buffers_)
+    if (body_at(id, t, f)) {
+      const auto after = std::lower_bound(buf.frames.begin(), buf.frames.end(), t,
+                                          [](const Stored& x, std::int64_t v) { return x.capture < v; });
+      if (after != buf.frames.end()) slot.last_arrival = std::max(slot.last_arrival, after->arrival);
+      if (after != buf.frames.begin()) slot.last_arrival = std::max(slot.last_arrival, std::prev(after)->arrival);
+      slot.frames.emplace(id, std::move(f));
+      f = Frame();
+    }
+  if (!slot.frames.empty()) ready.push_back(std::move(slot));
+}
+
+// Frames no later instant needs: all but the latest two captured at or before the next instant.
+void Instants::prune() {
+  for (auto& [id, buf] : buffers_)
+    while (buf.frames.size() >= 3 && buf.frames[2].capture <= next_) {
+      spare_ = std::move(buf.frames.front().frame);
+      buf.frames.pop_front();
+    }
+}
+
+void Instants::due(std::int64_t now, std::vector<Slot>& ready) {
+  if (!started_) return;
+  const std::int64_t p = period();
+  if (now - latency_ - next_ > kCatchUpInstants * p) next_ += (now - latency_ - next_) / p * p - kCatchUpInstants * p;
+  while (next_ + latency_ <= now) {
+    make(next_, ready);
+    next_ += p;
+  }
+  prune();
+}
+
+void Instants::flush(std::vector<Slot>& ready) {
+  if (!started_) return;
+  std::int64_t newest = std::numeric_limits<std::int64_t>::min();
+  for (const auto& [id, buf] : buffers_)
+    if (!buf.frames.empty()) newest = std::max(newest, buf.frames.back().capture);
+  const std::int64_t p = period();
+  for (; next_ <= newest; next_ += p) make(next_, ready);
+  prune();
+}
+
+std::int64_t Instants::next_deadline() const {
+  for (const auto& [id, b] : buffers_)
+    if (!b.frames.empty()) {
+      const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
+      if (b.frames.back().capture + h >= next_) return next_ + latency_;
+    }
+  return std::numeric_limits<std::int64_t>::max();
+}
+
+}  // namespace mvmocap::detail

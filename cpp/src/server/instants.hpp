@@ -1,0 +1,66 @@
+#pragma once
+// Fusion at output instants: each sensor's frames are kept (a few per sensor), and at each instant
+// of a regular grid every sensor's bodies at that instant are made from its own frames: linearly
+// interpolated between the frames around it, or predicted from its latest two for at most one of
+// its frame intervals (confidence lowered as the horizon grows), else left out (docs/method.md,
+// "Bodies at an output instant").
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <vector>
+
+#include "mvmocap/protocol.hpp"
+#include "server/grouping.hpp"
+
+namespace mvmocap::detail {
+
+/// Frames kept per sensor at most (a flooding sensor cannot grow the server).
+constexpr std::size_t kMaxBufferedFrames = 64;
+
+class Instants {
+ public:
+  /// rate_hz 0: the fastest sensor's rate as measured from its frames. latency_us: an instant is
+  /// made latency_us after it (0: predicted to the present).
+  Instants(double rate_hz, std::int64_t latency_us);
+
+  /// A frame (in the output model) captured at `capture` on the server clock, arrived at `now`.
+  /// False when it is not newer than this sensor's newest frame (dropped).
+  bool add(int sensor, const Frame& frame, std::int64_t capture, std::int64_t now);
+  /// The sensor's stream ended (silent, back after a timeout): its frames are forgotten.
+  void forget(int sensor);
+  /// The instants due by `now` (instant + latency <= now), each as a slot of the sensors' bodies
+  /// at it; instants that no sensor has a body at are skipped.
+  void due(std::int64_t now, std::vector<Slot>& ready);
+  /// The instants up to the newest frame of any sensor (no prediction past it).
+  void flush(std::vector<Slot>& ready);
+  std::int64_t next_deadline() const;
+  /// The output interval in use (us).
+  std::int64_t period() const;
+  std::size_t buffered(int sensor) const;
+  /// The bodies of one sensor at instant t, into `out` (false: none).
+  bool body_at(int sensor, std::int64_t t, Frame& out) const;
+
+ private:
+  struct Stored {
+    std::int64_t capture = 0, arrival = 0;
+    Frame frame;
+  };
+  struct Buffer {
+    std::deque<Stored> frames;
+    std::deque<std::int64_t> intervals;  // the last capture intervals (us)
+    std::int64_t median = 0;             // theirs, 0 when none
+    std::int64_t interval() const { return median; }
+  };
+  std::map<int, Buffer> buffers_;
+  double rate_hz_;
+  std::int64_t latency_;
+  bool started_ = false;
+  std::int64_t next_ = 0;  // the next instant to make
+  std::int64_t period_;    // the output interval (us)
+  Frame spare_;            // storage of a frame let go, reused for the next one
+  void make(std::int64_t t, std::vector<Slot>& ready);
+  void prune();
+  void update_period();
+};
+
+}  // namespace mvmocap::detail
