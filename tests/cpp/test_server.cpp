@@ -12,6 +12,8 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
+#include <tuple>
 
 #include "test_helpers.hpp"
 
@@ -45,7 +47,13 @@ struct Harness {
   std::vector<std::string> log;
   std::size_t accepted = 0;
   explicit Harness(ServerOptions o = make_options()) : server(std::move(o)) {}
-  static ServerOptions make_options() { return ServerOptions(); }
+  // Grouping by capture time (lockstep sensors): the tests of admission, clock offsets, late frames
+  // and tracking count its groups; fusion at instants has its own tests (EngineInstants).
+  static ServerOptions make_options() {
+    ServerOptions o;
+    o.fuse_at = ServerOptions::FuseAt::Groups;
+    return o;
+  }
   void take(const EngineOutput& out) {
     accepted += out.accepted;
     log.insert(log.end(), out.log.begin(), out.log.end());
@@ -716,4 +724,19 @@ TEST(EngineInstants, PeopleArrivingAndLeavingAreFused) {
   EXPECT_LE(two, 21);
   EXPECT_GE(h.fused.size(), 58u);
   EXPECT_LE(h.fused.size(), 61u);
+}
+
+TEST(EngineInstants, APauseIsNotTakenForTheFrameIntervalAndFlushLeavesNothingWaiting) {
+  Harness h(at_instants());
+  Walker w{{{60.0, 0}, {60.0, 5000}}};
+  const auto first = w.frame(0, w.start);  // one frame, then 0.7 s of nothing, then 60 fps
+  h.take(h.server.receive(first.data(), first.size(), w.start + 1000));
+  w.sensors[0].seq = 1;
+  w.run(h, w.start + 700'000, w.start + 1'700'000, [](int, std::int64_t) { return true; });
+  ASSERT_GE(h.fused.size(), 58u);
+  std::vector<Frame> stream(h.fused.end() - 58, h.fused.end());
+  expect_one_per_instant(stream, 16667);
+  EXPECT_LT(worst_error(stream, w.start), 1e-5);
+  h.flush(w.start + 2'000'000);
+  EXPECT_EQ(h.server.next_deadline(), std::numeric_limits<std::int64_t>::max());
 }

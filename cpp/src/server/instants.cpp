@@ -7,6 +7,7 @@ namespace mvmocap::detail {
 namespace {
 constexpr std::int64_t kDefaultInterval = 33'333;  // until a sensor's interval is measured (30 fps)
 constexpr std::int64_t kMinInterval = 1'000'000 / 240;
+constexpr std::int64_t kMaxInterval = 250'000;  // longer: a pause, not a frame interval (slowest: 5 fps)
 constexpr std::size_t kIntervals = 15;       // capture intervals kept per sensor for its median
 constexpr std::int64_t kCatchUpInstants = 64;  // at most this many instants behind (a stalled caller)
 
@@ -69,6 +70,7 @@ std::size_t Instants::buffered(int sensor) const {
 bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::int64_t now) {
   Buffer& buf = buffers_[sensor];
   if (!buf.frames.empty() && capture <= buf.frames.back().capture) return false;
+  flushed_ = false;
   // Every sensor idle past its horizon: the grid resumes at this frame (its phase kept).
   bool idle = true;
   for (const auto& [id, b] : buffers_)
@@ -76,7 +78,7 @@ bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::in
       const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
       idle = idle && b.frames.back().capture + h < next_;
     }
-  if (!buf.frames.empty()) {
+  if (!buf.frames.empty() && capture - buf.frames.back().capture <= kMaxInterval) {
     buf.intervals.push_back(capture - buf.frames.back().capture);
     if (buf.intervals.size() > kIntervals) buf.intervals.pop_front();
     buf.median = median_of(buf.intervals);
@@ -235,9 +237,11 @@ void Instants::flush(std::vector<Slot>& ready) {
   const std::int64_t p = period();
   for (; next_ <= newest; next_ += p) make(next_, ready);
   prune();
+  flushed_ = true;
 }
 
 std::int64_t Instants::next_deadline() const {
+  if (flushed_) return std::numeric_limits<std::int64_t>::max();
   for (const auto& [id, b] : buffers_)
     if (!b.frames.empty()) {
       const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;

@@ -31,7 +31,8 @@ class Instants {
   /// The instants due by `now` (instant + latency <= now), each as a slot of the sensors' bodies
   /// at it; instants that no sensor has a body at are skipped.
   void due(std::int64_t now, std::vector<Slot>& ready);
-  /// The instants up to the newest frame of any sensor (no prediction past it).
+  /// The instants up to the newest frame of any sensor (no prediction past it); then nothing
+  /// waits (next_deadline) until the next frame.
   void flush(std::vector<Slot>& ready);
   std::int64_t next_deadline() const;
   /// The output interval in use (us).
@@ -55,6 +56,7 @@ class Instants {
   double rate_hz_;
   std::int64_t latency_;
   bool started_ = false;
+  bool flushed_ = false;  // since the last flush no frame came: nothing waits
   std::int64_t next_ = 0;  // the next instant to make
   std::int64_t period_;    // the output interval (us)
   Frame spare_;            // storage of a frame let go, reused for the next one
