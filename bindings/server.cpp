@@ -77,6 +77,7 @@ void define_server(py::module_& m) {
       .def_readonly("clock_steps", &SensorStats::clock_steps, "steps of its clock found (offset estimated anew)")
       .def_readonly("clock_suspect", &SensorStats::clock_suspect,
                     "frames far later than its offset allows (delayed, or a clock set back): not fused")
+      .def_readonly("buffered", &SensorStats::buffered, "fusing at instants: its frames held for interpolation (bounded)")
       .def("__repr__", [](const SensorStats& s) {
         return "<SensorStats " + std::to_string(s.sensor_id) + (s.live ? " live" : " gone") + ", received " +
                std::to_string(s.received) + ">";

@@ -14,6 +14,7 @@
 #include "server/association.hpp"
 #include "server/fusion_output.hpp"
 #include "server/grouping.hpp"
+#include "server/instants.hpp"
 #include "server/profile_learner.hpp"
 #include "server/sensor_models.hpp"
 #include "server/sensors.hpp"
@@ -27,6 +28,7 @@ ServerOptions validated(ServerOptions o) {
   o.validate();
   return o;
 }
+
 }  // namespace
 
 struct Engine::Impl {
@@ -42,6 +44,8 @@ struct Engine::Impl {
   SensorModels models;  // each sensor's skeleton model, mapped into `model`
   Admission admission;
   Grouper grouper;
+  Instants instants;
+  bool at_instants;
   Tracks tracks;
   FusedFrameBuilder builder;
   std::vector<int> known;  // sensor ids in fusion order (sorted)
@@ -60,6 +64,8 @@ struct Engine::Impl {
         models(model, opt.rig),
         admission(opt, models),
         grouper(opt, sensors),
+        instants(opt.rate_hz, static_cast<std::int64_t>(opt.latency_ms * 1000.0)),
+        at_instants(opt.fuse_at == ServerOptions::FuseAt::Instants),
         tracks(opt.association_distance_m),
         builder(model.num_joints()) {
     timeout = static_cast<std::int64_t>(opt.sensor_timeout_s * 1e6);
@@ -169,6 +175,7 @@ struct Engine::Impl {
       if (!fresh) out.log.push_back("sensor " + std::to_string(id) + " is back");
       s.stats.live = true;
       admission.new_stream(s);
+      instants.forget(id);
       // Its clock offset is kept (one new sample is a noisy estimate) unless its clock was reset.
       if (!s.clock.empty() && std::llabs(now - sent_instant(scratch) - s.clock.offset(now)) > kClockResetUs) {
         out.log.push_back("sensor " + std::to_string(id) + ": its clock moved by " +
@@ -188,6 +195,14 @@ struct Engine::Impl {
     out.accepted = true;
     std::int64_t capture = 0;
     const bool trusted = follow_clock(s, id, now, capture);
+    if (at_instants) {
+      if (!trusted) return hold_out(s, id, now);
+      if (!instants.add(id, scratch, capture, now)) ++s.stats.late;  // not after its own newest frame
+      ready.clear();
+      instants.due(now, ready);
+      emit_ready(now);
+      return;
+    }
     if (grouper.late(capture)) {
       if (s.stats.late++ < 3)
         out.log.push_back("sensor " + std::to_string(id) + ": frame " + std::to_string(scratch.sequence) +
@@ -207,10 +222,14 @@ struct Engine::Impl {
       if (s.stats.live && now - s.last_arrival > timeout) {
         s.stats.live = false;
         ++s.stats.dropouts;
+        instants.forget(id);
         out.log.push_back("sensor " + std::to_string(id) + " went silent; fusing without it");
       }
     ready.clear();
-    grouper.due(now, ready);
+    if (at_instants)
+      instants.due(now, ready);
+    else
+      grouper.due(now, ready);
     emit_ready(now);
     tracks.forget_older(now, timeout);
   }
@@ -315,12 +334,17 @@ const EngineOutput& Engine::tick(std::int64_t now_us) {
 const EngineOutput& Engine::flush(std::int64_t now_us) {
   impl_->begin();
   impl_->ready.clear();
-  impl_->grouper.flush(impl_->ready);
+  if (impl_->at_instants)
+    impl_->instants.flush(impl_->ready);
+  else
+    impl_->grouper.flush(impl_->ready);
   impl_->emit_ready(now_us);
   return impl_->out;
 }
 
-std::int64_t Engine::next_deadline() const { return impl_->grouper.next_deadline(); }
+std::int64_t Engine::next_deadline() const {
+  return impl_->at_instants ? impl_->instants.next_deadline() : impl_->grouper.next_deadline();
+}
 
 const ServerOptions& Engine::options() const { return impl_->opt; }
 
@@ -330,6 +354,7 @@ ServerStats Engine::stats() const {
   ServerStats st;
   for (const auto& [id, s] : impl_->sensors) {
     SensorStats& x = st.sensors.emplace_back(s.stats);
+    x.buffered = impl_->instants.buffered(id);
     const std::size_t n = std::min(s.age_count, s.ages.size());
     if (n == 0 || s.stats.protocol_version < 2) continue;  // unknown: -1
     std::vector<std::uint32_t> ages(s.ages.begin(), s.ages.begin() + static_cast<std::ptrdiff_t>(n));
