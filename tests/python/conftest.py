@@ -147,14 +147,14 @@ def serve_and_replay(server_args, replay_args, timeout=60):
 
 def write_sim_recording(path, outputs):
     """The simulator's sensor outputs as a server recording: each frame's datagram, received 2 ms
-    after its capture on the server's clock (the sensors' own clock offsets taken off)."""
+    after its sensor sent it (its capture instant plus its tracker's latency) on the server's clock."""
     with mm.RecordingWriter(str(path)) as w:
         for o in outputs:
             for f in range(len(o.states)):
                 keep = o.states[f] > 0
                 w.append(mm.encode_frame(o.sensor.sensor_id, f, int(o.timestamps_us[f]),
                                          np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None]),
-                         int(o.timestamps_us[f] - o.sensor.clock_offset_us + 2000))
+                         int(o.send_us[f] + 2000))
 
 
 def truth_at_own_timestamps(fused_times_us, truth_times_us, within_us=2000):

@@ -16,8 +16,12 @@ pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # the real binaries over real 
 
 
 def test_the_demo_end_to_end(tmp_path):
+    # Lockstep sensors for now: the server fuses the frames captured within --sync-window of each
+    # other, so free-running sensors come out fused a sensor at a time (bench/timing.py), unlike
+    # the in-process fusion of the same inputs that this test compares with.
     done = subprocess.run([sys.executable, "-m", "mvmocap.cli", "demo", "--frames", "90", "--speed", "2",
-                           "--out", str(tmp_path / "out"), "--json"], capture_output=True, text=True, timeout=120)
+                           "--timing", "lockstep", "--out", str(tmp_path / "out"), "--json"],
+                          capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout)
     assert set(result) == {"methods", "frames", "runtime_s", "outputs"} and result["frames"] == 90

@@ -16,8 +16,8 @@ VOLUME = np.random.default_rng(0).uniform([-0.5, 0.0, -0.5], [0.5, 1.8, 0.5], (2
 
 def rig_of(setup=1, errors=sim.LITERATURE, capture_offsets_us=(0, 0, 0)):
     rig = ntu.synthetic_rig(setup)
-    for sensor, offset in zip(rig, capture_offsets_us):
-        sensor.errors, sensor.capture_offset_us = errors, offset
+    for sensor, offset in zip(rig, capture_offsets_us):  # phase 0: only the offsets set here
+        sensor.errors, sensor.capture_offset_us, sensor.capture_phase_us = errors, offset, 0.0
     return rig
 
 

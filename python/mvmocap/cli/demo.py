@@ -29,6 +29,9 @@ def add_to(sub) -> None:
                    help="measure the profile from every sensor's frames in which the person stands still, pooled; "
                         "'one': from the standing start as sensor 0 sees it (the paper's way); 'all': from the "
                         "standing start as every sensor sees it, pooled")
+    p.add_argument("--timing", choices=["free", "lockstep"], default="free",
+                   help="the virtual sensors capture on their own clocks (a random phase each; the default) or all "
+                        "at the clip's frame instants")
     p.add_argument("--json", action="store_true", help="print one JSON object (the table goes to stderr)")
     p.set_defaults(run=run)
 
@@ -36,7 +39,7 @@ def add_to(sub) -> None:
 def run(args) -> int:
 
     result = demo.run(args.clip, args.sensors, args.seed, args.out, quiet=args.json, speed=args.speed,
-                      frames=args.frames, profile_from=args.profile_from)
+                      frames=args.frames, profile_from=args.profile_from, timing=args.timing)
     if args.json:
         demo.print_table(result, sys.stderr)
         print(json.dumps({k: result[k] for k in ("methods", "frames", "runtime_s", "outputs")}, indent=2))

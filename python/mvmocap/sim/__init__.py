@@ -4,8 +4,8 @@ from a small forward-kinematics body), `depth` (depth views of a room ray-cast l
 `mocap` (optical motion capture as the true motion: BVH, C3D) and `ntu_dataset` (a synthetic data
 set in the NTU RGB+D layout). The virtual sensors' public names are re-exported here (`mvmocap.sim.simulate`)."""
 
-from .sensors import (KINECT_V2, LITERATURE, ErrorModel, Occluder, SensorOutput, VirtualSensor, ring_of_sensors,
-                      simulate)
+from .sensors import (AZURE_KINECT_LATENCY_US, KINECT_V2, KINECT_V2_LATENCY_US, LITERATURE, TIMINGS, ErrorModel,
+                      Occluder, SensorOutput, VirtualSensor, capture_times_us, ring_of_sensors, simulate, truth_at)
 
 __all__ = ["Occluder", "ErrorModel", "KINECT_V2", "LITERATURE", "VirtualSensor", "SensorOutput", "ring_of_sensors",
-           "simulate"]
+           "simulate", "truth_at", "capture_times_us", "TIMINGS", "KINECT_V2_LATENCY_US", "AZURE_KINECT_LATENCY_US"]

@@ -46,11 +46,12 @@ def synthetic_rig(setup: int, seed: int = 0) -> list:
 
 
 def synthetic_take(rig, action: int, performer: int, frames: int = 100, seed: int = 0,
-                   body_id: int = 72057594037927936, start: int | None = None) -> dict:
+                   body_id: int = 72057594037927936, start: int | None = None, timing: str = "free") -> dict:
     """One performance (a bundled CMU clip, scaled to the performer; `start`: from this frame at
     30 Hz instead of the action's own) as the rig's cameras report it: {camera: SkeletonTrack} on
-    NTU's 30 Hz frame clock, dropped frames without a body."""
-    outputs = simulate(_truth(action, performer, frames, start), rig, seed=seed)
+    NTU's 30 Hz frame clock (frames paired by index, as NTU's are, whatever each camera's capture
+    phase: `timing`, `mvmocap.sim.simulate`), dropped frames without a body."""
+    outputs = simulate(_truth(action, performer, frames, start), rig, seed=seed, timing=timing)
     tracks = {}
     for o, camera in zip(outputs, (2, 1, 3)):
         kept = o.sent
@@ -61,12 +62,13 @@ def synthetic_take(rig, action: int, performer: int, frames: int = 100, seed: in
 
 
 def write_synthetic(out, setups: int = 2, performers: int = 2, actions: int = 2, replications: int = 1,
-                    frames: int = 100, missing_every: int = 5, malformed: bool = True, seed: int = 0) -> list[Path]:
+                    frames: int = 100, missing_every: int = 5, malformed: bool = True, seed: int = 0,
+                    timing: str = "free") -> list[Path]:
     """Writes a data set in the NTU layout from the simulator's virtual Kinect v2 sensors: every
     combination of setup, performer, replication and action, three cameras each (`synthetic_rig`),
     the bundled CMU clips as the performances. Every `missing_every`-th sample lacks one camera's
-    file (0: none); with `malformed`, the last file written is cut off mid-frame. Returns the files
-    written, in order."""
+    file (0: none); with `malformed`, the last file written is cut off mid-frame; `timing`: the
+    cameras' (`synthetic_take`). Returns the files written, in order."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
@@ -77,7 +79,7 @@ def write_synthetic(out, setups: int = 2, performers: int = 2, actions: int = 2,
             for r in range(1, replications + 1):
                 for a in range(1, actions + 1):
                     tracks = synthetic_take(rig, a, p, frames, seed=seed * 7919 + index,
-                                            body_id=72057594037927936 + 1000 * (index + 1))
+                                            body_id=72057594037927936 + 1000 * (index + 1), timing=timing)
                     index += 1
                     skip = (index % missing_every == 0) if missing_every else False
                     for camera, track in tracks.items():

@@ -18,9 +18,12 @@ the true ones while wandering by a centimetre or two. So a sensor's skeleton is
   the sensor (self-occlusion) and joints hidden behind occluders (boxes, e.g. a table: their bones
   wander more and come out longer, the paper's motivating case);
 - a person facing away is tracked mirrored: left and right swapped, every joint Tracked;
-- dropped frames, lost (NotTracked) joints, frames captured at an offset against the other
-  sensors' (`capture_offset_us`), and its own clock: an offset of seconds and a little jitter on
-  each timestamp.
+- dropped frames and lost (NotTracked) joints;
+- its own time: each sensor captures on its own clock (a phase within the frame interval, random
+  per sensor unless set, its own rate, a little capture jitter) and reports the truth at its own
+  capture instants (the clip interpolated in time), stamped on its clock (an offset of seconds
+  from the server's); its tracker hands each frame over `latency_us` after capture. `simulate(...,
+  timing="lockstep")` captures every sensor at the clip's frames instead.
 
 `LITERATURE` is the earlier model from published single-sensor figures (white noise of 5 mm +
 5 mm/m beyond 1 m and a per-joint bias of about 1 cm; Wang et al., ICHI 2015): kept to compare.
@@ -38,7 +41,7 @@ from .depth import FOV_DEG, RANGE_M, Box, look_at
 
 
 __all__ = ["Occluder", "ErrorModel", "KINECT_V2", "LITERATURE", "VirtualSensor", "SensorOutput", "ring_of_sensors",
-           "simulate"]
+           "simulate", "truth_at", "capture_times_us", "TIMINGS", "KINECT_V2_LATENCY_US", "AZURE_KINECT_LATENCY_US"]
 
 TORSO = ("SpineBase", "SpineMid", "SpineShoulder", "HipLeft", "HipRight", "ShoulderLeft", "ShoulderRight")
 
@@ -116,21 +119,45 @@ KINECT_V2 = ErrorModel(
 LITERATURE = ErrorModel(bone_stretch=0.02, inferred_noise=3.0, lost_probability=0.005, white_bias_m=0.0087)
 
 
+#: Tracker latencies (capture to send) of real body trackers, microseconds: Kinect v2's SDK
+#: (60-120 ms) and Azure Kinect Body Tracking (about 250 ms on a GPU), as their users report them.
+KINECT_V2_LATENCY_US = 90_000.0
+AZURE_KINECT_LATENCY_US = 250_000.0
+
+TIMINGS = ("free", "lockstep")
+
+
 @dataclass
 class VirtualSensor:
+    """A virtual sensor: where it stands, and its clock. It captures on its own clock: at
+    ``capture_phase_us + capture_offset_us + k / rate_hz`` (k = 0, 1, ...) after the truth clip's
+    start, each instant off by a white `capture_jitter_us`; its tracker hands each frame to the
+    sender `latency_us` after its capture; its clock reads the server's plus `clock_offset_us` (and
+    a white `clock_jitter_us` on each timestamp read). `capture_phase_us` None: drawn by `simulate`
+    (uniform over one frame interval, from its seed) unless it runs in lockstep; `rate_hz` None:
+    `simulate`'s fps."""
+
     pose: "_core.Transform"                 # T_world_sensor
     sensor_id: int = 0
-    clock_offset_us: int = 0
-    clock_jitter_us: float = 500.0
+    clock_offset_us: int = 0                # its clock minus the server's
+    clock_jitter_us: float = 0.0            # white, on each timestamp as read (the pose is not moved)
     drop_probability: float = 0.01          # a whole frame not sent
-    capture_offset_us: float = 0.0          # its frames captured this much after the others' (unsynchronised)
+    capture_offset_us: float = 0.0          # added to its phase: captured this much later (also in lockstep)
     errors: ErrorModel = field(default_factory=lambda: KINECT_V2)
+    capture_phase_us: float | None = None   # its first capture after the clip's start (None: random)
+    rate_hz: float | None = None            # its frame rate, e.g. 30, 15 or 5 (None: simulate's fps)
+    capture_jitter_us: float = 300.0        # white, on each capture instant (the pose moves with it)
+    latency_us: float = 0.0                 # capture to send (its tracker), e.g. KINECT_V2_LATENCY_US
 
 
 @dataclass
 class SensorOutput:
     """One sensor's stream: positions (F, N, 3) camera space (NaN where NotTracked), states (F, N),
-    timestamps_us (F,) on its clock, sent (F,) False for dropped frames, mirrored (F,) bool."""
+    timestamps_us (F,) the capture instants on its clock, sent (F,) False for dropped frames,
+    mirrored (F,) bool; capture_us (F,) the true capture instants on the server's clock (the
+    positions are the truth there), send_us (F,) when its tracker hands each frame to the sender
+    (capture_us + latency_us), on the server's clock. F may differ between sensors of different
+    rates."""
 
     sensor: VirtualSensor
     positions: np.ndarray
@@ -138,6 +165,17 @@ class SensorOutput:
     timestamps_us: np.ndarray
     sent: np.ndarray
     mirrored: np.ndarray
+    capture_us: np.ndarray | None = None
+    send_us: np.ndarray | None = None
+
+    @property
+    def latency_us(self) -> np.ndarray:
+        """Capture to send, per frame."""
+        return self.send_us - self.capture_us
+
+    def truth_frames(self, fps: float, start_us: int) -> np.ndarray:
+        """The capture instants as fractional frame indices of a truth clip at `fps` starting at `start_us`."""
+        return (self.capture_us - start_us) * 1e-6 * fps
 
 
 def ring_of_sensors(count: int = 3, radius: float = 2.5, height: float = 1.0, yaw_deg: float = 0.0,
@@ -189,15 +227,41 @@ def _spells(rng, frames: int, rate: np.ndarray, mean_frames: float) -> np.ndarra
     return out
 
 
-def _shifted(truth: np.ndarray, frames: float) -> np.ndarray:
-    """The motion `frames` (fractional) later, linear between frames, held at the ends."""
-    if frames == 0:
-        return truth
-    at = np.clip(np.arange(len(truth)) + frames, 0, len(truth) - 1)
+def truth_at(truth: np.ndarray, frames) -> np.ndarray:
+    """The motion at fractional frame indices `frames` (linear between frames, held at the ends)."""
+    at = np.clip(np.asarray(frames, float), 0, len(truth) - 1)
     lo = np.floor(at).astype(int)
     hi = np.minimum(lo + 1, len(truth) - 1)
     a = (at - lo)[:, None, None]
     return truth[lo] * (1 - a) + truth[hi] * a
+
+
+def capture_times_us(sensors: list[VirtualSensor], frames: int, fps: float = 30.0, seed: int = 0,
+                     timing: str = "free") -> list[np.ndarray]:
+    """Each sensor's capture instants, microseconds after a truth clip's start (its first frame), as
+    `simulate` takes them: its phase (random over one frame interval where None, in "free" timing;
+    0 in "lockstep"), plus its capture_offset_us, k / rate, plus its capture jitter ("free" only).
+    A sensor at the clip's rate captures `frames` times (its last capture may fall a phase beyond the
+    clip's end: the truth is held there); a slower one as many times as fit in the clip."""
+    if timing not in TIMINGS:
+        raise ValueError(f"timing: one of {', '.join(TIMINGS)}, not {timing!r}")
+    rng = np.random.default_rng([seed, 0x71AE])  # apart from the errors' stream: lockstep keeps its outputs
+    out = []
+    for s in sensors:
+        rate = float(s.rate_hz or fps)
+        if not rate > 0:
+            raise ValueError(f"sensor {s.sensor_id}: rate_hz must be > 0")
+        period = 1e6 / rate
+        phase = rng.uniform(0.0, period)  # drawn for every sensor: one sensor's setting moves no other's
+        jitter = rng.normal(0.0, 1.0, frames)
+        if timing == "lockstep":
+            phase, jitter = 0.0, jitter * 0.0
+        else:
+            phase = phase if s.capture_phase_us is None else float(s.capture_phase_us)
+            jitter = jitter * s.capture_jitter_us
+        count = frames if rate == fps else max(1, int(np.floor((frames - 1) / fps * rate)) + 1)
+        out.append(phase + s.capture_offset_us + np.arange(count) * period + jitter[:count])
+    return out
 
 
 def _rotated(v: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -226,8 +290,14 @@ def _ray_hits_box(origin, points, lo, hi) -> np.ndarray:
 
 
 def simulate(truth: np.ndarray, sensors: list[VirtualSensor], fps: float = 30.0, occluders=(),
-             model=None, seed: int = 0, start_us: int = 1_700_000_000_000_000) -> list[SensorOutput]:
-    """What each sensor reports of `truth` (F, N, 3) world-frame joints at `fps`."""
+             model=None, seed: int = 0, start_us: int = 1_700_000_000_000_000,
+             timing: str = "free") -> list[SensorOutput]:
+    """What each sensor reports of `truth` (F, N, 3) world-frame joints at `fps`, the clip's first
+    frame at `start_us` on the server's clock. timing "free" (the default): each sensor captures on
+    its own clock (`VirtualSensor`: a phase random per sensor from `seed` unless set, its rate, its
+    capture jitter) and reports the truth at its own capture instants; "lockstep": every sensor
+    captures at the clip's frame instants (phase 0, no capture jitter; a capture_offset_us still
+    applies), as all sensors did before sensors had their own clocks."""
     model = model or _core.kinect_v2()
     truth = np.asarray(truth, dtype=float)
     f, n, _ = truth.shape
@@ -240,9 +310,12 @@ def simulate(truth: np.ndarray, sensors: list[VirtualSensor], fps: float = 30.0,
     order = _topological(parents)
     half_h, half_v = (np.tan(np.radians(v / 2)) for v in FOV_DEG)
     outputs = []
-    for s in sensors:
+    for s, at_us in zip(sensors, capture_times_us(sensors, len(truth), fps, seed, timing)):
         origin = s.pose.translation
-        seen = _shifted(truth, s.capture_offset_us * 1e-6 * fps)
+        rate = float(s.rate_hz or fps)  # the error processes run on the sensor's own frames
+        seen = truth_at(truth, at_us * 1e-6 * fps) if timing == "free" or s.capture_offset_us or rate != fps \
+            else truth  # lockstep at the clip's rate: exactly its frames
+        f = len(seen)
         cam = s.pose.inverse().apply(seen.reshape(-1, 3)).reshape(f, n, 3)
         dist = np.linalg.norm(cam, axis=-1)
         visible = (cam[..., 2] > RANGE_M[0]) & (cam[..., 2] < RANGE_M[1]) & \
@@ -288,14 +361,14 @@ def simulate(truth: np.ndarray, sensors: list[VirtualSensor], fps: float = 30.0,
             # A guessed joint's bone wanders more and comes out longer (Kinect guesses hidden limbs
             # too long: the paper's case).
             guess = np.where(hidden, e.hidden_noise, np.where(self_hidden | spells, e.inferred_noise, 1.0))
-            stretch = _drift(rng, (f, n), fps * e.stretch_s) * e.bone_stretch + \
+            stretch = _drift(rng, (f, n), rate * e.stretch_s) * e.bone_stretch + \
                 np.where(hidden, e.hidden_stretch, np.where(self_hidden | spells, e.inferred_stretch, 0.0))
             turn = rng.normal(size=(n, 3)) * _per_joint(e.offset_rad, group)[:, None] + \
-                _drift(rng, (f, n, 3), fps * e.drift_s) * _per_joint(e.drift_rad, group)[:, None] * guess[..., None]
+                _drift(rng, (f, n, 3), rate * e.drift_s) * _per_joint(e.drift_rad, group)[:, None] * guess[..., None]
             turn = turn * scale[..., None]
             root = model.root
             noisy = np.empty_like(cam)
-            noisy[:, root] = cam[:, root] + (rng.normal(size=3) * e.root_offset_m + _drift(rng, (f, 3), fps * e.drift_s) *
+            noisy[:, root] = cam[:, root] + (rng.normal(size=3) * e.root_offset_m + _drift(rng, (f, 3), rate * e.drift_s) *
                                              e.root_drift_m) * scale[:, root, None]
             for j in order[1:]:  # root first: a bone's error carries to everything below it
                 p = parents[j]
@@ -308,7 +381,8 @@ def simulate(truth: np.ndarray, sensors: list[VirtualSensor], fps: float = 30.0,
         states[lost] = 0
         noisy[states == 0] = np.nan
         sent = rng.random(f) >= s.drop_probability
-        stamps = start_us + s.clock_offset_us + np.round(np.arange(f) * 1e6 / fps +
-                                                         rng.normal(0.0, s.clock_jitter_us, f)).astype(np.int64)
-        outputs.append(SensorOutput(s, noisy, states, stamps, sent, mirrored))
+        capture = start_us + np.round(at_us).astype(np.int64)
+        stamps = capture + s.clock_offset_us + np.round(rng.normal(0.0, 1.0, f) * s.clock_jitter_us).astype(np.int64)
+        send = capture + int(round(s.latency_us))
+        outputs.append(SensorOutput(s, noisy, states, stamps, sent, mirrored, capture, send))
     return outputs

@@ -25,15 +25,17 @@ from ..io.tracks import SkeletonTrack
 from ..net.sensor import SensorClient
 from ..net.server import Server
 from ..sim import mocap
-from ..sim.sensors import Occluder, ring_of_sensors, simulate
+from ..sim.sensors import Occluder, ring_of_sensors, simulate, truth_at
 
 FPS = 30.0
+START_US = 1_700_000_000_000_000  # the clip's first frame on the server's clock
 PROFILE_FROM = ("one", "all", "still")
 
 
-def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None, errors=None):
+def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None, errors=None, timing: str = "free"):
     """Truth (F, 25, 3) at 30 Hz centred on the walk, the virtual sensors, the table, their outputs.
-    `errors`: the sensors' `mvmocap.sim.sensors.ErrorModel` (default: the one fitted to real Kinect v2s)."""
+    `errors`: the sensors' `mvmocap.sim.sensors.ErrorModel` (default: the one fitted to real Kinect v2s);
+    `timing`: "free" (each sensor on its own clock, a random phase) or "lockstep" (`mvmocap.sim.simulate`)."""
     bvh = mocap.read_bvh(clip)
     step = max(1, int(round(1.0 / (bvh.frame_time * FPS))))
     truth = mocap.cmu_to_kinect(bvh)[::step][:frames]
@@ -46,7 +48,7 @@ def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None, 
     target = rig[len(rig) // 2].pose.translation
     c = target * 0.55  # a table between the middle sensor and the person
     table = Occluder((c[0] - 0.6, 0.0, c[2] - 0.3), (c[0] + 0.6, 0.75, c[2] + 0.3))
-    outputs = simulate(truth, rig, fps=FPS, occluders=[table], seed=seed)
+    outputs = simulate(truth, rig, fps=FPS, occluders=[table], seed=seed, timing=timing, start_us=START_US)
     return truth, rig, table, outputs
 
 
@@ -105,7 +107,8 @@ def calibrated_inputs(outputs, poses):
 
 
 def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | None = None, quiet: bool = False,
-        speed: float = 1.0, method: str = "physical", frames: int | None = None, profile_from: str = "still") -> dict:
+        speed: float = 1.0, method: str = "physical", frames: int | None = None, profile_from: str = "still",
+        timing: str = "free") -> dict:
     started = time.monotonic()
     clip = Path(clip) if clip else mocap.bundled_clip("cmu_131_01")
     out = Path(out) if out else Path("mvmocap-demo")
@@ -117,7 +120,7 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
     if frames is not None and frames < 60:
         raise ValueError("--frames: at least 60 (the profile takes the first 30, the plots 50 more)")
     model = _core.kinect_v2()
-    truth, rig, _, outputs = build_scene(clip, sensors, seed, frames)
+    truth, rig, _, outputs = build_scene(clip, sensors, seed, frames, timing=timing)
     frames = len(truth)
 
     profile, poses, calibration, truth_world = profile_and_calibration(truth, outputs, model, profile_from)
@@ -133,31 +136,22 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
                 binary=True) as server:
         clients = [SensorClient(*server.address, sensor_id=o.sensor.sensor_id) for o in outputs]
         streaming = _progress.bar("streaming to the server", quiet)
-        t0 = time.monotonic()
-        for f in range(frames):
-            for o, client in zip(outputs, clients):
-                if o.sent[f]:
-                    client.sequence = f
-                    keep = o.states[f] > 0
-                    # The sensor's clock, its time scaled as the stream is (faster than real time).
-                    stamp = o.timestamps_us[0] + (o.timestamps_us[f] - o.timestamps_us[0]) / speed
-                    client.send(np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None],
-                                timestamp_us=int(stamp))
-            streaming(f + 1, frames)
-            time.sleep(max(0.0, t0 + (f + 1) / (FPS * speed) - time.monotonic()))
+        stream(outputs, clients, speed, progress=streaming)
         fused = list(server.frames(timeout=1.0))
         for c in clients:
             c.close()
     stats = json.loads(server.stats.to_json()) if server.stats else {}
 
-    # 4. What the server sent, frame by frame (its timestamps are capture times on its clock).
-    live = np.full((frames, 25, 3), np.nan)
+    # 4. What the server sent, frame by frame (its timestamps are capture times on its clock), each
+    # against the truth at its own instant (one constant clock shift for the run).
+    fused = [fr for fr in fused if fr.positions.shape[0] > 0]
     if fused:
-        t_first = fused[0].timestamp_us
-        for fr in fused:
-            i = int(round((fr.timestamp_us - t_first) * FPS * speed / 1e6))
-            if 0 <= i < frames and fr.positions.shape[0] > 0:
-                live[i] = fr.positions[0]
+        times = np.array([fr.timestamp_us for fr in fused], dtype=np.int64)
+        live = np.stack([fr.positions[0] for fr in fused])
+        at = fused_truth_frames(times, live, truth_world, outputs, speed)
+        live_truth = truth_at(truth_world, at)
+    else:
+        live, live_truth = np.full((1, 25, 3), np.nan), np.zeros((1, 25, 3))
 
     # 5. Every method in process on the same calibrated inputs, and each sensor alone.
     world, states, sensor_positions = calibrated_inputs(outputs, poses)
@@ -165,15 +159,15 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
     rows = evaluate.compare_methods(world, states, model, profile, truth_world, fps=FPS,
                                     sensor_positions=sensor_positions, fused=fused_by_method)
     rows[f"server ({method}, live)"] = {
-        "mpjpe_mm": evaluate.mpjpe_mm(live, truth_world),
+        "mpjpe_mm": evaluate.mpjpe_mm(live, live_truth),
         "leg_bone_error_mm": evaluate.bone_error_mm(live, model, profile, evaluate.LEG_BONES),
-        "jitter_mm_s2": evaluate.jitter_mm_s2(live, FPS),
-        "tracked_fraction": float(np.mean(np.isfinite(live[..., 0])))}
+        "jitter_mm_s2": evaluate.jitter_mm_s2(live, FPS * len(live) / frames),
+        "tracked_fraction": min(1.0, float(np.mean(np.isfinite(live[..., 0]))) * len(live) / frames)}
     plots = _plots(out, fused_by_method, model, profile, truth_world)
     result = {
         "methods": {name: {k: row[k] for k in ("mpjpe_mm", "leg_bone_error_mm", "jitter_mm_s2") if k in row}
                     for name, row in rows.items()},
-        "frames": frames, "sensors": sensors, "clip": str(clip), "fused_frames_received": len(fused),
+        "frames": frames, "sensors": sensors, "clip": str(clip), "fused_frames_received": len(fused), "timing": timing,
         "calibration": calibration, "server": {k: stats.get(k) for k in ("fused_frames", "latency_us")},
         "runtime_s": round(time.monotonic() - started, 2),
         "outputs": [str(p) for p in (rig_file, out / "profile.json", recording, *plots)],
@@ -181,6 +175,51 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
     write_text_atomic(out / "result.json", json.dumps(result, indent=2))
     result["outputs"].append(str(out / "result.json"))
     return result
+
+
+def schedule(outputs, speed: float = 1.0) -> list[tuple[float, int, int]]:
+    """When each sensor's frames go out: (seconds after the stream's start, output index, frame),
+    in time order, at each frame's send time (its capture instant plus its tracker's latency, on
+    the server's clock) scaled by 1 / speed; dropped frames are not sent."""
+    start = min(int(o.capture_us[0]) for o in outputs)
+    return sorted(((int(o.send_us[f]) - start) / 1e6 / speed, k, f)
+                  for k, o in enumerate(outputs) for f in np.nonzero(o.sent)[0].tolist())
+
+
+def stream(outputs, clients, speed: float = 1.0, progress=None) -> int:
+    """Sends every sensor's frames through its client (`clients` beside `outputs`) in real time x
+    speed, each at its send time (`schedule`), stamped with its capture instant on the sensor's own
+    clock (time after the sensor's first capture scaled as the stream is). Returns datagrams sent."""
+    events = schedule(outputs, speed)
+    t0 = time.monotonic()
+    for done, (due, k, f) in enumerate(events):
+        delay = t0 + due - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        o, client = outputs[k], clients[k]
+        client.sequence = f
+        keep = o.states[f] > 0
+        stamp = o.timestamps_us[0] + (o.timestamps_us[f] - o.timestamps_us[0]) / speed
+        client.send(np.where(keep[:, None], o.positions[f], 0.0)[None], o.states[f][None], timestamp_us=int(stamp))
+        if progress:
+            progress(done + 1, len(events))
+    return len(events)
+
+
+def fused_truth_frames(times_us, positions, truth, outputs, speed: float = 1.0, search_ms: float = 400.0,
+                       step_ms: float = 1.0) -> np.ndarray:
+    """Each fused frame's instant as a fractional frame of the truth clip (at FPS): its timestamp (a
+    capture instant on the server's clock) after the first fused frame's, scaled back by `speed`,
+    plus one constant shift for the run, searched within +-search_ms (the first fused frame is not
+    necessarily the clip's first, and the server's clock model may be off by a latency): the one
+    that puts the fused frames nearest the truth (MPJPE)."""
+    first = min(int(o.capture_us[np.nonzero(o.sent)[0][0]]) for o in outputs if o.sent.any())
+    rel = (np.asarray(times_us, np.int64) - times_us[0]) * speed + (first - START_US)  # us after the clip's start
+    shifts = np.arange(-search_ms, search_ms + step_ms / 2, step_ms) * 1000.0
+    sub = slice(None, None, max(1, len(rel) // 300))  # the search on at most ~300 frames
+    cost = [np.nanmean(np.linalg.norm(positions[sub] - truth_at(truth, (rel[sub] + d) * 1e-6 * FPS), axis=-1))
+            for d in shifts]
+    return (rel + shifts[int(np.nanargmin(cost))]) * 1e-6 * FPS
 
 
 def _plots(out: Path, fused: dict, model, profile, truth) -> list[Path]:
