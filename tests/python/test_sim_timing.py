@@ -143,3 +143,34 @@ def test_the_demo_sends_each_frame_at_its_capture_plus_its_latency():
     # the slow tracker's first frame goes out 190 ms (less a phase) after the quick one's first
     assert [k for _, k, _ in events[:5]] == [0] * 5
 
+
+def test_replay_keeps_phases_with_clock_offsets_and_sends_after_the_latency():
+    import socket
+
+    from mvmocap import io as formats
+    from mvmocap.net.replay import replay
+
+    inbox = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    inbox.bind(("127.0.0.1", 0))
+    inbox.settimeout(2.0)
+    frames = 4
+    body = walk(frames)
+    tracks = [formats.SkeletonTrack(offset + 20_000 * k + np.arange(frames) * 33_333,
+                                    np.zeros((frames, 1), np.int64), body[:, None],
+                                    np.full((frames, 1, 25), 2, np.uint8), k)
+              for k, offset in ((0, 5_000_000), (1, -3_000_000))]
+    sent = replay(tracks, *inbox.getsockname(), clock_offsets_us={0: 5_000_000, 1: -3_000_000},
+                  latency_us={0: 100_000.0, 1: 0.0})
+    order = []
+    for _ in range(sent):
+        frame = mm.decode_frame(inbox.recv(65536))
+        order.append((frame.sensor_id, frame.timestamp_us))
+    inbox.close()
+    # sensor 1 captures 20 ms after sensor 0 and its tracker answers at once: all its frames but the
+    # last are out before sensor 0's first (100 ms late)
+    assert [s for s, _ in order] == [1, 1, 1, 0, 1, 0, 0, 0]
+    stamps = {k: [t for s, t in order if s == k] for k in (0, 1)}
+    assert stamps[1][0] - stamps[0][0] == pytest.approx(20_000, abs=1000)  # the capture instants, phases kept
+    with pytest.raises(ValueError, match="latency_us"):
+        replay(tracks, *("127.0.0.1", 9), latency_us={0: 1.0})
+

@@ -62,11 +62,17 @@ def load_tracks(paths: Sequence[str | Path], model=None) -> list[SkeletonTrack]:
 
 def replay(tracks: Sequence[SkeletonTrack], host: str, port: int, speed: float = 1.0, loops: int = 1,
            keep_timestamps: bool = False, progress: Callable[[int, int], None] | None = None,
-           keys: dict[int, bytes] | None = None) -> int:
+           keys: dict[int, bytes] | None = None, clock_offsets_us: dict[int, int] | None = None,
+           latency_us: dict[int, float] | None = None) -> int:
     """Sends every frame of every track as its own sensor's datagram, in time order, paced at
-    `speed` x real time. Timestamps are this machine's clock at the frame's scheduled time unless
-    `keep_timestamps` (the recorded ones). Faster than real time, frames come closer together than
-    the server's --sync-window may allow: keep it under half the replayed frame interval.
+    `speed` x real time. Each frame goes out at its capture time plus its sensor's tracker latency
+    (`latency_us`, {sensor id: us}, default 0), so sensors of different latencies arrive as they
+    would live. Without `clock_offsets_us` every track's first frame is taken as captured at the
+    start (their clocks are unrelated); with it ({sensor id: its clock minus a common one}) the
+    tracks keep their capture times against each other (each sensor's own phase). Timestamps are
+    this machine's clock at the frame's scheduled capture instant unless `keep_timestamps` (the
+    recorded ones). Faster than real time, frames come closer together than the server's
+    --sync-window may allow: keep it under half the replayed frame interval.
     With `keys` ({sensor id: key}, mvmocap.read_key_file) every sensor signs its datagrams.
     Returns the number of datagrams sent."""
     if not speed > 0:
@@ -75,23 +81,34 @@ def replay(tracks: Sequence[SkeletonTrack], host: str, port: int, speed: float =
         missing = sorted({t.sensor_id for t in tracks} - set(keys))
         if missing:
             raise ValueError(f"keys: no key for sensor(s) {', '.join(map(str, missing))}")
+    for name, given in (("clock_offsets_us", clock_offsets_us), ("latency_us", latency_us)):
+        missing = sorted({t.sensor_id for t in tracks} - set(given or {})) if given is not None else []
+        if missing:
+            raise ValueError(f"{name}: nothing for sensor(s) {', '.join(map(str, missing))}")
     clients = {t.sensor_id: SensorClient(host, port, t.sensor_id, key=None if keys is None else keys[t.sensor_id])
                for t in tracks}
-    events = sorted((int(t.times_us[i] - t.times_us[0]), t.sensor_id, i, t) for t in tracks
-                    for i in range(len(t.times_us)))
-    span = max((e[0] for e in events), default=0) + 33333
+    if clock_offsets_us is None:
+        origin = {t.sensor_id: int(t.times_us[0]) for t in tracks if len(t.times_us)}
+    else:
+        common = min(int(t.times_us[0]) - int(clock_offsets_us[t.sensor_id]) for t in tracks if len(t.times_us))
+        origin = {t.sensor_id: common + int(clock_offsets_us[t.sensor_id]) for t in tracks}
+    late = {t.sensor_id: int(round((latency_us or {}).get(t.sensor_id, 0.0))) for t in tracks}
+    # (send, capture) after the start, both us; the capture instant is what the datagram stamps
+    events = sorted((int(t.times_us[i] - origin[t.sensor_id]) + late[t.sensor_id], t.sensor_id, i,
+                     int(t.times_us[i] - origin[t.sensor_id]), t) for t in tracks for i in range(len(t.times_us)))
+    span = max((e[3] for e in events), default=0) + 33333
     total, sent = len(events) * loops, 0
     try:
         start_wall = time.time_ns() // 1000
         start = time.monotonic()
         for loop in range(loops):
-            for rel, sensor, i, t in events:
+            for rel, sensor, i, captured, t in events:
                 due = (loop * span + rel) / 1e6 / speed  # seconds after the start
                 delay = start + due - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
                 keep = t.body_ids[i] >= 0
-                stamp = int(t.times_us[i]) if keep_timestamps else start_wall + int(due * 1e6)
+                stamp = int(t.times_us[i]) if keep_timestamps else start_wall + int((loop * span + captured) / speed)
                 clients[sensor].send(t.positions[i][keep], t.states[i][keep], timestamp_us=stamp,
                                      body_ids=t.body_ids[i][keep].astype(np.uint64))
                 sent += 1
