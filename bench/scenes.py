@@ -21,8 +21,11 @@ the truth's own error against them beside.
 The sensors' errors are the simulator's model fitted to real Kinect v2 takes (mvmocap.sim.KINECT_V2,
 bench/errors.py); --errors literature runs the earlier white-noise model instead.
 
+The sensors run free (each on its own clock, a random phase: mvmocap.sim.simulate), their frames
+fused by frame index as they come; --timing lockstep captures them all at the clip's frames.
+
 Run: .venv/bin/python bench/scenes.py [--seeds 10] [--profile still|one|all] [--errors fitted|literature]
-[--true-rig]
+[--true-rig] [--timing free|lockstep]
 Targets: physical MPJPE <= 0.75 x state; robust <= 0.5 x state; robust's leg bone error against the
 true lengths <= 15 mm;
 bone_length and physical never worse than state by more than 2 %; rigid=True at most 5 mm MPJPE
@@ -53,11 +56,11 @@ PROFILES = {"still": "every sensor's still frames", "one": "sensor 0's standing 
 
 
 def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "still", errors=None,
-              true_rig: bool = False) -> dict:
+              true_rig: bool = False, timing: str = "free") -> dict:
     """MPJPE per method, physical's leg bone error (all frames, frames without a mirrored sensor) and
     the truth's, for one scene and seed; `true_rig`: the sensors' true poses instead of the
     calibration from skeletons."""
-    truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), sensors, seed, errors=errors)
+    truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), sensors, seed, errors=errors, timing=timing)
     profile, poses, _, truth_world = demo.profile_and_calibration(truth, outputs, model, profile_from)
     if true_rig:
         poses = {o.sensor.sensor_id: outputs[0].sensor.pose.inverse() @ o.sensor.pose for o in outputs}
@@ -98,17 +101,20 @@ def main() -> int:
                              "the literature (white noise)")
     parser.add_argument("--true-rig", action="store_true",
                         help="the sensors' true poses instead of the calibration from skeletons: the fusion alone")
+    parser.add_argument("--timing", choices=["free", "lockstep"], default="free",
+                        help="the sensors capture on their own clocks, a random phase each (default), or all at the "
+                             "clip's frames (how the figures in docs/benchmarks.md were made before sensors had clocks)")
     args = parser.parse_args()
     if args.seeds < 1:
         parser.error("--seeds: at least 1")
     model = mm.kinect_v2()
-    print(f"sensors' errors: {args.errors}; {'the true rig' if args.true_rig else 'calibrated from skeletons'}; MPJPE in mm, mean over seeds 0-{args.seeds - 1}; ratio of the means to "
+    print(f"sensors: {args.timing} timing, errors {args.errors}; {'the true rig' if args.true_rig else 'calibrated from skeletons'}; MPJPE in mm, mean over seeds 0-{args.seeds - 1}; ratio of the means to "
           f"state (worst seed's ratio); leg bone error against the profile (from {PROFILES[args.profile]}) in mm")
     print(f"{'scene':<17}" + "".join(f"{m:>12}" for m in METHODS) + f"{'bone/state':>15}{'phys/state':>15}"
           f"{'robust/state':>15}{'phys leg':>10}{'unmirrored':>12}{'truth leg':>11}")
     rigid, true_legs = {}, {}
     for name, clip, k in SCENES:
-        runs = [run_scene(clip, k, seed, model, args.profile, ERRORS[args.errors], args.true_rig)
+        runs = [run_scene(clip, k, seed, model, args.profile, ERRORS[args.errors], args.true_rig, args.timing)
                 for seed in range(args.seeds)]
         true_legs[name] = [np.mean([r["true_leg"][m] for r in runs]) for m in METHODS + ["robust rigid"]] + \
             [np.max([r["true_leg"]["robust"] for r in runs]), np.mean([r["truth_own_leg"] for r in runs])]
