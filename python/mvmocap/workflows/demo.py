@@ -132,8 +132,9 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
     recording = out / "demo.rec"
     if recording.exists():
         recording.unlink()
+    # Free-running sensors are fused at output instants; lockstep ones (captured together) in groups.
     with Server(rig=rig_file, profile=out / "profile.json", method=method, record=recording, sensor_timeout=2,
-                binary=True) as server:
+                fuse_at="instants" if timing == "free" else "groups", binary=True) as server:
         clients = [SensorClient(*server.address, sensor_id=o.sensor.sensor_id) for o in outputs]
         streaming = _progress.bar("streaming to the server", quiet)
         stream(outputs, clients, speed, progress=streaming)
