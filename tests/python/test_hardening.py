@@ -60,7 +60,8 @@ def test_with_keys_only_signed_fresh_frames_of_keyed_sensors_are_fused(key_file)
         for f in range(frames):
             t = start + round(f * 1e6 / FPS)
             for s, c in good.items():
-                captured.append(c.send(walk[f][None] + 0.01 * s, tracked(1, 1, 25)[0], timestamp_us=t))
+                captured.append(c.send(walk[f][None] + 0.01 * s, tracked(1, 1, 25)[0], timestamp_us=t,
+                                       age_us=max(0, time.time_ns() // 1000 - t)))  # t is on this clock
             far = walk[f][None] + 3.0  # what a hostile frame would put into the fused body
             hostile.sequence = forger.sequence = stolen.sequence = 10_000 + f
             hostile.send(far, tracked(1, 1, 25)[0], timestamp_us=t)

@@ -275,7 +275,8 @@ def test_malformed_datagrams_are_rejected_counted_and_change_nothing(rig_file, p
     rng = np.random.default_rng(5)
     good = mm.encode_frame(1, 999, 0, camera[1][0], states[1][0])
     nan_frame = bytearray(good)
-    nan_frame[32:36] = struct.pack("<f", float("nan"))
+    first_x = 28 + 8  # the version-2 header, then the body's tracking id: its first joint's x
+    nan_frame[first_x:first_x + 4] = struct.pack("<f", float("nan"))
     nan_frame[-4:] = struct.pack("<I", zlib.crc32(bytes(nan_frame[:-4])))
     huge = bytearray(good)
     huge[20] = 255  # 255 bodies

@@ -109,9 +109,10 @@ def replay(tracks: Sequence[SkeletonTrack], host: str, port: int, speed: float =
                     time.sleep(delay)
                 keep = t.body_ids[i] >= 0
                 stamp = int(t.times_us[i]) if keep_timestamps else start_wall + int((loop * span + captured) / speed)
+                # The age at send: known on this clock; with the file's own timestamps, not (version 1).
+                age = None if keep_timestamps else max(0, time.time_ns() // 1000 - stamp)
                 clients[sensor].send(t.positions[i][keep], t.states[i][keep], timestamp_us=stamp,
-                                     body_ids=t.body_ids[i][keep].astype(np.uint64),
-                                     age_us=0 if keep_timestamps else None)  # the file's clock is not ours
+                                     body_ids=t.body_ids[i][keep].astype(np.uint64), age_us=age)
                 sent += 1
                 if progress:
                     progress(sent, total)

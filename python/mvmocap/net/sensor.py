@@ -22,10 +22,11 @@ def parse_endpoint(text: str, what: str = "address") -> tuple[str, int]:
 class SensorClient:
     """One sensor PC's stream: ``send`` encodes a frame and sends it as one UDP datagram.
 
-    ``timestamp_us`` (the capture instant) defaults to this machine's clock (microseconds). The
-    datagram's age at send (protocol version 2: microseconds from capture to sending) is
-    ``age_us`` when given, else this machine's ``time.time_ns()`` now minus ``timestamp_us``: pass
-    ``age_us`` whenever ``timestamp_us`` comes from another clock (a device's, a file's).
+    ``timestamp_us`` (the capture instant) defaults to this machine's clock (microseconds), and the
+    datagram's age at send (protocol version 2: microseconds from capture to sending) is then 0.
+    With a ``timestamp_us`` of its own, give ``age_us`` too (only the caller knows which clock its
+    timestamps are on): without it the age is unknown, and the datagram is protocol version 1 (the
+    server then cannot tell the tracker's latency from the clock offset, and says so).
     ``sequence`` counts up from 0.
     With ``key`` (this sensor's shared key, bytes, as in the server's ``--keys`` file) every
     datagram is signed (HMAC-SHA256, docs/protocol.md).
@@ -46,13 +47,11 @@ class SensorClient:
     def send(self, positions, states, timestamp_us: int | None = None, body_ids=None, confidence=None,
              age_us: int | None = None) -> bytes:
         """positions (B, N, 3) metres in the sensor's camera space, states (B, N). Returns the datagram."""
-        now_us = time.time_ns() // 1000
         if timestamp_us is None:
-            timestamp_us = now_us
-        if age_us is None:  # a capture "in the future" is sent at age 0
-            age_us = min(max(now_us - int(timestamp_us), 0), 0xFFFFFFFF)
+            timestamp_us, age_us = time.time_ns() // 1000, 0
+        aged = {"version": 1} if age_us is None else {"age_us": int(age_us)}
         data = encode_frame(self.sensor_id, self.sequence & 0xFFFFFFFF, int(timestamp_us), positions, states,
-                            body_ids, confidence, key=self.key, age_us=int(age_us))
+                            body_ids, confidence, key=self.key, **aged)
         self._sock.sendto(data, self._address)
         self.sequence += 1
         return data
