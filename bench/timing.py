@@ -6,12 +6,13 @@ the person. Each case's frames are streamed in real time over UDP on 127.0.0.1 t
 `mvmocap-server` (--method state by default), each sensor's frames at their send times (capture +
 tracker latency), stamped with their capture instants on the sensor's own clock
 (mvmocap.workflows.demo.stream). The rig is the sensors' true poses and the profile the truth's
-bone lengths, so that only time differs between the cases:
+bone lengths, so that only time differs. Each case runs twice per seed, beside itself:
 
-- lockstep: every sensor captures at the clip's frames (the simulator's timing="lockstep");
-- free-running: each sensor on its own clock, a random phase (from the seed) and 0.3 ms jitter;
-- free-running, one sensor at 15 Hz;
-- free-running, trackers taking 60 / 60 / 250 ms from capture to send (Kinect v2, Azure Kinect).
+- lockstep: every sensor captures on the clip's frames (the simulator's timing="lockstep");
+- free: each sensor on its own clock, a random phase (from the seed) and 0.3 ms jitter;
+
+with every sensor at 30 Hz, with one at 15 Hz, and with trackers taking 60 / 60 / 250 ms from capture
+to send (Kinect v2, Azure Kinect).
 
 Every fused frame is compared with the truth at the fused frame's own timestamp (the capture
 instant on the server's wall clock; one constant clock shift searched for the whole run, within
@@ -19,11 +20,12 @@ instant on the server's wall clock; one constant clock shift searched for the wh
 each joint's mean error taken off, fits the truth's best). Columns: fused frames (and each
 sensor's captures sent), MPJPE (mm), its ratio to the lockstep run's of the same seed, the output's
 latency behind the capture instant it shows (its arrival here minus that instant: median and p99,
-ms) and the fused track's jitter (mean |second derivative| over its own timestamps, mm/s^2). MPJPE
+ms; and the median less the slowest tracker's latency) and the fused track's jitter (mean |second
+derivative| over its own timestamps, mm/s^2). MPJPE
 leaves out the fused frames at instants when a sensor tracks the person mirrored (walking away
 from it): the mirroring's error is the same in every case.
 
-Options for the server go through --server-args (e.g. --server-args="--sync-window 33", or a
+Options for the server go through --server-args (e.g. --server-args="--fuse-at groups", or a
 server's --rate/--latency). Run: .venv/bin/python bench/timing.py [--seeds 10] [--frames 249]
 [--method state] [--server-args "..."] [--exact]
 """
@@ -53,13 +55,12 @@ ZERO = {g: 0.0 for g in ("torso", "arms", "hands", "knees", "ankles", "feet")}
 EXACT = dataclasses.replace(sim.KINECT_V2, root_offset_m=0.0, root_drift_m=0.0, offset_rad=ZERO, drift_rad=ZERO,
                             jitter_m=ZERO, bone_stretch=0.0, inferred_rate=ZERO, inferred_stretch=0.0)
 
-#: case name -> (timing, per-sensor settings)
+#: case name -> per-sensor settings; each case runs free-running and in lockstep (the same sensors,
+#: rates and trackers, every capture on the clip's frames)
 CASES = {
-    "lockstep": ("lockstep", [{}, {}, {}]),
-    "free-running": ("free", [{}, {}, {}]),
-    "free; sensor 2 at 15 Hz": ("free", [{}, {}, {"rate_hz": 15.0}]),
-    "free; trackers 60/60/250 ms": ("free", [{"latency_us": 60_000.0}, {"latency_us": 60_000.0},
-                                             {"latency_us": 250_000.0}]),
+    "30/30/30 Hz": [{}, {}, {}],
+    "30/30/15 Hz": [{}, {}, {"rate_hz": 15.0}],
+    "trackers 60/60/250 ms": [{"latency_us": 60_000.0}, {"latency_us": 60_000.0}, {"latency_us": 250_000.0}],
 }
 
 
@@ -167,7 +168,7 @@ def main() -> int:
     parser.add_argument("--frames", type=int, default=249, help="the clip's first N frames at 30 Hz (default: all 249, 8.3 s)")
     parser.add_argument("--method", default="state", help="the server's --method (default state)")
     parser.add_argument("--server-args", default="", help="more flags for mvmocap-server, one string")
-    parser.add_argument("--cases", default=",".join(CASES), help="comma-separated, of: " + ", ".join(CASES))
+    parser.add_argument("--cases", default=",".join(CASES), help="comma-separated, of: " + "; ".join(CASES))
     parser.add_argument("--exact", action="store_true",
                         help="sensors without errors (default: the errors fitted to real Kinect v2s)")
     args = parser.parse_args()
@@ -175,34 +176,39 @@ def main() -> int:
     unknown = [c for c in cases if c not in CASES]
     if unknown:
         parser.error(f"--cases: unknown {unknown}")
-    if "lockstep" not in cases:
-        cases.insert(0, "lockstep")
     truth = scene(args.frames)
-    rows: dict = {c: [] for c in cases}
+    rows: dict = {(c, timing): [] for c in cases for timing in ("lockstep", "free")}
     started = time.monotonic()
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(args.seeds):
             for case in cases:
-                timing, settings = CASES[case]
-                rows[case].append(run_case(truth, timing, settings, seed, args.method, args.server_args, args.exact,
-                                           Path(tmp)))
-                print(f"seed {seed} {case}: {rows[case][-1]['fused']} fused, {rows[case][-1]['mpjpe']:.1f} mm",
-                      file=sys.stderr, flush=True)
+                for timing in ("lockstep", "free"):
+                    row = run_case(truth, timing, CASES[case], seed, args.method, args.server_args, args.exact, Path(tmp))
+                    rows[case, timing].append(row)
+                    print(f"seed {seed} {case} {timing}: {row['fused']} fused, {row['mpjpe']:.1f} mm",
+                          file=sys.stderr, flush=True)
     print(f"cmu_131_01, {len(truth)} frames at 30 Hz ({len(truth) / FPS:.0f} s), 3 sensors, mvmocap-server "
           f"--method {args.method} {args.server_args}".rstrip() + f", {args.seeds} seed(s), "
           f"{'sensors without errors' if args.exact else 'fitted Kinect v2 errors'}, {time.monotonic() - started:.0f} s")
-    print(f"{'case':<30}{'fused':>7}{'captures':>14}{'MPJPE mm':>10}{'x lockstep':>12}{'latency p50':>13}"
-          f"{'p99 ms':>8}{'jitter mm/s^2':>15}")
-    lock = np.array([r["mpjpe"] for r in rows["lockstep"]])
+    print(f"{'case':<24}{'timing':<10}{'fused':>7}{'captures':>14}{'MPJPE mm':>10}{'x lockstep':>18}"
+          f"{'latency p50':>13}{'p99 ms':>8}{'beyond tracker':>16}{'jitter mm/s^2':>15}")
     for case in cases:
-        rs = rows[case]
-        mpjpe = np.array([r["mpjpe"] for r in rs])
-        captures = "/".join(str(int(round(np.mean([r["captures"][k] for r in rs])))) for k in range(3))
-        print(f"{case:<30}{np.mean([r['fused'] for r in rs]):>7.0f}{captures:>14}{np.mean(mpjpe):>10.1f}"
-              f"{np.mean(mpjpe / lock):>12.2f}{np.mean([r['latency'][0] for r in rs]):>13.1f}"
-              f"{np.mean([r['latency'][1] for r in rs]):>8.1f}{np.mean([r['jitter'] for r in rs]):>15.0f}")
+        lock = np.array([r["mpjpe"] for r in rows[case, "lockstep"]])
+        tracker_ms = max(s.get("latency_us", 0.0) for s in CASES[case]) / 1000.0
+        for timing in ("lockstep", "free"):
+            rs = rows[case, timing]
+            mpjpe = np.array([r["mpjpe"] for r in rs])
+            ratio = mpjpe / lock
+            captures = "/".join(str(int(round(np.mean([r["captures"][k] for r in rs])))) for k in range(3))
+            p50 = np.median([r["latency"][0] for r in rs])
+            print(f"{case:<24}{timing:<10}{np.mean([r['fused'] for r in rs]):>7.0f}{captures:>14}{np.mean(mpjpe):>10.1f}"
+                  f"{np.mean(ratio):>11.3f} ({np.max(ratio):.2f}){p50:>13.1f}"
+                  f"{np.median([r['latency'][1] for r in rs]):>8.1f}{p50 - tracker_ms:>16.1f}"
+                  f"{np.mean([r['jitter'] for r in rs]):>15.0f}")
     print("fused / captures: frames per run (mean over seeds); MPJPE against the truth at each fused frame's own "
-          "timestamp; latency: its arrival here behind the capture instant it shows")
+          "timestamp; x lockstep: the mean over seeds of each seed's ratio to the same sensors in lockstep (the "
+          "worst seed's in brackets); latency: the fused frame's arrival here behind the capture instant it shows "
+          "(medians over seeds); beyond tracker: less the slowest sensor's tracker latency")
     return 0
 
 

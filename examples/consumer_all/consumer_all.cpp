@@ -43,10 +43,12 @@ int main() {
   mvmocap::ServerOptions options = settings.resolve();
   options.rig = rig;
   mvmocap::Engine engine(options);
-  const bool taken = engine.receive(datagram.data(), datagram.size(), 1000).accepted;
-  const mvmocap::EngineOutput& out = engine.flush(2000);
-  ok &= check(taken && out.fused.size() == 1 && out.fused[0].frame.bodies() == 1,
-              "server: one datagram in, one fused body out");
+  // (a frame that completes its instant is fused at once; flush fuses what still waits)
+  const mvmocap::EngineOutput in = engine.receive(datagram.data(), datagram.size(), 1000);
+  std::vector<mvmocap::Frame> fused;
+  for (const auto& f : in.fused) fused.push_back(f.frame);
+  for (const auto& f : engine.flush(2000).fused) fused.push_back(f.frame);
+  ok &= check(in.accepted && fused.size() == 1 && fused[0].bodies() == 1, "server: one datagram in, one fused body out");
 
   // calib: sensor b sees a moving person 1 m to the side of sensor a; the fit finds that.
   const int frames = 20;

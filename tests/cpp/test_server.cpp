@@ -736,11 +736,13 @@ struct Walker {
     double rate;
     std::int64_t phase;
     std::uint32_t seq = 0;
+    std::int64_t latency = 0;  // its tracker's, capture to send (given as the datagram's age)
   };
   std::vector<Sensor> sensors;
   std::int64_t start = 1'000'000;
   std::vector<std::uint8_t> frame(int k, std::int64_t capture) {
-    return datagram(k, sensors[k].seq++, clock_of(k, capture), kSpeed * static_cast<double>(capture - start));
+    return datagram(k, sensors[k].seq++, clock_of(k, capture), kSpeed * static_cast<double>(capture - start), 1,
+                    nullptr, static_cast<std::uint32_t>(sensors[k].latency));
   }
   // Every capture in [from, to) of the sensors `on` says are on, delivered in arrival order, ticked every ms.
   template <class On>
@@ -751,7 +753,7 @@ struct Walker {
       for (int i = 0;; ++i) {
         const auto c = start + sensors[k].phase + static_cast<std::int64_t>(std::llround(i * period));
         if (c >= to) break;
-        if (c >= from && on(k, c)) events.emplace_back(c + 1000, k, c);
+        if (c >= from && on(k, c)) events.emplace_back(c + sensors[k].latency + 1000, k, c);
       }
     }
     std::sort(events.begin(), events.end());
@@ -842,7 +844,7 @@ TEST(EngineInstants, PredictionStopsOneFrameIntervalAfterTheLastFrame) {
   Walker w{{{30.0, 0}}};
   w.run(h, w.start, w.start + 1'000'000, [](int, std::int64_t) { return true; });
   ASSERT_FALSE(h.fused.empty());
-  const std::int64_t last_capture = w.start + 29 * 33333 + 1000;  // its last frame, on the server clock
+  const std::int64_t last_capture = w.start + std::llround(29e6 / 30) + 1000;  // its last frame, server clock
   EXPECT_LE(h.fused.back().timestamp_us, last_capture + 33333 + 1);
   EXPECT_GT(h.fused.back().timestamp_us, last_capture);  // predicted past it
   EXPECT_LT(worst_error(h.fused, w.start), 1e-5);        // linear motion: prediction exact too
@@ -861,8 +863,11 @@ TEST(EngineInstants, AFloodingSensorHoldsABoundedBuffer) {
     EXPECT_LE(h.server.stats().sensors[0].buffered, 64u);
   }
   h.tick(2'500'000);
-  EXPECT_LE(h.fused.size(), 242u);  // at most 240 Hz out however fast a sensor sends
-  EXPECT_GT(h.fused.size(), 200u);
+  EXPECT_LE(h.fused.size(), 62u);  // at most 60 Hz out however fast a sensor sends
+  EXPECT_GE(h.fused.size(), 58u);
+  EXPECT_TRUE(std::any_of(h.log.begin(), h.log.end(), [](const std::string& l) {
+    return l.find("sensor 3 sends 20000 frames/s") != std::string::npos;
+  }));
 }
 
 TEST(EngineInstants, PeopleArrivingAndLeavingAreFused) {
@@ -898,4 +903,76 @@ TEST(EngineInstants, APauseIsNotTakenForTheFrameIntervalAndFlushLeavesNothingWai
   EXPECT_LT(worst_error(stream, w.start), 1e-5);
   h.flush(w.start + 2'000'000);
   EXPECT_EQ(h.server.next_deadline(), std::numeric_limits<std::int64_t>::max());
+}
+
+TEST(EngineInstants, AutoLatencyWaitsForEachSensorsFrameAfterTheInstantAndNoLonger) {
+  // Trackers of 60 / 60 / 250 ms (Kinect v2s and an Azure Kinect): at the default (auto) latency
+  // every instant waits for the slow sensor's frame after it, so all three are interpolated
+  // (exact on linear motion) and each goes out within one interval + 5 ms of that frame.
+  ServerOptions o = at_instants();
+  o.latency_ms = ServerOptions::kLatencyAuto;
+  Harness h(o);
+  Walker w{{{30.0, 0, 0, 60000}, {30.0, 11000, 0, 60000}, {30.0, 22000, 0, 250000}}};
+  std::vector<std::int64_t> behind;  // out - instant
+  std::int64_t now = w.start;
+  std::vector<std::tuple<std::int64_t, int, std::int64_t>> events;
+  for (int k = 0; k < 3; ++k)
+    for (int i = 0; i < 90; ++i) {
+      const auto c = w.start + w.sensors[k].phase + std::llround(i * 1e6 / 30);
+      events.emplace_back(c + w.sensors[k].latency + 1000, k, c);
+    }
+  std::sort(events.begin(), events.end());
+  auto take = [&](const EngineOutput& out, std::int64_t t) {
+    for (const EngineOutput::Fused& f : out.fused) behind.push_back(t - f.frame.timestamp_us);
+    h.take(out);
+  };
+  for (const auto& [arrival, k, c] : events) {
+    for (; now + 1000 < arrival; now += 1000) take(h.server.tick(now), now);
+    now = arrival;
+    const auto d = w.frame(k, c);
+    take(h.server.receive(d.data(), d.size(), now), now);
+  }
+  ASSERT_GE(h.fused.size(), 85u);
+  expect_one_per_instant(h.fused, 33333);
+  EXPECT_LT(worst_error(h.fused, w.start), 1e-5);
+  for (const Frame& f : h.fused) EXPECT_EQ(f.bodies(), 1);
+  const std::int64_t bound = 250000 + 1000 + 33334 + 5000;  // the slow sensor's delay + one interval + slack
+  for (std::size_t i = 0; i < behind.size(); ++i) EXPECT_LE(behind[i], bound) << i;
+  std::sort(behind.begin(), behind.end());
+  EXPECT_GE(behind[behind.size() / 2], 250000);  // it did wait for the slow sensor
+}
+
+TEST(EngineInstants, AutoLatencyStopsWaitingForASilentSensorAfterOneInterval) {
+  ServerOptions o = at_instants();
+  o.latency_ms = ServerOptions::kLatencyAuto;
+  Harness h(o);
+  Walker w{{{30.0, 0}, {30.0, 11000}, {30.0, 22000}}};
+  const std::int64_t gap_from = w.start + 1'000'000, gap_to = w.start + 1'900'000;
+  // Sensor 2 silent for 0.9 s (under the 1 s timeout): the others' instants go out at their own
+  // pace, not held until the timeout.
+  std::int64_t worst = 0, now = w.start;
+  std::vector<std::tuple<std::int64_t, int, std::int64_t>> events;
+  for (int k = 0; k < 3; ++k)
+    for (int i = 0; i < 90; ++i) {
+      const auto c = w.start + w.sensors[k].phase + std::llround(i * 1e6 / 30);
+      if (k != 2 || c < gap_from || c >= gap_to) events.emplace_back(c + 1000, k, c);
+    }
+  std::sort(events.begin(), events.end());
+  auto take = [&](const EngineOutput& out, std::int64_t t) {
+    for (const EngineOutput::Fused& f : out.fused)
+      if (f.frame.timestamp_us > gap_from + 100'000 && f.frame.timestamp_us < gap_to - 100'000)
+        worst = std::max(worst, t - f.frame.timestamp_us);
+    h.take(out);
+  };
+  for (const auto& [arrival, k, c] : events) {
+    for (; now + 1000 < arrival; now += 1000) take(h.server.tick(now), now);
+    now = arrival;
+    const auto d = w.frame(k, c);
+    take(h.server.receive(d.data(), d.size(), now), now);
+  }
+  EXPECT_GT(worst, 0);
+  EXPECT_LE(worst, 33334 + 1000 + 1000);  // the slower of the two left: its next frame, one tick
+  EXPECT_GE(h.fused.size(), 85u);
+  expect_one_per_instant(h.fused, 33333);
+  EXPECT_LT(worst_error(h.fused, w.start), 1e-5);
 }

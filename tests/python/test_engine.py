@@ -162,6 +162,6 @@ def test_a_silent_sensor_drops_out_and_the_instants_go_on():
 def test_predictions_stop_one_interval_after_the_last_frame():
     engine = mm.Engine(settings(method="average", fuse_at="instants", latency=0))
     pose, start, fused = _walk(engine, [(30, 0)], seconds=1.0)
-    last_capture = start + 29 * 33_333 + 1000
+    last_capture = start + round(29e6 / 30) + 1000
     assert last_capture < fused[-1].frame.timestamp_us <= last_capture + 33_334
     _check_exact(pose, start, fused)

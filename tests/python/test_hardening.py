@@ -154,8 +154,8 @@ def small_disk(tmp_path):
 def test_a_full_disk_stops_the_recording_not_the_fusion(small_disk):
     rec = small_disk / "full.rec"
     walk = person(600)
-    # A 1 ms sync window: frames 3 ms apart are separate frames, none late.
-    with mm.Server(record=rec, stats_interval=0.2, sync_window=1, binary=True) as server:
+    # Grouped, with a 1 ms sync window: frames 3 ms apart are each a fused frame, none late.
+    with mm.Server(record=rec, stats_interval=0.2, fuse_at="groups", sync_window=1, binary=True) as server:
         with mm.SensorClient(*server.address, sensor_id=0) as client:
             for f in range(600):  # 600 x ~360 B sent + fused > 256 KiB
                 client.send(walk[f % 600][None], tracked(1, 1, 25)[0])
@@ -269,12 +269,16 @@ def test_a_sensor_at_10x_its_rate_or_with_jumping_clock_does_not_disturb_the_oth
         stats = {s.sensor_id: s for s in server.stats.sensors}
     for c in (*good, fast, jumpy):
         c.close()
-    both = 0
+    both, good_person = set(), 0
     for frame in fused:
         for b in range(len(frame.body_ids)):
             p = frame.positions[b, 0]
             if abs(p[0] - walk[0, 0, 0]) < 1.0:  # the good sensors' person
-                both += any(np.allclose(p, walk[f, 0] + [0.01, 0, 0], atol=1e-4) for f in range(frames))
-    assert both == frames, f"{both} of {frames} frames fused from both good sensors"
+                good_person += 1
+                both |= {f for f in range(frames) if np.allclose(p, walk[f, 0] + [0.01, 0, 0], atol=1e-4)}
+    assert len(both) == frames, f"{len(both)} of {frames} frames fused from both good sensors"
+    # The fast sensor does not set the output rate beyond 60 Hz (--rate does), and is named.
+    assert good_person <= 2 * frames + 2
+    assert any("sensor 2 sends" in line and "at most 60 Hz" in line for line in server.log), server.log
     assert stats[0].late == 0 and stats[1].late == 0
     assert stats[2].received == 10 * frames

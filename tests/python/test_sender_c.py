@@ -266,11 +266,12 @@ def run_example(command, folder, server_key=None, key=None, env=None, timeout=12
 
 
 def check_fused(positions):
-    """The example's body: Kinect v2's standing pose 2.5 m away, 1 cm further to the side each frame."""
-    assert len(positions) >= 28  # 30 sent on loopback; the server may still hold the last ones
-    frame = positions[:, 0, 0, 0] / 0.01  # SpineBase's x: the frame number, in cm
-    np.testing.assert_allclose(frame, np.round(frame), atol=1e-3)
-    assert np.all(np.diff(np.round(frame)) > 0) and np.round(frame[-1]) >= 27
+    """The example's body: Kinect v2's standing pose 2.5 m away, 1 cm further to the side each frame.
+    The server fuses at a regular grid of instants at the sender's measured rate; the example's
+    frames come at its sleep's pace, so a fused frame is its body interpolated between two frames."""
+    assert len(positions) >= 26  # 30 sent on loopback, ~33 ms apart
+    frame = positions[:, 0, 0, 0] / 0.01  # SpineBase's x: the frame number (fractional between two), in cm
+    assert np.all(np.diff(frame) > 0) and frame[0] >= -1e-3 and 27 <= frame[-1] <= 29 + 1e-3
     np.testing.assert_allclose(positions[:, 0, 0, 1:], [[0.0, 2.5]] * len(positions), atol=1e-6)
 
 

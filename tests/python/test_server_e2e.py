@@ -24,7 +24,7 @@ pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # the real binaries over real 
 
 FPS = 60.0
 # A generous wait for late sensors: a test client stalled by a busy machine must not split a frame.
-PATIENT = {"max_wait": 250}  # ms: a loaded machine delays a sender
+PATIENT = {"max_wait": 250, "latency": 250}  # ms: a loaded machine delays a sender
 CLOCK_OFFSETS_US = (0, 3_500_000, -7_250_000)  # sensor PCs' clocks, seconds apart
 
 

@@ -40,9 +40,15 @@ struct ServerOptions {
   /// interpolated to it or predicted a bounded horizon. Groups: the frames captured within
   /// sync_window_ms of each other are fused together (sensors captured in lockstep).
   enum class FuseAt { Instants, Groups };
-  FuseAt fuse_at = FuseAt::Groups;
-  double rate_hz = 0.0;                 ///< instants: output rate; 0: the fastest sensor's, as measured
-  double latency_ms = 40.0;             ///< instants: an instant is fused this long after it (0: predicted to now)
+  FuseAt fuse_at = FuseAt::Instants;
+  /// Instants: output rate; 0: the fastest sensor's, as measured (at most 60 Hz).
+  double rate_hz = 0.0;
+  /// Instants: an instant is fused this long after it (0: predicted to the present). Negative
+  /// (kLatencyAuto, the default): as soon as every sending sensor's frame after it has come, or
+  /// when that frame is overdue (the sensor's measured capture-to-arrival time + one of its frame
+  /// intervals + 5 ms after the instant).
+  static constexpr double kLatencyAuto = -1.0;
+  double latency_ms = kLatencyAuto;
   double sync_window_ms = 12.0;         ///< groups: frames captured within this of each other are one group
   double max_wait_ms = 30.0;            ///< a group waits at most this long for a late sensor
   double sensor_timeout_s = 1.0;        ///< a silent sensor leaves fusion after this

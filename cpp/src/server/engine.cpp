@@ -198,6 +198,13 @@ struct Engine::Impl {
     if (at_instants) {
       if (!trusted) return hold_out(s, id, now);
       if (!instants.add(id, scratch, capture, now)) ++s.stats.late;  // not after its own newest frame
+      const std::int64_t interval = instants.interval(id);
+      if (!s.said_fast && interval > 0 && kMaxAutoRateHz * static_cast<double>(interval) < 0.9e6) {
+        s.said_fast = true;
+        out.log.push_back("sensor " + std::to_string(id) + " sends " + std::to_string(1000000 / interval) +
+                          " frames/s; the output rate stays at most " + std::to_string(static_cast<int>(kMaxAutoRateHz)) +
+                          " Hz (--rate sets it)");
+      }
       ready.clear();
       instants.due(now, ready);
       emit_ready(now);

@@ -1,15 +1,18 @@
 #include "server/instants.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdlib>
 #include <limits>
 
 namespace mvmocap::detail {
 namespace {
 constexpr std::int64_t kDefaultInterval = 33'333;  // until a sensor's interval is measured (30 fps)
-constexpr std::int64_t kMinInterval = 1'000'000 / 240;
+constexpr double kMinInterval = 1e6 / kMaxAutoRateHz;
 constexpr std::int64_t kMaxInterval = 250'000;  // longer: a pause, not a frame interval (slowest: 5 fps)
 constexpr std::size_t kIntervals = 15;       // capture intervals kept per sensor for its median
-constexpr std::int64_t kCatchUpInstants = 64;  // at most this many instants behind (a stalled caller)
+constexpr std::int64_t kCatchUpInstants = 64;
+constexpr std::int64_t kSnapUs = 1000;  // a frame this near an instant is taken as it is  // at most this many instants behind (a stalled caller)
 
 // Body b of frame f: index, or -1.
 int find_body(const Frame& f, std::uint64_t id) {
@@ -40,6 +43,19 @@ std::int64_t median_of(const std::deque<std::int64_t>& intervals) {
   return v[m];
 }
 
+// The mean of the intervals within 10 % of their median: the period to a fraction of a
+// microsecond (a grid at the median alone drifts off lockstep captures 1 us every few frames).
+double mean_near(const std::deque<std::int64_t>& intervals, std::int64_t median) {
+  double sum = 0.0;
+  int n = 0;
+  for (const std::int64_t v : intervals)
+    if (10 * std::llabs(v - median) <= median) {
+      sum += static_cast<double>(v);
+      ++n;
+    }
+  return n ? sum / n : static_cast<double>(median);
+}
+
 // Copies a frame into storage that may already have the capacity (no allocation in steady state).
 void copy_into(const Frame& from, Frame& to) {
   to.sensor_id = from.sensor_id;
@@ -55,16 +71,18 @@ void copy_into(const Frame& from, Frame& to) {
 }  // namespace
 
 Instants::Instants(double rate_hz, std::int64_t latency_us)
-    : rate_hz_(rate_hz),
-      latency_(latency_us),
-      period_(rate_hz > 0.0 ? std::max<std::int64_t>(1, static_cast<std::int64_t>(1e6 / rate_hz + 0.5))
-                            : kDefaultInterval) {}
+    : rate_hz_(rate_hz), latency_(latency_us), period_(rate_hz > 0.0 ? 1e6 / rate_hz : kDefaultInterval) {}
 
-std::int64_t Instants::period() const { return period_; }
+std::int64_t Instants::period() const { return static_cast<std::int64_t>(period_ + 0.5); }
 
 std::size_t Instants::buffered(int sensor) const {
   const auto it = buffers_.find(sensor);
   return it == buffers_.end() ? 0 : it->second.frames.size();
+}
+
+std::int64_t Instants::interval(int sensor) const {
+  const auto it = buffers_.find(sensor);
+  return it == buffers_.end() ? 0 : it->second.median;
 }
 
 bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::int64_t now) {
@@ -76,14 +94,19 @@ bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::in
   for (const auto& [id, b] : buffers_)
     if (!b.frames.empty()) {
       const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
-      idle = idle && b.frames.back().capture + h < next_;
+      idle = idle && static_cast<double>(b.frames.back().capture + h) < next_;
     }
   if (!buf.frames.empty() && capture - buf.frames.back().capture <= kMaxInterval) {
     buf.intervals.push_back(capture - buf.frames.back().capture);
     if (buf.intervals.size() > kIntervals) buf.intervals.pop_front();
     buf.median = median_of(buf.intervals);
+    buf.mean = mean_near(buf.intervals, buf.median);
     update_period();
   }
+  buf.transits.push_back(now - capture);
+  if (buf.transits.size() > kIntervals) buf.transits.pop_front();
+  buf.transit = median_of(buf.transits);
+  buf.spread = *std::max_element(buf.transits.begin(), buf.transits.end()) - buf.transit;
   if (buf.frames.size() >= kMaxBufferedFrames) {
     spare_ = std::move(buf.frames.front().frame);
     buf.frames.pop_front();
@@ -93,10 +116,11 @@ bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::in
   spare_ = Frame();  // (moved from: made empty and valid)
   if (!started_) {
     started_ = true;
-    next_ = capture;
-  } else if (idle && next_ < capture) {
-    const std::int64_t p = period();
-    next_ += (capture - next_ + p - 1) / p * p;
+    warm_until_ = now + kDefaultInterval;
+    next_ = static_cast<double>(capture);
+  } else if (idle && next_ < static_cast<double>(capture)) {
+    next_ = static_cast<double>(capture);  // (a new phase: the first frame after a pause is an instant)
+    if (latency_ < 0) warm_until_ = now + kDefaultInterval;
   }
   return true;
 }
@@ -109,15 +133,15 @@ void Instants::forget(int sensor) {
 // The fastest sensor's interval, unless the rate is given.
 void Instants::update_period() {
   if (rate_hz_ > 0.0) return;
-  std::int64_t p = std::numeric_limits<std::int64_t>::max();
+  double p = std::numeric_limits<double>::infinity();
   for (const auto& [id, b] : buffers_)
-    if (b.median > 0) p = std::min(p, b.median);
-  period_ = p == std::numeric_limits<std::int64_t>::max() ? kDefaultInterval : std::max(p, kMinInterval);
+    if (b.median > 0) p = std::min(p, b.mean);
+  period_ = std::isinf(p) ? kDefaultInterval : std::max(p, kMinInterval);
 }
 
-bool Instants::body_at(int sensor, std::int64_t t, Frame& out) const {
+Instants::At Instants::body_at(int sensor, std::int64_t t, Frame& out) const {
   const auto it = buffers_.find(sensor);
-  if (it == buffers_.end() || it->second.frames.empty()) return false;
+  if (it == buffers_.end() || it->second.frames.empty()) return At::None;
   const Buffer& buf = it->second;
   const auto& fs = buf.frames;
   const std::int64_t horizon = buf.interval() > 0 ? buf.interval() : kDefaultInterval;
@@ -135,12 +159,19 @@ bool Instants::body_at(int sensor, std::int64_t t, Frame& out) const {
   const int n = first.joints;
   // The first frame captured at or after t.
   const auto after = std::lower_bound(fs.begin(), fs.end(), t, [](const Stored& s, std::int64_t v) { return s.capture < v; });
-  if (after == fs.begin() && after->capture > t) return false;  // before the first frame
-  if (after != fs.end() && after->capture == t) {
-    copy_into(after->frame, out);
+  // A frame within kSnapUs of t is the sensor's body at t as it is (sensors captured together,
+  // within the clock estimate's own error: a synchronised rig is fused at its own instants).
+  const Stored* snap = nullptr;
+  if (after != fs.end() && after->capture - t <= kSnapUs) snap = &*after;
+  if (after != fs.begin() && t - std::prev(after)->capture <= kSnapUs &&
+      (!snap || t - std::prev(after)->capture < snap->capture - t))
+    snap = &*std::prev(after);
+  if (snap) {
+    copy_into(snap->frame, out);
     out.timestamp_us = t;
-    return out.bodies() > 0;
+    return out.bodies() > 0 ? At::Measured : At::None;
   }
+  if (after == fs.begin() && after->capture > t) return At::None;  // before the first frame
   if (after != fs.end() && after->capture - std::prev(after)->capture <= max_gap) {
     // Interpolated: per joint, the lower state and confidence of the two frames.
     const Stored& a = *std::prev(after);
@@ -169,12 +200,12 @@ bool Instants::body_at(int sensor, std::int64_t t, Frame& out) const {
     }
     for (int ib = 0; ib < b.frame.bodies(); ++ib)  // new in the next frame
       if (w >= 0.5 && find_body(a.frame, b.frame.body_ids[ib]) < 0) append_body(b.frame, ib, 1.0, conf, out);
-    return out.bodies() > 0;
+    return out.bodies() > 0 ? At::Measured : At::None;
   }
   // Predicted from the latest frame before t and the one before it, for at most one interval.
   const auto last = std::prev(after);
   const std::int64_t h = t - last->capture;
-  if (h > horizon) return false;
+  if (h > horizon) return At::None;
   const double factor = 1.0 - 0.5 * static_cast<double>(h) / static_cast<double>(horizon);
   const Frame& b = last->frame;
   const bool moving = last != fs.begin() && last->capture - std::prev(last)->capture <= max_gap;
@@ -190,15 +221,17 @@ bool Instants::body_at(int sensor, std::int64_t t, Frame& out) const {
       if (a->states[ja + j] && b.states[jb + j])
         for (int c = 0; c < 3; ++c) p[3 * j + c] += v * (b.positions[3 * (jb + j) + c] - a->positions[3 * (ja + j) + c]);
   }
-  return out.bodies() > 0;
+  return out.bodies() > 0 ? At::Predicted : At::None;
 }
 
 void Instants::make(std::int64_t t, std::vector<Slot>& ready) {
   Slot slot;
   slot.ref = t;
   Frame f;
+  bool measured = false;
   for (const auto& [id, buf] : buffers_)
-    if (body_at(id, t, f)) {
+    if (const At at = body_at(id, t, f); at != At::None) {
+      measured = measured || at == At::Measured;
       const auto after = std::lower_bound(buf.frames.begin(), buf.frames.end(), t,
                                           [](const Stored& x, std::int64_t v) { return x.capture < v; });
       if (after != buf.frames.end()) slot.last_arrival = std::max(slot.last_arrival, after->arrival);
@@ -206,25 +239,43 @@ void Instants::make(std::int64_t t, std::vector<Slot>& ready) {
       slot.frames.emplace(id, std::move(f));
       f = Frame();
     }
-  if (!slot.frames.empty()) ready.push_back(std::move(slot));
+  // (auto latency: an instant no sensor has a frame around, all predicted, is not made: a stream's
+  // end is not extrapolated; a fixed latency predicts, to the present at 0)
+  if (!slot.frames.empty() && (measured || latency_ >= 0)) ready.push_back(std::move(slot));
 }
 
 // Frames no later instant needs: all but the latest two captured at or before the next instant.
 void Instants::prune() {
   for (auto& [id, buf] : buffers_)
-    while (buf.frames.size() >= 3 && buf.frames[2].capture <= next_) {
+    while (buf.frames.size() >= 3 && static_cast<double>(buf.frames[2].capture) <= next_) {
       spare_ = std::move(buf.frames.front().frame);
       buf.frames.pop_front();
     }
 }
 
+std::int64_t Instants::due_at(std::int64_t t) const {
+  if (latency_ >= 0) return t + latency_;
+  // Each sensor that has no frame at or after t yet is waited for until its next frame is overdue:
+  // its newest frame's capture + its interval + its median delay, + its delays' spread + the
+  // slack. A sensor on its rhythm holds the instant until its frame after it comes; a silent one
+  // holds it no longer than that.
+  std::int64_t at = std::max(t, warm_until_);  // (sensors that start together all join the first instant)
+  for (const auto& [id, b] : buffers_)
+    if (!b.frames.empty() && b.frames.back().capture < t - kSnapUs) {  // (one within kSnapUs is its body at t)
+      const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
+      at = std::max(at, b.frames.back().capture + h + b.transit + b.spread + kSlackUs);
+    }
+  return std::min(at, t + kMaxAutoWaitUs);
+}
+
 void Instants::due(std::int64_t now, std::vector<Slot>& ready) {
   if (!started_) return;
-  const std::int64_t p = period();
-  if (now - latency_ - next_ > kCatchUpInstants * p) next_ += (now - latency_ - next_) / p * p - kCatchUpInstants * p;
-  while (next_ + latency_ <= now) {
-    make(next_, ready);
-    next_ += p;
+  const double lag = static_cast<double>(std::max<std::int64_t>(latency_, 0));
+  if (now - lag - next_ > kCatchUpInstants * period_)
+    next_ += std::floor((now - lag - next_) / period_ - kCatchUpInstants) * period_;
+  for (std::int64_t t = next(); t <= now && due_at(t) <= now; t = next()) {
+    make(t, ready);
+    next_ += period_;
   }
   prune();
 }
@@ -234,8 +285,8 @@ void Instants::flush(std::vector<Slot>& ready) {
   std::int64_t newest = std::numeric_limits<std::int64_t>::min();
   for (const auto& [id, buf] : buffers_)
     if (!buf.frames.empty()) newest = std::max(newest, buf.frames.back().capture);
-  const std::int64_t p = period();
-  for (; next_ <= newest; next_ += p) make(next_, ready);
+  // (an instant a few us after the newest frame, the grid's rounding, is still made)
+  for (; next_ <= static_cast<double>(newest) + period_ / 8; next_ += period_) make(next(), ready);
   prune();
   flushed_ = true;
 }
@@ -245,7 +296,7 @@ std::int64_t Instants::next_deadline() const {
   for (const auto& [id, b] : buffers_)
     if (!b.frames.empty()) {
       const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
-      if (b.frames.back().capture + h >= next_) return next_ + latency_;
+      if (static_cast<double>(b.frames.back().capture + h) >= next_) return std::max(next(), due_at(next()));
     }
   return std::numeric_limits<std::int64_t>::max();
 }

@@ -14,7 +14,7 @@ struct SensorState {
   SensorClock clock;
   std::array<std::uint32_t, 1024> ages{};  // the last frames' age at send (version 2), a ring
   std::size_t age_count = 0;               // ages written in all (the ring holds the last 1024)
-  bool said_v1 = false, said_backwards = false, said_drift = false;
+  bool said_v1 = false, said_backwards = false, said_drift = false, said_fast = false;
   std::int64_t last_timestamp = 0;         // of its newest frame in sequence (timestamps going backwards)
   std::uint64_t steps_said = 0;
   std::int64_t last_arrival = 0;

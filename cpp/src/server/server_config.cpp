@@ -101,12 +101,16 @@ const std::vector<Entry>& table() {
          s.options.fuse_at = v == "instants" ? ServerOptions::FuseAt::Instants : ServerOptions::FuseAt::Groups;
        },
        [](const S& s) { return std::string(s.options.fuse_at == ServerOptions::FuseAt::Instants ? "instants" : "groups"); }},
-      {option("rate", "HZ", "instants: output rate (0: the fastest sensor's, measured from its frames)"),
+      {option("rate", "HZ", "instants: output rate (0: the fastest sensor's, measured from its frames, at most 60)"),
        [](S& s, K k, K v) { s.options.rate_hz = number(k, v); },
        [](const S& s) { return text_of(s.options.rate_hz); }},
-      {option("latency", "MS", "instants: each instant is fused this long after it (0: predicted to the present)"),
-       [](S& s, K k, K v) { s.options.latency_ms = number(k, v); },
-       [](const S& s) { return text_of(s.options.latency_ms); }},
+      {option("latency", "auto|MS",
+        "instants: auto: each instant is fused once every sensor's frame after it has come (or is overdue: its "
+        "measured delay + one frame + 5 ms); MS: this long after it, later frames left out (0: predicted to the present)"),
+       [](S& s, K k, K v) { s.options.latency_ms = v == "auto" ? ServerOptions::kLatencyAuto : number(k, v); },
+       [](const S& s) {
+         return s.options.latency_ms == ServerOptions::kLatencyAuto ? std::string("auto") : text_of(s.options.latency_ms);
+       }},
       {option("sync-window", "MS", "groups: frames captured within this of each other are one frame"),
        [](S& s, K k, K v) { s.options.sync_window_ms = number(k, v); },
        [](const S& s) { return text_of(s.options.sync_window_ms); }},

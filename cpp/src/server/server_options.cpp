@@ -16,8 +16,8 @@ void ServerOptions::validate() const {
   positive(max_wait_ms, "max_wait_ms");
   if (!(std::isfinite(rate_hz) && rate_hz >= 0.0 && rate_hz <= 1000.0))
     throw std::invalid_argument("rate must be 0 (the fastest sensor's) or up to 1000 Hz");
-  if (!(std::isfinite(latency_ms) && latency_ms >= 0.0 && latency_ms <= 1000.0))
-    throw std::invalid_argument("latency must be 0..1000 ms");
+  if (!(latency_ms == kLatencyAuto || (std::isfinite(latency_ms) && latency_ms >= 0.0 && latency_ms <= 1000.0)))
+    throw std::invalid_argument("latency must be auto or 0..1000 ms");
   positive(sensor_timeout_s, "sensor_timeout");
   positive(association_distance_m, "association_distance");
   positive(offset_window_s, "offset_window");
