@@ -1,8 +1,9 @@
 // The temporal stage's cost per person and output frame: fusion at instants (each sensor's body
 // interpolated to the instant) beside grouping by capture time, in one run. Three sensors at 30 fps,
 // one person of 25 joints; the world frame, association and fusion that follow are the same for both
-// and not timed. Usage: mvmocap-bench-temporal [FRAMES] (default 200000)
-// Prints one JSON line: {"instants_us": ..., "groups_us": ..., "frames": ...} (microseconds per output frame).
+// and not timed. Usage: build/cpp/mvmocap-bench-temporal [FRAMES] (default 200000 per sensor)
+// Prints a table: microseconds per output frame, with --latency auto (the default) and 40 ms, and
+// grouping, each with the output frames made.
 #include <chrono>
 #include <cstdio>
 #include <string>
@@ -38,18 +39,24 @@ int main(int argc, char** argv) {
   std::size_t out_instants = 0, out_groups = 0, sink = 0;
   std::vector<Slot> ready;
 
-  Instants instants(0.0, 40'000);
-  auto t0 = std::chrono::steady_clock::now();
-  for (int i = 0; i < frames; ++i)
-    for (int k = 0; k < 3; ++k) {
-      const std::int64_t c = input[k][i].timestamp_us;
-      instants.add(k, input[k][i], c, c + 1000);
-      ready.clear();
-      instants.due(c + 1000, ready);
-      out_instants += ready.size();
-      for (const Slot& s : ready) sink += s.frames.size();
-    }
-  const double instants_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  auto at_instants = [&](std::int64_t latency_us, std::size_t& out) {
+    Instants instants(0.0, latency_us);
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < frames; ++i)
+      for (int k = 0; k < 3; ++k) {
+        const std::int64_t c = input[k][i].timestamp_us;
+        instants.add(k, input[k][i], c, c + 1000);
+        ready.clear();
+        instants.due(c + 1000, ready);
+        out += ready.size();
+        for (const Slot& s : ready) sink += s.frames.size();
+      }
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
+  std::size_t out_auto = 0;
+  const double auto_s = at_instants(-1, out_auto);
+  const double instants_s = at_instants(40'000, out_instants);
+  std::chrono::steady_clock::time_point t0;
 
   ServerOptions o;  // lockstep captures for grouping (its best case: complete groups)
   SensorTable sensors;
@@ -66,9 +73,14 @@ int main(int argc, char** argv) {
       for (const Slot& s : ready) sink += s.frames.size();
     }
   const double groups_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("{\"frames\": %d, \"instants_frames\": %zu, \"instants_us\": %.3f, \"groups_frames\": %zu, "
-              "\"groups_us\": %.3f, \"sink\": %zu}\n",
-              frames, out_instants, 1e6 * instants_s / static_cast<double>(out_instants), out_groups,
-              1e6 * groups_s / static_cast<double>(out_groups), sink);
+  auto row = [](const char* name, double seconds, std::size_t out) {
+    std::printf("%-28s%12.3f%12zu\n", name, 1e6 * seconds / static_cast<double>(out), out);
+  };
+  std::printf("3 sensors x %d frames at 30 fps, 1 person x 25 joints\n%-28s%12s%12s\n", frames, "temporal stage",
+              "us/frame", "frames out");
+  row("instants, --latency auto", auto_s, out_auto);
+  row("instants, --latency 40", instants_s, out_instants);
+  row("groups (lockstep captures)", groups_s, out_groups);
+  if (sink == 0) return 1;  // (keeps the work from being optimised away)
   return 0;
 }

@@ -149,14 +149,15 @@ def run_case(truth, timing, settings, seed, method, server_args, exact, folder: 
     # frames a sensor tracks mirrored (the person walking away from it) left out: their error is the
     # mirroring's, the same in every case
     mirrored = np.zeros(len(truth), bool)
-    for o in outputs:
-        near = np.clip(np.rint(o.truth_frames(FPS, demo.START_US)).astype(int), 0, len(truth) - 1)
-        mirrored[near[o.mirrored]] = True
+    for o in outputs:  # (a capture between two clip frames marks both: an instant between them blends it in)
+        tf = o.truth_frames(FPS, demo.START_US)[o.mirrored]
+        for near in (np.floor(tf), np.ceil(tf)):
+            mirrored[np.clip(near.astype(int), 0, len(truth) - 1)] = True
     inside &= ~mirrored[np.clip(np.rint(at).astype(int), 0, len(truth) - 1)]
     error = np.linalg.norm(positions - sim.truth_at(truth_world, at), axis=-1)[inside] * 1000.0
     # The instant it shows, on this machine's wall clock, against its arrival here.
     behind_ms = (arrival - (stamps + shift)) / 1000.0
-    return {**row, "mpjpe": float(np.nanmean(error)), "shift_ms": shift / 1000.0,
+    return {**row, "mpjpe": float(np.nanmean(error)), "shift_ms": shift / 1000.0, "errors": (at[inside], error),
             "latency": (float(np.median(behind_ms)), float(np.percentile(behind_ms, 99))),
             "jitter": second_derivative_mm_s2(stamps, positions)}
 

@@ -127,6 +127,45 @@ server_options(), values as text), apply_config(json_text) for a --config file.
            "[(name, value), ...] in command-line order: ('config', PATH) reads a --config file; a repeatable "
            "option given here replaces the config file's list.");
 
+  m.def(
+      "bodies_at_instants",
+      [](const py::handle& capture_us, const py::handle& positions, const py::handle& states,
+         const py::handle& instants_us) {
+        auto times = [](const py::handle& obj, const char* name) {
+          const auto a = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(obj);
+          if (!a || a.ndim() != 1)
+            throw py::value_error(std::string(name) + ": a 1-d array of microseconds");
+          return std::vector<std::int64_t>(a.data(), a.data() + a.size());
+        };
+        const std::vector<std::int64_t> c = times(capture_us, "capture_us"), t = times(instants_us, "instants_us");
+        const DoubleArray p = float_array(positions, "positions", {{{static_cast<py::ssize_t>(c.size()), -1, 3}, "(F, N, 3)"}});
+        const auto n = p.shape(1);
+        const auto st = state_array(states, "states", {static_cast<py::ssize_t>(c.size()), n});
+        BodiesAtInstants r;
+        try {
+          r = bodies_at_instants(c, std::vector<double>(p.data(), p.data() + p.size()),
+                                 std::vector<std::uint8_t>(st.data(), st.data() + st.size()), static_cast<int>(n), t);
+        } catch (const std::invalid_argument& e) {
+          throw py::value_error(e.what());
+        }
+        const auto k = static_cast<py::ssize_t>(t.size());
+        py::array_t<double> po({k, n, static_cast<py::ssize_t>(3)});
+        py::array_t<std::uint8_t> so({k, n});
+        py::array_t<std::uint8_t> ko(k);
+        std::copy(r.positions.begin(), r.positions.end(), po.mutable_data());
+        std::copy(r.states.begin(), r.states.end(), so.mutable_data());
+        std::copy(r.kind.begin(), r.kind.end(), ko.mutable_data());
+        return py::make_tuple(po, so, ko);
+      },
+      py::arg("capture_us"), py::arg("positions"), py::arg("states"), py::arg("instants_us"), R"doc(
+One sensor's single-body frames brought to the given instants by the server's own rule for fusion at
+instants (docs/method.md, "Bodies at an output instant"): for fusing arrays offline as the server
+fuses streams. capture_us (F,) increasing, positions (F, N, 3), states (F, N), instants_us (T,)
+non-decreasing, all on one clock. Returns (positions (T, N, 3), states (T, N), kind (T,)): kind 1
+where the body was taken as it is (a frame within 1 ms) or interpolated, 2 where predicted past the
+newest frame (for at most one frame interval), 0 where none (states 0, positions 0).
+)doc");
+
   py::class_<PyFused>(m, "FusedOutput", "A fused frame the engine emits: .frame, its .datagram, .last_arrival_us.")
       .def_readonly("frame", &PyFused::frame)
       .def_readonly("datagram", &PyFused::datagram)

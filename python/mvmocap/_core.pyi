@@ -9,7 +9,7 @@ import numpy.typing
 import os
 import typing
 import typing_extensions
-__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DEPTH_RANGE_M', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MeasureOptions', 'MvmocapIOError', 'RansacOptions', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'joint_mapping', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
+__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DEPTH_RANGE_M', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MeasureOptions', 'MvmocapIOError', 'RansacOptions', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'bodies_at_instants', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'joint_mapping', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
 class MvmocapIOError(OSError):
     pass
 class TrackingState(enum.IntEnum):
@@ -1176,6 +1176,15 @@ def _read_recording(arg0: str) -> RecordingContents:
 def azure_kinect() -> SkeletonModel:
     """
     The Azure Kinect joint set: 32 joints in k4abt order, rooted at PELVIS.
+    """
+def bodies_at_instants(capture_us: typing.Any, positions: typing.Any, states: typing.Any, instants_us: typing.Any) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.uint8], numpy.typing.NDArray[numpy.uint8]]:
+    """
+    One sensor's single-body frames brought to the given instants by the server's own rule for fusion at
+    instants (docs/method.md, "Bodies at an output instant"): for fusing arrays offline as the server
+    fuses streams. capture_us (F,) increasing, positions (F, N, 3), states (F, N), instants_us (T,)
+    non-decreasing, all on one clock. Returns (positions (T, N, 3), states (T, N), kind (T,)): kind 1
+    where the body was taken as it is (a frame within 1 ms) or interpolated, 2 where predicted past the
+    newest frame (for at most one frame interval), 0 where none (states 0, positions 0).
     """
 def calibrate_from_skeletons(pos_a: typing.Any, states_a: typing.Any, pos_b: typing.Any, states_b: typing.Any, *, options: typing.Any = None, **kwargs) -> Transform:
     """

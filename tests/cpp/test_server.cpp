@@ -815,6 +815,13 @@ TEST(EngineInstants, MixedRatesFuseAtTheFastestSensorsRate) {
   EXPECT_LE(h.fused.size(), 91u);
   expect_one_per_instant(h.fused, 33333);
   EXPECT_LT(worst_error(h.fused, w.start), 1e-5);
+  // A 5 fps sensor beside a 30 fps one: bridged between its frames 200 ms apart, at 30 Hz.
+  Harness h5(at_instants());
+  Walker w5{{{30.0, 0}, {5.0, 22000}}};
+  w5.run(h5, w5.start, w5.start + 3'000'000, [](int, std::int64_t) { return true; });
+  EXPECT_GE(h5.fused.size(), 88u);
+  expect_one_per_instant(h5.fused, 33333);
+  EXPECT_LT(worst_error(h5.fused, w5.start), 1e-5);
   // An explicit rate: 60 Hz out of 30 fps sensors.
   ServerOptions o = at_instants();
   o.rate_hz = 60.0;
@@ -975,4 +982,31 @@ TEST(EngineInstants, AutoLatencyStopsWaitingForASilentSensorAfterOneInterval) {
   EXPECT_GE(h.fused.size(), 85u);
   expect_one_per_instant(h.fused, 33333);
   EXPECT_LT(worst_error(h.fused, w.start), 1e-5);
+}
+
+TEST(BodiesAtInstants, TheEnginesRuleOnArrays) {
+  // Frames at 30 fps from 10 ms, x = frame index; instants every 10 ms from 0.
+  std::vector<std::int64_t> capture;
+  std::vector<double> positions;
+  std::vector<std::uint8_t> states;
+  for (int f = 0; f < 10; ++f) {
+    capture.push_back(10000 + std::llround(f * 1e6 / 30));
+    positions.insert(positions.end(), {static_cast<double>(f), 1.0, 2.0, static_cast<double>(f), 0.0, 0.0});
+    states.insert(states.end(), {2, static_cast<std::uint8_t>(f == 5 ? 1 : 2)});
+  }
+  std::vector<std::int64_t> instants;
+  for (int k = 0; k < 45; ++k) instants.push_back(k * 10000);
+  const BodiesAtInstants r = bodies_at_instants(capture, positions, states, 2, instants);
+  ASSERT_EQ(r.kind.size(), 45u);
+  EXPECT_EQ(r.kind[0], BodiesAtInstants::None);  // before the first frame
+  EXPECT_EQ(r.kind[1], BodiesAtInstants::Measured);
+  EXPECT_DOUBLE_EQ(r.positions[3 * 2], 0.0);  // at the first frame, as it is
+  EXPECT_NEAR(r.positions[3 * 2 * 3], 20000.0 / 33333.33, 1e-4);  // 30 ms: interpolated
+  EXPECT_EQ(r.states[2 * 17 + 1], 1);  // between frames 4 and 5: the lower state
+  // predicted for at most one interval past the last frame (x = 9 at 310 ms), then none
+  EXPECT_EQ(r.kind[32], BodiesAtInstants::Predicted);
+  EXPECT_NEAR(r.positions[3 * 2 * 32], 9.0 + 10000.0 / 33333.33, 1e-3);
+  EXPECT_EQ(r.kind[35], BodiesAtInstants::None);
+  EXPECT_THROW(bodies_at_instants({2, 1}, std::vector<double>(12), std::vector<std::uint8_t>(4), 2, {0}),
+               std::invalid_argument);
 }

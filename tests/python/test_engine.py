@@ -165,3 +165,23 @@ def test_predictions_stop_one_interval_after_the_last_frame():
     last_capture = start + round(29e6 / 30) + 1000
     assert last_capture < fused[-1].frame.timestamp_us <= last_capture + 33_334
     _check_exact(pose, start, fused)
+
+
+def test_bodies_at_instants_brings_arrays_to_instants_as_the_engine_does():
+    capture = 10_000 + np.round(np.arange(10) * 1e6 / 30).astype(np.int64)
+    positions = np.zeros((10, 2, 3))
+    positions[:, :, 0] = np.arange(10)[:, None]
+    states = np.full((10, 2), 2, np.uint8)
+    states[5, 1] = 1
+    at, st, kind = mm.bodies_at_instants(capture, positions, states, np.arange(45) * 10_000)
+    assert at.shape == (45, 2, 3) and st.shape == (45, 2) and kind.shape == (45,)
+    assert kind[0] == 0 and kind[1] == 1 and kind[32] == 2 and kind[35] == 0
+    np.testing.assert_allclose(at[3, 0, 0], 0.6, atol=1e-4)  # between the first two frames
+    assert st[17, 1] == 1  # between frames 4 and 5: the lower state
+    # the same as a lockstep capture: at its own instants every frame is itself
+    same, _, _ = mm.bodies_at_instants(capture, positions, states, capture + 300)
+    np.testing.assert_array_equal(same, positions)
+    with pytest.raises(ValueError, match="capture_us: not increasing at frame 1"):
+        mm.bodies_at_instants([2, 1], np.zeros((2, 2, 3)), np.zeros((2, 2), np.uint8), [0])
+    with pytest.raises(ValueError, match="positions"):
+        mm.bodies_at_instants([1, 2], np.zeros((3, 2, 3)), np.zeros((3, 2), np.uint8), [0])

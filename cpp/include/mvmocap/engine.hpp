@@ -68,4 +68,21 @@ class Engine {
   std::unique_ptr<Impl> impl_;
 };
 
+/// One sensor's single-body frames brought to given instants by the engine's own rule for fusion at
+/// instants (docs/method.md, "Bodies at an output instant"), for fusing arrays offline as the
+/// server fuses streams: per instant the body taken as it is (a frame within 1 ms), interpolated
+/// between the frames around it, predicted past the newest one for at most one frame interval,
+/// or none.
+struct BodiesAtInstants {
+  enum Kind : std::uint8_t { None = 0, Measured = 1, Predicted = 2 };
+  std::vector<double> positions;     ///< instants x joints x 3 (0 where NotTracked or none)
+  std::vector<std::uint8_t> states;  ///< instants x joints
+  std::vector<std::uint8_t> kind;    ///< per instant
+};
+/// capture_us: the frames' capture instants, increasing; positions frames x joints x 3; states
+/// frames x joints; instants_us non-decreasing. std::invalid_argument naming what is wrong.
+BodiesAtInstants bodies_at_instants(const std::vector<std::int64_t>& capture_us, const std::vector<double>& positions,
+                                    const std::vector<std::uint8_t>& states, int joints,
+                                    const std::vector<std::int64_t>& instants_us);
+
 }  // namespace mvmocap

@@ -1,5 +1,10 @@
 #include "server/instants.hpp"
 
+#include <stdexcept>
+#include <string>
+
+#include "mvmocap/engine.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -11,8 +16,8 @@ constexpr std::int64_t kDefaultInterval = 33'333;  // until a sensor's interval 
 constexpr double kMinInterval = 1e6 / kMaxAutoRateHz;
 constexpr std::int64_t kMaxInterval = 250'000;  // longer: a pause, not a frame interval (slowest: 5 fps)
 constexpr std::size_t kIntervals = 15;       // capture intervals kept per sensor for its median
-constexpr std::int64_t kCatchUpInstants = 64;
-constexpr std::int64_t kSnapUs = 1000;  // a frame this near an instant is taken as it is  // at most this many instants behind (a stalled caller)
+constexpr std::int64_t kCatchUpInstants = 64;  // at most this many instants behind (a stalled caller)
+constexpr std::int64_t kSnapUs = 1000;         // a frame this near an instant is taken as it is
 
 // Body b of frame f: index, or -1.
 int find_body(const Frame& f, std::uint64_t id) {
@@ -89,7 +94,7 @@ bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::in
   Buffer& buf = buffers_[sensor];
   if (!buf.frames.empty() && capture <= buf.frames.back().capture) return false;
   flushed_ = false;
-  // Every sensor idle past its horizon: the grid resumes at this frame (its phase kept).
+  // Every sensor idle past its horizon: the grid starts again at this frame (a new phase).
   bool idle = true;
   for (const auto& [id, b] : buffers_)
     if (!b.frames.empty()) {
@@ -302,3 +307,50 @@ std::int64_t Instants::next_deadline() const {
 }
 
 }  // namespace mvmocap::detail
+
+namespace mvmocap {
+
+BodiesAtInstants bodies_at_instants(const std::vector<std::int64_t>& capture_us, const std::vector<double>& positions,
+                                    const std::vector<std::uint8_t>& states, int joints,
+                                    const std::vector<std::int64_t>& instants_us) {
+  const std::size_t frames = capture_us.size();
+  if (joints < 1) throw std::invalid_argument("joints: must be >= 1");
+  const auto n = static_cast<std::size_t>(joints);
+  if (positions.size() != frames * n * 3 || states.size() != frames * n)
+    throw std::invalid_argument("positions and states: " + std::to_string(frames) + " frames x " + std::to_string(joints) +
+                                " joints (x 3) for " + std::to_string(frames) + " capture instants");
+  for (std::size_t i = 1; i < frames; ++i)
+    if (capture_us[i] <= capture_us[i - 1])
+      throw std::invalid_argument("capture_us: not increasing at frame " + std::to_string(i));
+  for (std::size_t i = 1; i < instants_us.size(); ++i)
+    if (instants_us[i] < instants_us[i - 1])
+      throw std::invalid_argument("instants_us: decreasing at " + std::to_string(i));
+  BodiesAtInstants out;
+  out.positions.assign(instants_us.size() * n * 3, 0.0);
+  out.states.assign(instants_us.size() * n, 0);
+  out.kind.assign(instants_us.size(), BodiesAtInstants::None);
+  detail::Instants inst(0.0, 0);
+  Frame f, at;
+  f.joints = joints;
+  f.body_ids = {0};
+  std::size_t next = 0;
+  for (std::size_t k = 0; k < instants_us.size(); ++k) {
+    const std::int64_t t = instants_us[k];
+    // every frame a body at t may need: up to the longest interval bridged after it
+    for (; next < frames && capture_us[next] <= t + 3 * detail::kMaxInterval; ++next) {
+      f.positions.assign(positions.begin() + 3 * n * next, positions.begin() + 3 * n * (next + 1));
+      f.states.assign(states.begin() + n * next, states.begin() + n * (next + 1));
+      inst.add(0, f, capture_us[next], capture_us[next]);
+    }
+    const auto kind = inst.body_at(0, t, at);
+    if (kind == detail::Instants::At::None) continue;
+    out.kind[k] = kind == detail::Instants::At::Measured ? BodiesAtInstants::Measured : BodiesAtInstants::Predicted;
+    std::copy(at.states.begin(), at.states.begin() + joints, out.states.begin() + n * k);
+    for (std::size_t j = 0; j < n; ++j)
+      if (at.states[j])
+        std::copy(at.positions.begin() + 3 * j, at.positions.begin() + 3 * j + 3, out.positions.begin() + 3 * (n * k + j));
+  }
+  return out;
+}
+
+}  // namespace mvmocap
