@@ -157,7 +157,7 @@ def run_case(truth, timing, settings, seed, method, server_args, exact, folder: 
     error = np.linalg.norm(positions - sim.truth_at(truth_world, at), axis=-1)[inside] * 1000.0
     # The instant it shows, on this machine's wall clock, against its arrival here.
     behind_ms = (arrival - (stamps + shift)) / 1000.0
-    return {**row, "mpjpe": float(np.nanmean(error)), "shift_ms": shift / 1000.0, "errors": (at[inside], error),
+    return {**row, "mpjpe": float(np.nanmean(error)), "shift_ms": shift / 1000.0,
             "latency": (float(np.median(behind_ms)), float(np.percentile(behind_ms, 99))),
             "jitter": second_derivative_mm_s2(stamps, positions)}
 

@@ -388,3 +388,35 @@ def test_a_config_file_s_outputs_are_kept_beside_this_object_s(tmp_path, binary)
         ours = list(srv.frames(timeout=3.0, count=1))
         theirs = mm.decode_frame(extra.recv(65536))
     assert len(ours) == 1 and theirs.sequence == ours[0].sequence == 0
+
+
+@pytest.mark.parametrize("binary", [True, False], ids=["mvmocap-server", "in process"])
+def test_free_running_sensors_fuse_once_per_instant_at_their_own_capture_times(binary):
+    """Three sensors at 30 fps on their own clocks, captures 11 ms apart, each frame sent with its age
+    (capture to send): at the default options one fused frame per output instant, each the body at
+    the fused frame's own timestamp (a body moving at 1 m/s: every view interpolated to the instant)."""
+    pose = synthetic.place(synthetic.pose(), position=(0.0, 0.95, 2.5))
+    phases, frames, speed = (0, 11_000, 22_000), 60, 1.0
+    events = sorted((phase + round(f * 1e6 / 30), s) for s, phase in enumerate(phases) for f in range(frames))
+    states = tracked(1, 1, 25)[0]
+    with mm.Server(method="average", binary=binary) as srv:
+        clients = [mm.SensorClient(*srv.address, sensor_id=s) for s in range(3)]
+        start, start_us = time.monotonic(), time.time_ns() // 1000
+        for rel, s in events:
+            time.sleep(max(0.0, start + rel / 1e6 - time.monotonic()))
+            age = time.time_ns() // 1000 - (start_us + rel)  # a late send says so
+            clients[s].send((pose + [speed * rel * 1e-6, 0, 0])[None], states,
+                            timestamp_us=start_us + rel + CLOCK_OFFSETS_US[s], age_us=max(0, age))
+        fused = list(srv.frames(timeout=0.6))
+        for c in clients:
+            c.close()
+    assert srv.stop() == 0
+    assert 57 <= len(fused) <= 61, len(fused)  # one per instant, not one per sensor frame (180)
+    stamps = np.array([f.timestamp_us for f in fused])
+    assert np.all(np.abs(np.diff(stamps) - 33_333) < 100)  # a regular grid
+    x = np.array([f.positions[0, :, 0] - pose[:, 0] for f in fused])
+    np.testing.assert_allclose(x - x[:, :1], 0.0, atol=1e-6)  # the whole body moved as one
+    # x against the fused frame's own timestamp: one constant clock shift, every frame within 2 ms of motion
+    misfit = x[:, 0] - speed * (stamps - stamps[0]) * 1e-6
+    assert np.abs(misfit - np.median(misfit)).max() < speed * 0.002
+    assert all(s.late == 0 for s in srv.stats.sensors)

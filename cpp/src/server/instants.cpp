@@ -101,8 +101,11 @@ bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::in
       const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
       idle = idle && static_cast<double>(b.frames.back().capture + h) < next_;
     }
-  if (!buf.frames.empty() && capture - buf.frames.back().capture <= kMaxInterval) {
-    buf.intervals.push_back(capture - buf.frames.back().capture);
+  // Its interval on its own clock: the capture instants on the server's move with the offset's
+  // estimate as it settles.
+  const std::int64_t interval = buf.frames.empty() ? 0 : frame.timestamp_us - buf.frames.back().frame.timestamp_us;
+  if (interval > 0 && interval <= kMaxInterval) {
+    buf.intervals.push_back(interval);
     if (buf.intervals.size() > kIntervals) buf.intervals.pop_front();
     buf.median = median_of(buf.intervals);
     buf.mean = mean_near(buf.intervals, buf.median);
@@ -340,6 +343,7 @@ BodiesAtInstants bodies_at_instants(const std::vector<std::int64_t>& capture_us,
     for (; next < frames && capture_us[next] <= t + 3 * detail::kMaxInterval; ++next) {
       f.positions.assign(positions.begin() + 3 * n * next, positions.begin() + 3 * n * (next + 1));
       f.states.assign(states.begin() + n * next, states.begin() + n * (next + 1));
+      f.timestamp_us = capture_us[next];
       inst.add(0, f, capture_us[next], capture_us[next]);
     }
     const auto kind = inst.body_at(0, t, at);

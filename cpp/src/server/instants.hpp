@@ -33,7 +33,8 @@ class Instants {
   /// auto (as soon as every sending sensor's frame after it has come, or is overdue by kSlackUs).
   Instants(double rate_hz, std::int64_t latency_us);
 
-  /// A frame (in the output model) captured at `capture` on the server clock, arrived at `now`.
+  /// A frame (in the output model; its timestamp_us on the sensor's clock, which its frame interval
+  /// is measured on) captured at `capture` on the server clock, arrived at `now`.
   /// False when it is not newer than this sensor's newest frame (dropped).
   bool add(int sensor, const Frame& frame, std::int64_t capture, std::int64_t now);
   /// The sensor's stream ended (silent, back after a timeout): its frames are forgotten.
