@@ -72,6 +72,9 @@ void define_calibration(py::module_& m) {
       .def_readonly("iterations", &IcpResult::iterations)
       .def_readonly("source_points", &IcpResult::source_points)
       .def_readonly("target_points", &IcpResult::target_points)
+      .def_readonly("information", &IcpResult::information,
+                    "(6, 6): the final matches' Gauss-Newton Hessian over a left perturbation of T_target_source "
+                    "[rotation rad, translation m] in the target's frame, divided by the residual variance")
       .def("__repr__", [](const IcpResult& r) {
         return "<IcpResult fitness " + std::to_string(r.fitness) + ", rmse " + std::to_string(r.rmse) + " m, " +
                std::to_string(r.iterations) + " iterations>";
@@ -170,6 +173,84 @@ when fewer than `min_correspondences` joints qualify or they are degenerate.
 
 options : SkeletonCalibrationOptions, optional (its defaults otherwise).
 **fields : any of its fields by name (``inlier_threshold=0.1``); they override ``options``.
+)doc");
+
+  m.def(
+      "optimize_pose_graph",
+      [](const py::list& initial, const std::vector<int>& fixed, const py::list& edges, const py::list& priors,
+         const py::list& planes, int max_iterations) {
+        auto matrix6 = [](const py::handle& obj, const std::string& what) {
+          DoubleArray a = float_array(py::reinterpret_borrow<py::object>(obj), what.c_str(), {{{6, 6}, "(6, 6)"}});
+          return Eigen::Matrix<double, 6, 6>(Eigen::Map<const Eigen::Matrix<double, 6, 6, Eigen::RowMajor>>(a.data()));
+        };
+        auto plane = [](const py::handle& obj, const std::string& what) {
+          const auto pair = obj.cast<py::tuple>();
+          if (pair.size() != 2) throw py::value_error(what + ": a plane is (normal (3,), offset)");
+          FloorPlane f;
+          f.normal = pair[0].cast<Eigen::Vector3d>();
+          f.offset = pair[1].cast<double>();
+          if (!(f.normal.norm() > 0.0)) throw py::value_error(what + ": the normal must not be zero");
+          return f;
+        };
+        std::vector<Transform> nodes;
+        for (const auto& t : initial) nodes.push_back(transform_of(py::reinterpret_borrow<py::object>(t)));
+        std::vector<PoseGraphEdge> e;
+        for (std::size_t k = 0; k < edges.size(); ++k) {
+          const auto row = edges[k].cast<py::tuple>();
+          const std::string what = "edges[" + std::to_string(k) + "]";
+          if (row.size() != 4) throw py::value_error(what + ": (from, to, T_from_to, information (6, 6))");
+          e.push_back({row[0].cast<int>(), row[1].cast<int>(), transform_of(row[2]), matrix6(row[3], what)});
+        }
+        std::vector<PosePrior> p;
+        for (std::size_t k = 0; k < priors.size(); ++k) {
+          const auto row = priors[k].cast<py::tuple>();
+          const std::string what = "priors[" + std::to_string(k) + "]";
+          if (row.size() != 3) throw py::value_error(what + ": (node, T_world_node, information (6, 6))");
+          p.push_back({row[0].cast<int>(), transform_of(row[1]), matrix6(row[2], what)});
+        }
+        std::vector<PlaneConstraint> c;
+        for (std::size_t k = 0; k < planes.size(); ++k) {
+          const auto row = planes[k].cast<py::tuple>();
+          const std::string what = "planes[" + std::to_string(k) + "]";
+          if (row.size() != 5) throw py::value_error(what + ": (node, plane in node, plane in world, angle_sigma, offset_sigma)");
+          c.push_back({row[0].cast<int>(), plane(row[1], what), plane(row[2], what), row[3].cast<double>(), row[4].cast<double>()});
+        }
+        PoseGraphOptions o;
+        o.max_iterations = max_iterations;
+        PoseGraphResult r;
+        {
+          py::gil_scoped_release release;
+          r = optimize_pose_graph(nodes, fixed, e, p, c, o);
+        }
+        py::list poses;
+        for (const auto& t : r.poses) poses.append(PyTransform{t});
+        py::array_t<double> covariance({static_cast<py::ssize_t>(r.covariance.size()), py::ssize_t{6}, py::ssize_t{6}});
+        for (std::size_t k = 0; k < r.covariance.size(); ++k)
+          Eigen::Map<Eigen::Matrix<double, 6, 6, Eigen::RowMajor>>(covariance.mutable_data() + 36 * k) = r.covariance[k];
+        py::dict out;
+        out["poses"] = poses;
+        out["covariance"] = covariance;
+        out["initial_cost"] = r.initial_cost;
+        out["final_cost"] = r.final_cost;
+        out["iterations"] = r.iterations;
+        return out;
+      },
+      py::arg("initial"), py::arg("fixed"), py::arg("edges"), py::arg("priors") = py::list(),
+      py::arg("planes") = py::list(), py::kw_only(), py::arg("max_iterations") = PoseGraphOptions{}.max_iterations,
+      R"doc(
+A pose graph on SE(3) solved jointly (Levenberg-Marquardt). Node k's pose is T_world_node; errors
+are left perturbations [rotation rad, translation m].
+
+initial : K Transforms (or 4x4 matrices), the starting poses T_world_node.
+fixed : node indices held where they are (the reference sensor).
+edges : (from, to, T_from_to, information (6, 6) in `from`'s frame): one node's pose measured in
+    another's frame, e.g. an ICP result (source `to`, target `from`) and its `information`.
+priors : (node, T_world_node, information (6, 6) in the world frame), e.g. a skeleton fit.
+planes : (node, (normal, offset) in the node's frame, (normal, offset) in the world, angle_sigma rad,
+    offset_sigma m): a plane the node sees (its floor) that must be the world's.
+
+Returns {"poses": K Transforms, "covariance": (K, 6, 6) (zero for fixed nodes), "initial_cost",
+"final_cost", "iterations"}. ValueError for a node out of range or a free node left unconstrained.
 )doc");
 
   m.def(

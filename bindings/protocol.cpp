@@ -232,8 +232,16 @@ The sensors of a capture set-up and their poses: ``rig.poses[sensor_id]`` is T_w
 mixing Kinect v2 and Azure Kinect: their frames are mapped into the server's model by joint names).
 )doc")
       .def(py::init([](const py::dict& poses, const std::string& world, int reference, const py::dict& sources,
-                       const py::dict& models) {
+                       const py::dict& models, const py::dict& calibrations) {
              Rig r;
+             const py::object dumps = py::module_::import("json").attr("dumps");
+             for (const auto& [key, value] : calibrations) {
+               const int id = key.cast<int>();
+               if (!poses.contains(key)) throw py::value_error("calibrations: sensor " + std::to_string(id) + " has no pose");
+               if (!py::isinstance<py::dict>(value))
+                 throw py::value_error("calibrations: sensor " + std::to_string(id) + ": a dict (JSON object)");
+               r.calibrations[id] = dumps(value, py::arg("allow_nan") = false).cast<std::string>();
+             }
              r.world = world;
              r.reference = reference;
              for (const auto& [key, value] : sources) {
@@ -262,13 +270,21 @@ mixing Kinect v2 and Azure Kinect: their frames are mapped into the server's mod
              }
            }),
            py::arg("poses"), py::arg("world") = "reference", py::arg("reference") = -1, py::arg("sources") = py::dict(),
-           py::arg("models") = py::dict())
+           py::arg("models") = py::dict(), py::arg("calibrations") = py::dict())
       .def_readonly("world", &Rig::world)
       .def_readonly("sources", &Rig::sources, "{sensor id: the address its datagrams must come from}")
       .def_readonly("models", &Rig::models,
                     "{sensor id: its skeleton model (a built-in name or a model file)}; a sensor without one "
                     "sends the server's model")
       .def_readonly("reference", &Rig::reference)
+      .def_property_readonly("calibrations",
+                             [](const Rig& r) {
+                               const py::object loads = py::module_::import("json").attr("loads");
+                               py::dict out;
+                               for (const auto& [id, text] : r.calibrations) out[py::int_(id)] = loads(text);
+                               return out;
+                             },
+                             "{sensor id: how it was calibrated (a dict: method, fitness, ...)}")
       .def_property_readonly("poses",
                              [](const Rig& r) {
                                py::dict out;

@@ -9,7 +9,7 @@ import numpy.typing
 import os
 import typing
 import typing_extensions
-__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DEPTH_RANGE_M', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MeasureOptions', 'MvmocapIOError', 'RansacOptions', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'joint_mapping', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
+__all__: list[str] = ['BodyProfile', 'CalibrationError', 'ConfidenceOptions', 'DEPTH_RANGE_M', 'DepthCamera', 'Engine', 'EngineOutput', 'FUSED_SENSOR_ID', 'Frame', 'FusedOutput', 'Fuser', 'FuserOptions', 'FusionResult', 'IcpOptions', 'IcpResult', 'MAX_DATAGRAM', 'MeasureOptions', 'MvmocapIOError', 'RansacOptions', 'RecordedFrame', 'RecordingContents', 'RecordingWriter', 'Rig', 'SensorStats', 'ServerOption', 'ServerSettings', 'ServerStats', 'SkeletonCalibrationOptions', 'SkeletonModel', 'TrackingState', 'Transform', 'azure_kinect', 'calibrate_from_skeletons', 'confidence_terms', 'decode_frame', 'depth_to_points', 'encode_frame', 'find_floor', 'floor_aligned_world', 'generate_key', 'icp', 'intrinsics_from_fov', 'joint_angles', 'joint_mapping', 'kinect_v2', 'list_devices', 'median_depth', 'method_needs_profile', 'methods', 'optimize_pose_graph', 'read_key_file', 'read_point_cloud', 'rigid_transform', 'server_options', 'voxel_downsample', 'write_key_file', 'write_point_cloud']
 class MvmocapIOError(OSError):
     pass
 class TrackingState(enum.IntEnum):
@@ -651,12 +651,17 @@ class Rig:
     @staticmethod
     def load(path: str) -> Rig:
         ...
-    def __init__(self, poses: dict, world: str = 'reference', reference: typing.SupportsInt | typing.SupportsIndex = -1, sources: dict = {}, models: dict = {}) -> None:
+    def __init__(self, poses: dict, world: str = 'reference', reference: typing.SupportsInt | typing.SupportsIndex = -1, sources: dict = {}, models: dict = {}, calibrations: dict = {}) -> None:
         ...
     def save(self, path: str) -> None:
         ...
     def to_json(self) -> str:
         ...
+    @property
+    def calibrations(self) -> dict:
+        """
+        {sensor id: how it was calibrated (a dict: method, fitness, ...)}
+        """
     @property
     def models(self) -> dict[int, str]:
         """
@@ -695,6 +700,11 @@ class IcpResult:
     def fitness(self) -> float:
         """
         fraction of source points with a target point within the final distance
+        """
+    @property
+    def information(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 6]"]:
+        """
+        (6, 6): the final matches' Gauss-Newton Hessian over a left perturbation of T_target_source [rotation rad, translation m] in the target's frame, divided by the residual variance
         """
     @property
     def iterations(self) -> int:
@@ -1275,6 +1285,22 @@ def method_needs_profile(method: str) -> bool:
 def methods() -> list[str]:
     """
     Names of the fusion methods.
+    """
+def optimize_pose_graph(initial: list, fixed: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex], edges: list, priors: list = [], planes: list = [], *, max_iterations: typing.SupportsInt | typing.SupportsIndex = 100) -> dict:
+    """
+    A pose graph on SE(3) solved jointly (Levenberg-Marquardt). Node k's pose is T_world_node; errors
+    are left perturbations [rotation rad, translation m].
+    
+    initial : K Transforms (or 4x4 matrices), the starting poses T_world_node.
+    fixed : node indices held where they are (the reference sensor).
+    edges : (from, to, T_from_to, information (6, 6) in `from`'s frame): one node's pose measured in
+        another's frame, e.g. an ICP result (source `to`, target `from`) and its `information`.
+    priors : (node, T_world_node, information (6, 6) in the world frame), e.g. a skeleton fit.
+    planes : (node, (normal, offset) in the node's frame, (normal, offset) in the world, angle_sigma rad,
+        offset_sigma m): a plane the node sees (its floor) that must be the world's.
+    
+    Returns {"poses": K Transforms, "covariance": (K, 6, 6) (zero for fixed nodes), "initial_cost",
+    "final_cost", "iterations"}. ValueError for a node out of range or a free node left unconstrained.
     """
 def read_key_file(path: str) -> dict:
     """

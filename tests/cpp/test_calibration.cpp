@@ -2,6 +2,7 @@
 #include <mvmocap/calibration.hpp>
 #include <mvmocap/capture.hpp>
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -147,4 +148,101 @@ TEST(Capture, AnOniRecordingPlaysBackTheFramesRead) {
   EXPECT_GT(last, before);
   EXPECT_THROW(playback.read(), std::runtime_error);  // past its end
   std::remove(path.c_str());
+}
+
+namespace {
+
+Transform pose_of(double yaw_deg, const Eigen::Vector3d& at) {
+  return Transform(Eigen::AngleAxisd(yaw_deg * 3.14159265358979323846 / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix(), at);
+}
+
+Transform nudged(const Transform& t, double angle, const Eigen::Vector3d& by) {
+  return Transform(Eigen::AngleAxisd(angle, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix() * t.rotation(),
+                   t.translation() + by);
+}
+
+double distance(const Transform& a, const Transform& b) { return (a.inverse() * b).translation().norm(); }
+
+}  // namespace
+
+TEST(PoseGraph, ALoopOfExactEdgesGivesTheTruthFromAPerturbedStart) {
+  // Four sensors on a circle, each edge its neighbour's true pose: the loop closes.
+  std::vector<Transform> truth;
+  for (int k = 0; k < 4; ++k)
+    truth.push_back(pose_of(90.0 * k, Eigen::Vector3d(2.5 * std::sin(k * 1.5707963), 1.0, -2.5 * std::cos(k * 1.5707963))));
+  std::vector<PoseGraphEdge> edges;
+  for (int k = 0; k < 4; ++k) edges.push_back({k, (k + 1) % 4, truth[k].inverse() * truth[(k + 1) % 4]});
+  std::vector<Transform> start = truth;
+  for (int k = 1; k < 4; ++k) start[k] = nudged(truth[k], 0.05, Eigen::Vector3d(0.08, -0.03, 0.05));
+  const PoseGraphResult r = optimize_pose_graph(start, {0}, edges);
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_LT(distance(r.poses[k], truth[k]), 1e-6) << k;
+    EXPECT_LT(angle_deg(r.poses[k].inverse() * truth[k]), 1e-5) << k;
+  }
+  EXPECT_LT(r.final_cost, 1e-10);
+  EXPECT_GT(r.initial_cost, 1e-3);
+  EXPECT_TRUE(r.covariance[0].isZero());
+  EXPECT_GT(r.covariance[2].trace(), 0.0);
+}
+
+TEST(PoseGraph, EdgesCountByTheirInformation) {
+  // Node 1 measured twice from node 0, 10 cm apart along x: the weighted mean (100 : 1) wins.
+  const Transform a = pose_of(0.0, Eigen::Vector3d(1.0, 0.0, 0.0)), b = pose_of(0.0, Eigen::Vector3d(1.1, 0.0, 0.0));
+  std::vector<PoseGraphEdge> edges{{0, 1, a, 100.0 * Eigen::Matrix<double, 6, 6>::Identity()},
+                                   {0, 1, b, Eigen::Matrix<double, 6, 6>::Identity()}};
+  const PoseGraphResult r = optimize_pose_graph({Transform(), Transform()}, {0}, edges);
+  EXPECT_NEAR(r.poses[1].translation().x(), 1.0 + 0.1 / 101.0, 1e-6);
+  // Its covariance is the inverse of the summed information.
+  EXPECT_NEAR(r.covariance[1](3, 3), 1.0 / 101.0, 1e-6);
+}
+
+TEST(PoseGraph, TheFloorLevelsASensorThatAWeakPriorLeavesTilted) {
+  // The sensor's floor in its own frame, as it would see it from 1.2 m up, tilted 10 degrees down.
+  const Transform truth(Eigen::AngleAxisd(-0.17, Eigen::Vector3d::UnitX()).toRotationMatrix(), Eigen::Vector3d(0.0, 1.2, 0.0));
+  FloorPlane world;
+  world.normal = Eigen::Vector3d::UnitY(), world.offset = 0.0;
+  FloorPlane seen;
+  seen.normal = truth.rotation().transpose() * world.normal;
+  seen.offset = world.offset + world.normal.dot(truth.translation());
+  const Transform guess = nudged(truth, 0.05, Eigen::Vector3d(0.0, 0.06, 0.0));
+  const Eigen::Matrix<double, 6, 6> weak = 1e-2 * Eigen::Matrix<double, 6, 6>::Identity();
+  const PoseGraphResult r = optimize_pose_graph({Transform(), guess}, {0}, {}, {{1, guess, weak}}, {{1, seen, world}});
+  const Eigen::Vector3d up = r.poses[1].rotation() * seen.normal;
+  EXPECT_GT(up.dot(Eigen::Vector3d::UnitY()), std::cos(1e-3));
+  EXPECT_NEAR(r.poses[1].translation().y(), 1.2, 1e-3);
+}
+
+TEST(PoseGraph, RefusesAGraphThatLeavesANodeFree) {
+  // Only the floor: the sensor's position on it and its heading are unobserved.
+  FloorPlane floor;
+  floor.normal = Eigen::Vector3d::UnitY(), floor.offset = 1.0;
+  EXPECT_THROW(optimize_pose_graph({Transform(), Transform()}, {0}, {}, {}, {{1, floor, floor}}), std::invalid_argument);
+  EXPECT_THROW(optimize_pose_graph({Transform()}, {0}, {{0, 3, Transform()}}), std::invalid_argument);
+}
+
+TEST(Calibration, IcpInformationSeesWhatTheOverlapPinsDown) {
+  // One plane leaves the motion along it free: refused, not a NaN pose.
+  Points3 plane(900, 3);
+  for (int i = 0; i < 900; ++i) plane.row(i) << 0.02 * (i % 30), 0.0, 0.02 * (i / 30);
+  IcpOptions o;
+  o.voxel_size = 0.0;
+  o.max_correspondence_distance = 0.05;
+  EXPECT_THROW(icp(plane, plane, Transform(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0.01, 0.005, 0.0)), o),
+               CalibrationError);
+  // A corner of three planes pins down everything; the information's translation block sees the
+  // points each plane holds along its normal.
+  Points3 corner(2700, 3);
+  for (int i = 0; i < 900; ++i) {
+    const double u = 0.02 * (i % 30) + 0.01, v = 0.02 * (i / 30) + 0.01;
+    corner.row(i) << u, 0.0, v;
+    corner.row(900 + i) << u, v, 0.0;
+    corner.row(1800 + i) << 0.0, u, v;
+  }
+  const IcpResult r = icp(corner, corner, Transform(), o);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(r.information);
+  EXPECT_GT(eig.eigenvalues()(0), 0.0);
+  const Eigen::Matrix3d translation = r.information.bottomRightCorner<3, 3>() * 1e-6;  // the 1 mm floor
+  EXPECT_NEAR(translation(0, 0), 900.0, 45.0);
+  EXPECT_NEAR(translation(1, 1), 900.0, 45.0);
+  EXPECT_LT(std::abs(translation(0, 1)), 45.0);  // the normals along the corner's edges lean
 }

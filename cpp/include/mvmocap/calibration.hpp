@@ -50,6 +50,13 @@ struct IcpResult {
   int iterations = 0;   ///< over all levels
   bool converged = false;
   int source_points = 0, target_points = 0;  ///< after downsampling
+  /// How well the matched correspondences pin the result down: the Gauss-Newton Hessian of the
+  /// final residuals (point-to-plane: along the target's normals; point-to-point: all three axes)
+  /// over a left perturbation of T_target_source in the target's frame, [rotation (rad),
+  /// translation (m)], divided by the residuals' variance (at least 1 mm squared). Correspondences
+  /// of one surface are not independent: scale it down before taking it as a covariance. A flat
+  /// overlap (only the floor) leaves three directions near zero.
+  Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
 };
 
 /// Refines `init` (source -> target). Throws std::invalid_argument for bad options or clouds
@@ -88,6 +95,53 @@ struct FloorPlane {
 /// CalibrationError when none holds at least 5 % of the points.
 FloorPlane find_floor(const Points3& points, const Eigen::Vector3d& up_hint = Eigen::Vector3d::UnitY(),
                       double threshold = 0.02, double max_tilt_deg = 30.0);
+/// A pose graph on SE(3): nodes are sensors' poses T_world_node; an edge measures one sensor's
+/// pose in another's frame (an ICP result, T_from_to), a prior one sensor's pose in the world (a
+/// skeleton fit), a plane constraint says that a plane seen by one sensor in its own frame (its
+/// floor) is a given plane of the world. Every error lives in the perturbation
+/// T -> (exp([w]x) R, exp([w]x) t + v) in the left frame, ordered [w (rad), v (m)].
+struct PoseGraphEdge {
+  int from = 0, to = 0;  ///< node indices
+  Transform T_from_to;   ///< maps `to`'s coordinates into `from`'s
+  Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Identity();  ///< in `from`'s frame
+};
+
+struct PosePrior {
+  int node = 0;
+  Transform T_world_node;
+  Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Identity();  ///< in the world frame
+};
+
+struct PlaneConstraint {
+  int node = 0;
+  FloorPlane in_node;   ///< normal . x + offset = 0 in the node's frame
+  FloorPlane in_world;  ///< the same plane in the world
+  double angle_sigma = 0.002;   ///< radians
+  double offset_sigma = 0.005;  ///< metres
+};
+
+struct PoseGraphOptions {
+  int max_iterations = 100;
+  double tolerance = 1e-12;  ///< stop when the cost's relative decrease is below this
+};
+
+struct PoseGraphResult {
+  std::vector<Transform> poses;  ///< T_world_node, one per node
+  /// Per node: its pose's 6x6 covariance ([rotation, translation] in the world frame) from the
+  /// solution's Hessian; zero for fixed nodes.
+  std::vector<Eigen::Matrix<double, 6, 6>> covariance;
+  double initial_cost = 0.0, final_cost = 0.0;  ///< sums of squared, information-weighted errors
+  int iterations = 0;
+};
+
+/// Solves the graph jointly (Levenberg-Marquardt from `initial`), the nodes in `fixed` held where
+/// they are (at least one, or priors, to fix the gauge). std::invalid_argument for edges or priors
+/// naming a node out of range, a graph that leaves a free node unconstrained in some direction.
+PoseGraphResult optimize_pose_graph(const std::vector<Transform>& initial, const std::vector<int>& fixed,
+                                    const std::vector<PoseGraphEdge>& edges, const std::vector<PosePrior>& priors = {},
+                                    const std::vector<PlaneConstraint>& planes = {},
+                                    const PoseGraphOptions& options = {});
+
 /// T_world_reference for a floor-aligned world: Y along the floor normal, origin on the floor
 /// below the reference sensor, the world's Z the sensor's viewing direction projected on the floor.
 Transform floor_aligned_world(const FloorPlane& floor);

@@ -21,6 +21,9 @@ class Rig {
   /// sends the server's model; with one, its frames are mapped into the server's model by joint
   /// names (joint_mapping).
   std::map<int, std::string> models;
+  /// Optional, per sensor: how it was calibrated, the text of a JSON object (in the file, the
+  /// object itself), e.g. {"method": "skeletons+icp", "fitness": 0.93, ...}; see docs/calibration.md.
+  std::map<int, std::string> calibrations;
 
   /// nullptr when the sensor is not in the rig.
   const Transform* pose(int sensor_id) const;

@@ -1,7 +1,7 @@
 # mvmocap::calib: calibration (skeleton-based initial guess, ICP refinement, the floor), point
 # clouds and depth capture. PCL and OpenNI2 are used only here, in the files named for them, and
 # each can be left out (MVMOCAP_WITH_PCL, MVMOCAP_WITH_OPENNI2): its functions then say so.
-mvmocap_add_component(calib skeleton_calibration.cpp depth.cpp)
+mvmocap_add_component(calib skeleton_calibration.cpp depth.cpp pose_graph.cpp)
 target_link_libraries(mvmocap_calib PUBLIC mvmocap_core)
 if(MVMOCAP_WITH_PCL)
   target_sources(mvmocap_calib PRIVATE icp.cpp pointcloud.cpp)

@@ -104,6 +104,9 @@ class BoundedCorrespondences : public pcl::registration::CorrespondenceEstimatio
     for (std::ptrdiff_t i = 0; i < static_cast<std::ptrdiff_t>(indices.size()); ++i) {
       pcl::Indices index;
       std::vector<float> dist2;
+      // A degenerate overlap (one plane) makes the point-to-plane solve singular: its NaN motion
+      // must end in no correspondences (then an error), not in a search for a NaN point.
+      if (!pcl::isFinite(input[indices[i]])) continue;
       if (tree->radiusSearch(input[indices[i]], max_distance, index, dist2, 1) > 0) {
         if constexpr (std::is_same_v<PointT, pcl::PointNormal>) {
           // A match on a surface facing another way (an occluding edge, the other side of a
@@ -207,6 +210,9 @@ IcpResult icp(const Points3& source, const Points3& target, const Transform& ini
     converged = o.method == IcpMethod::PointToPlane ? run_level(plane, sn, tn, d, o, guess, result.iterations)
                                                     : run_level(point, src, tgt, d, o, guess, result.iterations);
   }
+  if (!guess.allFinite())
+    throw CalibrationError("ICP: the overlap does not pin the pose down (a single plane, such as only the floor, "
+                           "leaves it free along the plane)");
   result.source_points = static_cast<int>(src->size());
   result.target_points = static_cast<int>(tgt->size());
   result.T_target_source = from_matrix4f(guess);
@@ -220,16 +226,38 @@ IcpResult icp(const Points3& source, const Points3& target, const Transform& ini
   std::vector<float> dist2(1);
   double sum2 = 0.0;
   int matched = 0;
+  // The information: J^T J of each match's residual under a left perturbation [w, v] of the
+  // result (a moved point q goes to q + w x q + v): point-to-plane along the target's normal,
+  // n . (w x q + v) = (q x n) . w + n . v; point-to-point all three axes.
+  pcl::KdTreeFLANN<pcl::PointNormal> normal_tree;
+  if (o.method == IcpMethod::PointToPlane) normal_tree.setInputCloud(tn);
+  Eigen::Matrix<double, 6, 6> hessian = Eigen::Matrix<double, 6, 6>::Zero();
   for (const auto& p : *src) {
     const Eigen::Vector3d q = result.T_target_source.apply(Eigen::Vector3d(p.x, p.y, p.z));
     const pcl::PointXYZ moved(static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z()));
     if (tree.nearestKSearch(moved, 1, index, dist2) == 1 && dist2[0] <= limit * limit) {
       sum2 += dist2[0];
       ++matched;
+      if (o.method == IcpMethod::PointToPlane) {
+        pcl::PointNormal at;
+        at.x = moved.x, at.y = moved.y, at.z = moved.z;
+        if (normal_tree.nearestKSearch(at, 1, index, dist2) != 1) continue;
+        const auto& t = (*tn)[index[0]];
+        const Eigen::Vector3d normal(t.normal_x, t.normal_y, t.normal_z);
+        Eigen::Matrix<double, 6, 1> j;
+        j << q.cross(normal), normal;
+        hessian.noalias() += j * j.transpose();
+      } else {
+        Eigen::Matrix<double, 3, 6> j;
+        j << -(Eigen::Matrix3d() << 0, -q.z(), q.y(), q.z(), 0, -q.x(), -q.y(), q.x(), 0).finished(),
+            Eigen::Matrix3d::Identity();
+        hessian.noalias() += j.transpose() * j;
+      }
     }
   }
   result.fitness = static_cast<double>(matched) / static_cast<double>(src->size());
   result.rmse = matched ? std::sqrt(sum2 / matched) : 0.0;
+  result.information = hessian / std::max(result.rmse * result.rmse, 1e-6);
   result.T_target_source = Transform(result.T_target_source.rotation(), result.T_target_source.translation(), result.rmse);
   const double max_rmse = o.max_rmse > 0.0 ? o.max_rmse : 2.0 * limit / 3.0;
   char buffer[256];

@@ -30,6 +30,7 @@ std::string Rig::to_json() const {
     out += std::string(first ? "" : ",") + "\n    {\"id\": " + std::to_string(id) + ", \"rms\": " + number(t.rms()) +
            (source != sources.end() ? ", \"source\": " + json(source->second).dump() : std::string()) +
            (models.count(id) ? ", \"model\": " + json(models.at(id)).dump() : std::string()) +
+           (calibrations.count(id) ? ", \"calibration\": " + json::parse(calibrations.at(id)).dump() : std::string()) +
            ", \"T_world_sensor\": [";
     for (int r = 0; r < 4; ++r) {
       out += std::string(r ? ",\n" : "\n") + "      [";
@@ -98,6 +99,10 @@ Rig Rig::from_json(const std::string& text, const std::string& origin) try {
       if (!s["model"].is_string() || s["model"].get<std::string>().empty())
         throw bad(at + ": \"model\" must be a skeleton model's name (\"kinect_v2\", \"azure_kinect\") or file");
       rig.models[id] = s["model"].get<std::string>();
+    }
+    if (s.contains("calibration")) {
+      if (!s["calibration"].is_object()) throw bad(at + ": \"calibration\" must be an object (how the sensor was calibrated)");
+      rig.calibrations[id] = s["calibration"].dump();
     }
   }
   if (rig.reference >= 0 && !rig.sensors.count(rig.reference))
