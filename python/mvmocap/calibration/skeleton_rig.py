@@ -12,12 +12,15 @@ from .. import _core
 from ..io.tracks import groups_of, single_body
 
 __all__ = ["RigCalibration", "fit_skeleton_rig", "RELIABILITY", "ROBUST_SCALE_M", "NOISE_PER_M",
-           "MAX_SKELETON_RMS_M", "MIN_SKELETON_INLIER_FRACTION"]
+           "MAX_SKELETON_RMS_M", "MIN_SKELETON_INLIER_FRACTION", "CLOUDS_ADVISED_ABOVE_M"]
 
 # When a calibration is written but looks wrong (warnings; the C++ core refuses outright what it
 # cannot trust): beyond Kinect v2's joint noise, or a minority of agreeing joints.
 MAX_SKELETON_RMS_M = 0.06
 MIN_SKELETON_INLIER_FRACTION = 0.5
+#: A sensor whose expected error (see `fit_skeleton_rig`) is above this gets a warning that depth
+#: clouds (ICP) would fix it.
+CLOUDS_ADVISED_ABOVE_M = 0.02
 
 
 @dataclass
@@ -29,6 +32,10 @@ class RigCalibration:
     report: dict
     warnings: list = field(default_factory=list)
     models: dict = field(default_factory=dict)  # sensor id -> its model's name, when the sensors mix models
+    # sensor id -> (6, 6) covariance of its pose, [rotation rad, translation m] as a left perturbation
+    # in the reference's frame: the bootstrap's, plus the views' systematic disagreement (see fit_skeleton_rig)
+    covariance: dict = field(default_factory=dict)
+    feet: dict = field(default_factory=dict)  # sensor id -> (M, 3) its Tracked foot joints (checks its cloud's floor)
 
 
 #: How much a Tracked joint counts in the skeleton fit, by group (mvmocap.io.tracks.GROUPS): 1/spread
@@ -103,10 +110,11 @@ class _Pairing:
         return _interpolated(*self.own, self.times + offset_us)
 
 
-def _correspondences(pairings, offsets, reliability):
-    """Pooled Tracked correspondences (reference point, sensor point, weight, joint index)."""
-    a_all, b_all, w_all, j_all = [], [], [], []
-    for p, offset in zip(pairings, offsets):
+def _correspondences(pairings, offsets, reliability, with_frames: bool = False):
+    """Pooled Tracked correspondences (reference point, sensor point, weight, joint index); with
+    `with_frames` also each one's (take, frame) as an (M, 2) array."""
+    a_all, b_all, w_all, j_all, f_all = [], [], [], [], []
+    for k, (p, offset) in enumerate(zip(pairings, offsets)):
         b, sb = p.at(offset)
         both = (p.sa == 2) & (sb == 2)
         if not both.any():
@@ -115,10 +123,67 @@ def _correspondences(pairings, offsets, reliability):
         a_all.append(p.a[both])
         b_all.append(b[both])
         w_all.append(w[both])
-        j_all.append(np.nonzero(both)[1])
+        frames, joints = np.nonzero(both)
+        j_all.append(joints)
+        f_all.append(np.column_stack([np.full(len(frames), k), frames]))
     if not a_all:
-        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=int)
-    return np.concatenate(a_all), np.concatenate(b_all), np.concatenate(w_all), np.concatenate(j_all)
+        out = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=int)
+        return out + (np.zeros((0, 2), dtype=int),) if with_frames else out
+    out = np.concatenate(a_all), np.concatenate(b_all), np.concatenate(w_all), np.concatenate(j_all)
+    return out + (np.concatenate(f_all),) if with_frames else out
+
+
+def _pose_difference(a, b) -> np.ndarray:
+    """[rotation vector (rad), translation (m)] of the left perturbation taking b to a."""
+    r = a.rotation @ b.rotation.T
+    angle = np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1))
+    axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    w = axis * (angle / (2 * np.sin(angle))) if angle > 1e-9 else axis / 2
+    return np.concatenate([w, a.translation - r @ b.translation])
+
+
+def _uncertainty(t, pairings: list, offsets: list, reliability, rounds: int = 40, block_s: float = 1.0,
+                 seed: int = 0) -> tuple[np.ndarray, dict]:
+    """The pose's (6, 6) covariance and its parts (see fit_skeleton_rig): a block bootstrap (whole
+    takes when there are several, then blocks of `block_s` seconds of frames within them: frames
+    a few apart are not independent) refitting the pose each round; and the views' systematic
+    disagreement, which no resampling sees."""
+    a, b, w, joints, frames = _correspondences(pairings, offsets, reliability, with_frames=True)
+    if len(a) < 10:
+        return np.diag([1.0] * 3 + [1.0] * 3), {"bootstrap_m": float("nan"), "systematic_m": float("nan")}
+    interval_s = float(np.median([np.median(np.diff(p.times)) for p in pairings if len(p.times) > 1])) / 1e6
+    per_block = max(1, int(round(block_s / max(interval_s, 1e-3))))
+    block = frames[:, 0] * 1_000_000 + frames[:, 1] // per_block
+    blocks, index = np.unique(block, return_inverse=True)
+    takes = frames[:, 0]
+    rng = np.random.default_rng(seed)
+    deltas = []
+    for _ in range(rounds):
+        chosen = rng.choice(np.unique(takes), size=len(np.unique(takes))) if len(np.unique(takes)) > 1 \
+            else np.unique(takes)
+        count = np.zeros(len(blocks))
+        for k in chosen:  # within each chosen take, its blocks resampled
+            own = np.unique(index[takes == k])
+            np.add.at(count, rng.choice(own, size=len(own)), 1.0)
+        weight = w * count[index]
+        if weight.sum() <= 0:
+            continue
+        deltas.append(_pose_difference(_refit(t, a, b, weight, 2), t))
+    bootstrap = np.cov(np.array(deltas).T) if len(deltas) > 2 else np.eye(6)
+    # The systematic part: the joints' mean residuals (each view's own error of the body, the same
+    # in every frame), which the rigid fit leaves; as much again is taken to be absorbed into the
+    # pose, spread over translation and, over the person's distance, rotation.
+    residual = t.apply(b) - a
+    present = np.unique(joints)
+    middles = np.array([np.median(residual[joints == j], axis=0) for j in present])  # robust to lost joints
+    mass = np.array([w[joints == j].sum() for j in present])
+    systematic = float(np.sqrt(np.sum(mass * np.sum(middles**2, axis=1)) / np.sum(mass)))
+    lever = max(float(np.median(np.linalg.norm(b, axis=1))), 0.5)
+    extra = np.diag([(systematic / lever) ** 2 / 3] * 3 + [systematic**2 / 3] * 3)
+    parts = {"bootstrap_m": float(np.sqrt(np.trace(bootstrap[3:, 3:]))),
+             "bootstrap_deg": float(np.degrees(np.sqrt(np.trace(bootstrap[:3, :3])))),
+             "systematic_m": systematic, "bootstrap_rounds": len(deltas)}
+    return bootstrap + extra, parts
 
 
 def _cauchy(d: np.ndarray) -> np.ndarray:
@@ -230,7 +295,19 @@ def fit_skeleton_rig(takes, reference: int | None = None, model=None, inlier_thr
         _refit_to_consensus(poses, pairings, offsets, sensors, reliability)
     report, warnings = _report(reference, len(takes), sensors, poses, pairings, offsets, gains, failed, reliability,
                                model, n)
-    return RigCalibration(reference, poses, report, warnings)
+    covariance = {}
+    for s in sensors:
+        cov, parts = _uncertainty(poses[s], list(pairings[s].values()), list(offsets[s].values()), reliability)
+        covariance[s] = cov
+        expected_m = float(np.sqrt(np.trace(cov[3:, 3:])))
+        expected_deg = float(np.degrees(np.sqrt(np.trace(cov[:3, :3]))))
+        report["sensors"][str(s)].update(expected_error_m=expected_m, expected_error_deg=expected_deg,
+                                         uncertainty=parts)
+        if expected_m > CLOUDS_ADVISED_ABOVE_M:
+            warnings.append(f"sensor {s}: its pose from skeletons is likely off by about {expected_m * 100:.1f} cm "
+                            f"and {expected_deg:.1f} deg (above {CLOUDS_ADVISED_ABOVE_M * 100:.0f} cm): depth clouds "
+                            "would fix it (mvmocap calibrate --skeletons ... --clouds ID=FILE ...)")
+    return RigCalibration(reference, poses, report, warnings, covariance=covariance)
 
 
 def _pooled(takes, reference: int | None) -> tuple[list[dict], int]:
