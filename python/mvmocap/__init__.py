@@ -52,6 +52,7 @@ try:
         median_depth,
         method_needs_profile,
         methods,
+        optimize_pose_graph,
         read_key_file,
         read_point_cloud,
         rigid_transform,
@@ -67,8 +68,16 @@ except ImportError as exc:  # pragma: no cover - only when the package was not b
         "(see README.md), which builds it."
     ) from exc
 
+import sys as _sys
+
 from .io.recording import Recording, read_recording
 from .net import SensorClient, Server
+from .sim import depth as depthsim
+from .workflows.calibrate import RigResult, calibrate_rig
+
+# `import mvmocap.depthsim` as well as `mvmocap.depthsim`: the depth simulator lives in sim/ with the
+# other simulators.
+_sys.modules[f"{__name__}.depthsim"] = depthsim
 
 
 def __getattr__(name):  # mm.batch, imported when first used (it brings pandas and Dask along)
@@ -97,6 +106,7 @@ __all__ = [
     "Recording",
     "RecordingWriter",
     "Rig",
+    "RigResult",
     "SensorClient",
     "SensorStats",
     "SkeletonCalibrationOptions",
@@ -109,6 +119,8 @@ __all__ = [
     "__version__",
     "azure_kinect",
     "calibrate_from_skeletons",
+    "calibrate_rig",
+    "depthsim",
     "confidence_terms",
     "decode_frame",
     "depth_to_points",
@@ -125,6 +137,7 @@ __all__ = [
     "median_depth",
     "method_needs_profile",
     "methods",
+    "optimize_pose_graph",
     "read_key_file",
     "read_point_cloud",
     "read_recording",
