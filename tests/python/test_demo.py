@@ -24,7 +24,13 @@ def test_the_demo_end_to_end(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout)
-    assert set(result) == {"methods", "frames", "runtime_s", "outputs"} and result["frames"] == 90
+    assert set(result) == {"methods", "frames", "runtime_s", "calibration", "outputs"} and result["frames"] == 90
+    # The paper's two steps: every sensor from its skeletons, then ICP on the simulated depth views.
+    for sensor, row in result["calibration"].items():
+        assert row["status"] == "refined", (sensor, row)
+        assert row["icp"]["error_m"] < 0.01 and row["icp"]["error_deg"] < 0.5, (sensor, row)
+        assert row["skeletons"]["error_m"] > row["icp"]["error_m"]
+    assert "after ICP" in done.stderr
     assert "MPJPE" in done.stderr  # the table goes to stderr with --json
     methods = result["methods"]
     assert {"state", "bone_length", "physical", "sensor 0", "server (physical, live)"} <= set(methods)
@@ -51,10 +57,12 @@ def test_the_demo_end_to_end(tmp_path):
     live = methods["server (physical, live)"]["leg_bone_error_mm"]
     assert abs(rows["fused"]["leg_bone_error_mm"] - live) < 0.5
     # The three views of the person, grouped and moved into the world as the server did, lie about
-    # 12 cm apart on average (seed 0: 122.7 mm): the rig from skeletons, the views' own errors, the
-    # table-occluded legs and the mirrored views. A broken grouping or rig would move it far.
+    # 19 cm apart on average (seed 0: 194 mm): the views' own errors, the table-occluded legs and
+    # the mirrored views. The rig from skeletons alone, which minimises exactly this disagreement by
+    # hiding part of the views' errors in the poses, gave 12 cm (122.7 mm); a broken grouping or rig
+    # would move it far.
     report = json.loads(ev.stdout)
-    assert report["disagreement_sensors"] == [0, 1, 2] and 100.0 < report["disagreement_mm"] < 150.0
+    assert report["disagreement_sensors"] == [0, 1, 2] and 150.0 < report["disagreement_mm"] < 240.0
     assert {row["model"] for row in rows.values()} == {"kinect_v2"}
 
 

@@ -14,7 +14,8 @@ def add_to(sub) -> None:
     p = add_command(sub, "demo", help="the whole system on a bundled mocap clip: virtual sensors, calibration, server, comparison",
                     description="Builds a scene of virtual Kinect v2 sensors around a CMU motion capture clip (a "
                                 "table hides the legs from one of them), measures the body profile from the "
-                                "standing start, calibrates the sensors from their skeletons, starts the native "
+                                "standing start, calibrates the sensors from their skeletons and refines them by ICP on simulated "
+                                "depth views of the room (the paper's two steps), starts the native "
                                 "server, streams the sensors to it over UDP on 127.0.0.1, and compares every "
                                 "fusion method and each sensor alone with the truth. Writes the rig, the profile, "
                                 "the recording, the plots and result.json into --out.",
@@ -32,6 +33,8 @@ def add_to(sub) -> None:
     p.add_argument("--timing", choices=["free", "lockstep"], default="free",
                    help="the virtual sensors capture on their own clocks (a random phase each; the default) or all "
                         "at the clip's frame instants")
+    p.add_argument("--no-clouds", dest="clouds", action="store_false",
+                   help="calibrate from the skeletons alone (no simulated depth views, no ICP)")
     p.add_argument("--json", action="store_true", help="print one JSON object (the table goes to stderr)")
     p.set_defaults(run=run)
 
@@ -39,10 +42,11 @@ def add_to(sub) -> None:
 def run(args) -> int:
 
     result = demo.run(args.clip, args.sensors, args.seed, args.out, quiet=args.json, speed=args.speed,
-                      frames=args.frames, profile_from=args.profile_from, timing=args.timing)
+                      frames=args.frames, profile_from=args.profile_from, timing=args.timing,
+                      clouds=args.clouds)
     if args.json:
         demo.print_table(result, sys.stderr)
-        print(json.dumps({k: result[k] for k in ("methods", "frames", "runtime_s", "outputs")}, indent=2))
+        print(json.dumps({k: result[k] for k in ("methods", "frames", "runtime_s", "calibration", "outputs")}, indent=2))
     else:
         demo.print_table(result)
     return 0

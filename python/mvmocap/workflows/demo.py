@@ -2,7 +2,9 @@
 
 A CMU clip (ground truth) is seen by K virtual Kinect v2 sensors around the walk, a table hiding
 the legs from one of them; the body profile is measured from every sensor's frames in which the
-person stands still, pooled; the sensors are calibrated from their skeletons; the native server is started and the sensors
+person stands still, pooled; the sensors are calibrated from their skeletons, then refined by ICP on
+simulated depth views of the room (`mvmocap.depthsim`: Kinect v2 noise, flying pixels at depth
+edges, the person in view) and one pose graph, as the paper does; the native server is started and the sensors
 stream to it over UDP on 127.0.0.1; the fused frames come back; every fusion method (in process, on
 the same calibrated inputs) and each sensor alone are compared against the truth.
 """
@@ -20,11 +22,12 @@ from .. import _core, _progress
 from .._extras import require
 from .._fileio import atomic_path, write_text_atomic
 from ..analysis import evaluate
+from ..calibration.rig_clouds import refine_rig_with_clouds
 from ..calibration.skeleton_rig import fit_skeleton_rig
 from ..io.tracks import SkeletonTrack
 from ..net.sensor import SensorClient
 from ..net.server import Server
-from ..sim import mocap
+from ..sim import depth as depthsim, mocap
 from ..sim.sensors import Occluder, ring_of_sensors, simulate, truth_at
 
 FPS = 30.0
@@ -52,13 +55,38 @@ def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None, 
     return truth, rig, table, outputs
 
 
-def profile_and_calibration(truth, outputs, model, profile_from: str = "still"):
+def depth_views(truth, rig, table, seed: int, frame: int = 0, errors=None) -> dict:
+    """Every virtual sensor's depth view of the room (the table, furniture along the walls, the
+    person as at `frame`) as a cloud in its own camera space: {sensor id: (P, 3)}. The range is what
+    a Kinect v2 reports (to 8 m: the far walls lie beyond the 4.5 m it specifies)."""
+    room = depthsim.Room(furniture=[
+        depthsim.Box(table.lo, table.hi),
+        depthsim.Box((2.2, 0.0, -2.9), (2.9, 2.0, -1.9)),     # cupboard in a corner
+        depthsim.Box((-1.5, 0.0, -2.95), (-0.3, 1.1, -2.6)),  # low shelf against the far wall
+        depthsim.Box((1.2, 0.0, 1.9), (1.5, 3.0, 2.2)),       # pillar
+        depthsim.Box((-2.9, 0.0, -2.5), (-2.1, 0.8, -0.9)),   # sofa
+    ])
+    person = depthsim.person_capsules(truth[frame])
+    rng = np.random.default_rng(seed + 7919)
+    return {s.sensor_id: depthsim.view_points(room, s.pose, rng, person=person, depth_range=(0.5, 8.0), errors=errors)
+            for s in rig}
+
+
+def _pose_error(truth_pose, pose) -> dict:
+    error = truth_pose.inverse() @ pose
+    return {"error_deg": float(np.degrees(np.arccos(np.clip((np.trace(error.rotation) - 1) / 2, -1, 1)))),
+            "error_m": float(np.linalg.norm(error.translation))}
+
+
+def profile_and_calibration(truth, outputs, model, profile_from: str = "still", clouds: dict | None = None):
     """The body profile and every sensor calibrated from skeletons into sensor 0's frame (the world).
     profile_from: "one", the paper's way: from the standing start (the first second) as sensor 0
     sees it; "all": that second as every sensor sees it, pooled (bone lengths need no calibration);
     "still": every sensor's frames in which the person stands still, over the whole take
-    (BodyProfile.from_views). Returns the profile, the poses {sensor id: T_world_sensor}, each pose's
-    error against the truth, and the truth in that world."""
+    (BodyProfile.from_views). With `clouds` ({sensor id: (P, 3)}, `depth_views`), the skeleton
+    poses are refined by ICP and a pose graph (`refine_rig_with_clouds`). Returns the profile, the
+    poses {sensor id: T_world_sensor}, each pose's error against the truth (from skeletons, and
+    after ICP: "skeletons" / "icp" entries), and the truth in that world."""
     if profile_from not in PROFILE_FROM:
         raise ValueError(f"profile_from: one of {', '.join(PROFILE_FROM)}, not {profile_from!r}")
     first = outputs[0]
@@ -78,16 +106,25 @@ def profile_and_calibration(truth, outputs, model, profile_from: str = "still"):
                                               np.where(o.sent, 0, -1)[:, None], o.positions[:, None],
                                               np.where(o.sent[:, None], o.states, 0)[:, None].astype(np.uint8),
                                               o.sensor.sensor_id) for o in outputs}
-    poses = fit_skeleton_rig([take], reference=first.sensor.sensor_id, model=model).poses if len(outputs) > 1 \
-        else {first.sensor.sensor_id: _core.Transform()}
+    guess = fit_skeleton_rig([take], reference=first.sensor.sensor_id, model=model) if len(outputs) > 1 else None
+    poses = guess.poses if guess else {first.sensor.sensor_id: _core.Transform()}
+    refined = refine_rig_with_clouds(guess, clouds) if guess and clouds else None
     calibration = {}
     for o in outputs[1:]:
-        t = poses[o.sensor.sensor_id]
-        error = (first.sensor.pose.inverse() @ o.sensor.pose).inverse() @ t
-        calibration[o.sensor.sensor_id] = {
-            "rms_m": float(t.rms),
-            "error_deg": float(np.degrees(np.arccos(np.clip((np.trace(error.rotation) - 1) / 2, -1, 1)))),
-            "error_m": float(np.linalg.norm(error.translation))}
+        s = o.sensor.sensor_id
+        t = poses[s]
+        true_pose = first.sensor.pose.inverse() @ o.sensor.pose
+        row = {"rms_m": float(t.rms), **_pose_error(true_pose, t),
+               "expected_error_m": guess.report["sensors"][str(s)].get("expected_error_m")}
+        if refined:
+            row["skeletons"] = _pose_error(true_pose, t)
+            after = refined.report["sensors"][str(s)]
+            row.update(_pose_error(true_pose, refined.poses[s]), icp=_pose_error(true_pose, refined.poses[s]),
+                       status=after["status"], **{k: after[k] for k in ("overlap", "fitness", "rmse_m", "reason")
+                                                  if k in after})
+        calibration[s] = row
+    if refined:
+        poses = refined.poses
     truth_world = first.sensor.pose.inverse().apply(truth.reshape(-1, 3)).reshape(truth.shape)
     return profile, poses, calibration, truth_world
 
@@ -108,7 +145,7 @@ def calibrated_inputs(outputs, poses):
 
 def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | None = None, quiet: bool = False,
         speed: float = 1.0, method: str = "physical", frames: int | None = None, profile_from: str = "still",
-        timing: str = "free") -> dict:
+        timing: str = "free", clouds: bool = True) -> dict:
     started = time.monotonic()
     clip = Path(clip) if clip else mocap.bundled_clip("cmu_131_01")
     out = Path(out) if out else Path("mvmocap-demo")
@@ -120,13 +157,16 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
     if frames is not None and frames < 60:
         raise ValueError("--frames: at least 60 (the profile takes the first 30, the plots 50 more)")
     model = _core.kinect_v2()
-    truth, rig, _, outputs = build_scene(clip, sensors, seed, frames, timing=timing)
+    truth, rig, table, outputs = build_scene(clip, sensors, seed, frames, timing=timing)
     frames = len(truth)
 
-    profile, poses, calibration, truth_world = profile_and_calibration(truth, outputs, model, profile_from)
+    views = depth_views(truth, rig, table, seed) if clouds else None
+    profile, poses, calibration, truth_world = profile_and_calibration(truth, outputs, model, profile_from, views)
     profile.save(str(out / "profile.json"))
     rig_file = out / "rig.json"
-    _core.Rig(poses, reference=0).save(str(rig_file))
+    methods = {s: {"method": "skeletons+icp" if row.get("status") == "refined" else "skeletons",
+                   "simulated": True} for s, row in calibration.items()}
+    _core.Rig(poses, reference=0, calibrations={0: {"method": "reference"}, **methods}).save(str(rig_file))
 
     # 3. The live system: the native server, one UDP client per sensor, in real time (x speed).
     recording = out / "demo.rec"
@@ -276,7 +316,17 @@ def print_table(result: dict, stream=sys.stdout) -> None:
     for name, row in result["methods"].items():
         print(f"{name:<26}{row.get('mpjpe_mm', float('nan')):>10.1f}{row.get('leg_bone_error_mm', float('nan')):>17.1f}"
               f"{row.get('jitter_mm_s2', float('nan')):>15.0f}", file=stream)
-    cal = ", ".join(f"sensor {k}: {v['error_deg']:.1f} deg {v['error_m'] * 100:.1f} cm"
-                    for k, v in result["calibration"].items())
-    print(f"calibration from skeletons (error against the truth): {cal}", file=stream)
+    rows = result["calibration"].items()
+    if any("icp" in v for _, v in rows):
+        cal = ", ".join(f"sensor {k}: {v['skeletons']['error_deg']:.2f} deg {v['skeletons']['error_m'] * 100:.1f} cm"
+                        for k, v in rows)
+        print(f"calibration from skeletons (error against the truth): {cal}", file=stream)
+        cal = ", ".join(f"sensor {k}: {v['icp']['error_deg']:.2f} deg {v['icp']['error_m'] * 100:.2f} cm"
+                        + ("" if v["status"] == "refined" else f" ({v['status']}: {v.get('reason', '')})")
+                        for k, v in rows)
+        print(f"after ICP on the depth views and the pose graph: {cal}", file=stream)
+    else:
+        cal = ", ".join(f"sensor {k}: {v['error_deg']:.1f} deg {v['error_m'] * 100:.1f} cm"
+                        for k, v in rows)
+        print(f"calibration from skeletons (error against the truth): {cal}", file=stream)
     print("outputs: " + ", ".join(result["outputs"]), file=stream)
