@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 
 import mvmocap as mm
 from mvmocap import sim
@@ -114,3 +115,35 @@ def test_the_range_of_motion_sees_a_mirrored_sensor_by_its_feet(model):
     error = {name: np.linalg.norm(out.positions[:, legs] - truth[:, legs], axis=-1).mean()
              for name, out in (("state", state), ("physical", physical))}
     assert error["physical"] < 0.5 * error["state"]
+
+
+def test_depth_views_show_the_person_and_flying_pixels_at_edges():
+    room = depthsim.default_room()
+    pose = depthsim.look_at((0.0, 1.0, 2.8), (0.0, 0.9, 0.0))
+    person = depthsim.person_capsules(synthetic.place(synthetic.pose(), position=(0.0, 0.95, 1.5)))
+    exact = depthsim.render_depth(room, pose, noise=False).astype(float)
+    with_person = depthsim.render_depth(room, pose, noise=False, person=person).astype(float)
+    nearer = (with_person > 0) & (with_person < exact - 100)
+    assert nearer.sum() > 2000  # the person stands 1.3 m in front of the table
+    assert np.all(np.abs(with_person[nearer] - 1300) < 500)
+    flying = depthsim.render_depth(room, pose, np.random.default_rng(0), person=person,
+                                   errors=depthsim.DepthErrors(noise=False)).astype(float)
+    changed = np.abs(flying - with_person) > 20
+    # Only pixels at depth edges fly, about half of them, to depths between the two surfaces.
+    assert 200 < changed.sum() < 0.05 * changed.size
+    padded = np.pad(with_person, 1, mode="edge")
+    stack = np.stack([padded[i:i + depthsim.HEIGHT, j:j + depthsim.WIDTH] for i in range(3) for j in range(3)])
+    inside = changed & (stack.min(0) > 0)  # away from readings beyond the range (0)
+    assert inside.sum() > 1000
+    assert np.all((flying[inside] >= stack.min(0)[inside] - 1) & (flying[inside] <= stack.max(0)[inside] + 1))
+    # A depth bias scales every reading.
+    biased = depthsim.render_depth(room, pose, np.random.default_rng(0),
+                                   errors=depthsim.DepthErrors(noise=False, flying_pixels=0.0, bias_per_m=0.01))
+    ok = (exact > 0) & (biased > 0)
+    assert np.median(biased[ok] / exact[ok]) == pytest.approx(1.01, abs=1e-3)
+
+
+def test_depthsim_is_importable_by_its_name():
+    import mvmocap.depthsim
+
+    assert mvmocap.depthsim is mm.depthsim is depthsim
