@@ -148,7 +148,7 @@ def test_bad_clouds_get_an_error_naming_the_file_and_leave_the_rig_alone(scene, 
     mm.write_point_cloud(optical, scene["views"][1] * [-1.0, -1.0, 1.0])
     err = run_fails(["calibrate", "--skeletons", *skeletons, "--clouds", f"0={scene['clouds'][0]}", f"1={optical}",
                      "--out", str(out)], capsys)
-    assert "optical.pcd" in err and "optical convention" in err
+    assert "optical.pcd" in err and "the cloud is in the optical convention (x right, y down)" in err, err
     err = run_fails(["calibrate", "--skeletons", *skeletons, "--clouds", f"0={scene['clouds'][0]}",
                      f"1={tmp_path / 'missing.pcd'}", "--out", str(out)], capsys)
     assert "missing.pcd" in err and "no such file" in err
@@ -157,6 +157,17 @@ def test_bad_clouds_get_an_error_naming_the_file_and_leave_the_rig_alone(scene, 
     err = run_fails(["calibrate", "--skeletons", *skeletons[:2], str(other), "--out", str(out)], capsys)
     assert other.name in err and "another rig" in err
     assert out.read_bytes() == before
+
+
+def test_a_cloud_in_its_skeletons_optical_convention_is_accepted(scene):
+    # Azure Kinect and Femto: skeletons and clouds both in the depth camera's axes (y down).
+    feet = calibrate_rig(scene["skeletons"]).skeletons.feet[1] * [-1.0, -1.0, 1.0]
+    optical = scene["views"][1] * [-1.0, -1.0, 1.0]
+    normal, offset = rig_clouds.check_cloud(optical, "s1.pcd", 1, feet, convention="optical")
+    assert normal[1] < -0.99 and offset == pytest.approx(1.0, abs=0.03)  # the floor 1 m below, y down
+    # A Kinect-space cloud for such a sensor: its ceiling would pass for a floor, its feet tell.
+    with pytest.raises(ValueError, match="in Kinect camera space .x left, y up., its skeletons in the optical"):
+        rig_clouds.check_cloud(scene["views"][1], "s1.pcd", 1, feet, convention="optical")
 
 
 def test_swapped_clouds_are_named_and_leave_the_rig_alone(scene, capsys, tmp_path):

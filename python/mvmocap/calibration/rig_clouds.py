@@ -13,7 +13,7 @@ import numpy as np
 from .. import _core
 from .skeleton_rig import RigCalibration, _pose_difference
 
-__all__ = ["CloudRefinement", "refine_rig_with_clouds", "rig_icp_options", "check_cloud", "MIN_OVERLAP", "MOVE_LIMIT_SIGMAS",
+__all__ = ["CloudRefinement", "refine_rig_with_clouds", "rig_icp_options", "check_cloud", "CONVENTIONS", "MIN_OVERLAP", "MOVE_LIMIT_SIGMAS",
            "MIN_MOVE_LIMIT_M", "MIN_MOVE_LIMIT_DEG", "ICP_CORRELATION"]
 
 #: A pair is registered when this fraction of the smaller cloud's occupied 10 cm cells, placed by
@@ -50,6 +50,7 @@ class CloudRefinement:
     report: dict
     warnings: list = field(default_factory=list)
     methods: dict = field(default_factory=dict)  # sensor id -> the rig file's calibration record
+    floors: dict = field(default_factory=dict)   # sensor id -> its floor (normal, offset) in its own frame
 
 
 def _cells(points: np.ndarray, cell: float = CELL_M) -> np.ndarray:
@@ -90,18 +91,27 @@ def _overlap(a_cells: np.ndarray, b_cells: np.ndarray) -> float:
     return float(np.isin(small, large, assume_unique=True).mean())
 
 
-def check_cloud(points: np.ndarray, path: str, sensor: int, feet=None) -> tuple:
-    """A sensor's cloud checked before use: not empty, in Kinect camera space (x left, y up: its
-    floor below it), and, with `feet` (M, 3) foot joints that sensor's skeletons saw, its floor
-    under them. Returns the floor (normal, offset) in the sensor's frame. ValueError naming the
-    file and what is wrong."""
+#: Each convention's y axis, and how a cloud is turned from one into the other (x and y negated).
+CONVENTIONS = {"kinect": ("Kinect camera space (x left, y up)", 1.0), "optical": ("the optical convention (x right, "
+                                                                               "y down)", -1.0)}
+
+
+def check_cloud(points: np.ndarray, path: str, sensor: int, feet=None, convention: str = "kinect") -> tuple:
+    """A sensor's cloud checked before use: not empty; in the axis convention of that sensor's
+    skeletons (`convention`: "kinect", Kinect v2's camera space, y up; "optical", Azure Kinect's
+    and Femto's depth camera, y down: `mvmocap-sensor --capture-cloud` writes that), which the
+    floor tells (below the camera); with `feet` (M, 3) foot joints that sensor's skeletons saw, its
+    floor under them. Returns the floor (normal, offset) in the sensor's frame. ValueError naming
+    the file and what is wrong."""
     where = f"{path} (sensor {sensor}'s cloud)"
+    name, up = CONVENTIONS[convention]
+    other = "optical" if convention == "kinect" else "kinect"
     points = np.asarray(points, dtype=float)
     finite = points[np.all(np.isfinite(points), axis=1)] if len(points) else points
     if len(finite) < 1000:
         raise ValueError(f"{where}: {len(finite)} valid points (empty, or all NaN); a depth view has tens of thousands")
     floors = {}
-    for sign in (1.0, -1.0):  # the floor as Kinect camera space has it (below), and as the optical convention
+    for sign in (up, -up):  # the floor below the camera in its skeletons' convention, and in the other one
         # Only the points 20 cm or more below the camera: the ceiling and table tops would crowd out a
         # floor that furniture mostly hides.
         below = finite[finite[:, 1] * sign < -0.2]
@@ -110,23 +120,23 @@ def check_cloud(points: np.ndarray, path: str, sensor: int, feet=None) -> tuple:
             floors[sign] = _core.find_floor(below, up=np.array([0.0, sign, 0.0]))
         except (RuntimeError, ValueError):
             pass
-    optical_hint = ("the cloud is in the optical convention (x right, y down); convert it (mvmocap capture "
-                    "--convention kinect) or negate its x and y")
-    if 1.0 not in floors:
-        raise ValueError(f"{where}: no floor below the camera in Kinect camera space (x left, y up)" +
-                         (f": its floor lies at +y, {optical_hint}" if -1.0 in floors else
+    hint = (f"the cloud is in {CONVENTIONS[other][0]}, its skeletons in {name}: capture it in theirs "
+            f"(mvmocap capture --convention {convention}) or negate its x and y")
+    if up not in floors:
+        raise ValueError(f"{where}: no floor below the camera in {name}, its skeletons' convention" +
+                         (f": its floor lies at {'+' if up > 0 else '-'}y; {hint}" if -up in floors else
                           ": no horizontal plane holds 5 % of the points; the floor places the rig, capture with it "
                           "in view"))
-    normal, offset, _ = floors[1.0]
+    normal, offset, _ = floors[up]
     if feet is not None and len(feet):
         feet = np.asarray(feet, dtype=float)
         height = float(np.median(feet @ normal + offset))
         if abs(height) > 0.25:
-            if -1.0 in floors:  # the feet, in the optical convention, on the plane above the camera?
-                n2, d2, _ = floors[-1.0]
+            if -up in floors:  # the feet, turned into the other convention, on the floor found there?
+                n2, d2, _ = floors[-up]
                 if abs(float(np.median((feet * [-1.0, -1.0, 1.0]) @ n2 + d2))) < 0.15:
-                    raise ValueError(f"{where}: its floor lies at +y, where the feet that sensor {sensor}'s skeletons "
-                                     f"saw are at -y: {optical_hint}")
+                    raise ValueError(f"{where}: its floor lies where the feet that sensor {sensor}'s skeletons saw "
+                                     f"would be with x and y negated: {hint}")
             raise ValueError(f"{where}: its floor lies {height:+.2f} m from the feet that sensor {sensor}'s skeletons "
                              "saw: is it another sensor's cloud, or from another set-up?")
     return np.asarray(normal), float(offset)
@@ -137,16 +147,19 @@ def _angle_deg(t) -> float:
 
 
 def _wrong_sensor(clouds_world: dict, cells: dict, poses: dict, clouds: dict, paths: dict) -> None:
-    """ValueError when a sensor's cloud, placed at its own pose, barely agrees with the others
-    (less than MIN_OVERLAP of its cells) but clearly does at another sensor's pose (three times as
-    much, at least twice MIN_OVERLAP): the files swapped, or one sensor's view given for another.
-    Each placement is compared with the clouds of neither sensor."""
+    """ValueError when a sensor's cloud, placed at its own pose, barely agrees with the others (less
+    than twice MIN_OVERLAP of its cells with all of them, less than MIN_OVERLAP with those of
+    neither sensor) but clearly does at another sensor's pose (three times as much, at least twice
+    MIN_OVERLAP, against the clouds of neither): the files swapped, or one sensor's view given for
+    another. A heuristic: views of one room from one height look alike."""
     for s in clouds:
         others = [cells[o] for o in clouds if o != s]
         if not others:
             continue
         rest = np.unique(np.concatenate(others))
         own = _overlap(cells[s], rest)
+        if own >= 2.0 * MIN_OVERLAP:  # it fits where it is: whatever fits better elsewhere is a similar view
+            continue
         best = None
         for o in clouds:
             if o == s:
@@ -167,7 +180,8 @@ def _wrong_sensor(clouds_world: dict, cells: dict, poses: dict, clouds: dict, pa
 
 
 def refine_rig_with_clouds(guess: RigCalibration, clouds: dict, paths: dict | None = None, feet: dict | None = None,
-                           icp_options=None, min_overlap: float = MIN_OVERLAP, floor: bool = True) -> CloudRefinement:
+                           icp_options=None, min_overlap: float = MIN_OVERLAP, floor: bool = True,
+                           conventions: dict | None = None) -> CloudRefinement:
     """The skeleton fit `guess` refined by ICP on `clouds` ({sensor id: (P, 3) points in that
     sensor's Kinect camera space, metres}; sensors without a cloud keep their skeleton pose):
 
@@ -186,7 +200,8 @@ def refine_rig_with_clouds(guess: RigCalibration, clouds: dict, paths: dict | No
        `min_overlap`, or whose pairs all failed, is refused: it keeps its skeleton pose, and the
        graph is solved again without it.
 
-    `paths` ({sensor: file name}) names the files in errors. Returns a CloudRefinement whose
+    `paths` ({sensor: file name}) names the files in errors; `conventions` ({sensor: "kinect" or
+    "optical"}, default "kinect") each sensor's axis convention, its skeletons' and its cloud's. Returns a CloudRefinement whose
     report gives per sensor the overlap, fitness, RMSE, how far ICP moved it from the guess, the
     pose's standard deviation from the graph, and its status; ValueError for bad clouds."""
     paths = {s: str(p) for s, p in (paths or {}).items()}
@@ -200,7 +215,8 @@ def refine_rig_with_clouds(guess: RigCalibration, clouds: dict, paths: dict | No
         raise ValueError(f"--clouds: the reference sensor {reference}'s cloud is needed (the others are registered "
                          "against it and each other)")
     clouds = {s: np.asarray(c, dtype=float) for s, c in sorted(clouds.items())}
-    floors = {s: check_cloud(c, paths.get(s, f"sensor {s}'s cloud"), s, (feet or {}).get(s)) for s, c in clouds.items()}
+    floors = {s: check_cloud(c, paths.get(s, f"sensor {s}'s cloud"), s, (feet or {}).get(s),
+                             (conventions or {}).get(s, "kinect")) for s, c in clouds.items()}
     clouds = {s: c[np.all(np.isfinite(c), axis=1)] for s, c in clouds.items()}
     poses = dict(guess.poses)
     world = {s: poses[s].apply(c) for s, c in clouds.items()}
@@ -294,7 +310,7 @@ def refine_rig_with_clouds(guess: RigCalibration, clouds: dict, paths: dict | No
         report["sensors"][str(s)] = row
     if graph:
         report["graph"] = {k: graph[k] for k in ("initial_cost", "final_cost", "iterations")}
-    return CloudRefinement(reference, out, report, warnings, methods)
+    return CloudRefinement(reference, out, report, warnings, methods, floors)
 
 
 def _moves(t, guess) -> tuple[float, float]:

@@ -36,6 +36,7 @@ class RigCalibration:
     # in the reference's frame: the bootstrap's, plus the views' systematic disagreement (see fit_skeleton_rig)
     covariance: dict = field(default_factory=dict)
     feet: dict = field(default_factory=dict)  # sensor id -> (M, 3) its Tracked foot joints (checks its cloud's floor)
+    conventions: dict = field(default_factory=dict)  # sensor id -> its axes, "kinect" (y up) or "optical" (y down)
 
 
 #: How much a Tracked joint counts in the skeleton fit, by group (mvmocap.io.tracks.GROUPS): 1/spread

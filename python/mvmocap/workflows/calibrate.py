@@ -13,16 +13,18 @@ import numpy as np
 from .. import _core
 from ..calibration.rig_clouds import CloudRefinement, refine_rig_with_clouds
 from ..calibration.rig_file import update_rig_poses
-from ..calibration.skeleton_rig import MIN_SKELETON_INLIER_FRACTION, RigCalibration, fit_skeleton_rig
+from ..calibration.skeleton_rig import RigCalibration, fit_skeleton_rig
 from ..io.ntu import parse_name
 from ..io.tracks import in_model, model_of_joints
 from ..net.replay import load_tracks
 
 __all__ = ["takes_of_files", "calibrate_skeleton_rig", "calibrate_rig", "RigResult", "parse_cloud_arguments"]
 
-#: A sensor whose skeletons agree with the reference's on fewer joints than this fraction, with a
-#: median distance above FOREIGN_MEDIAN_M, saw another scene: its file is from another rig or take.
-FOREIGN_MEDIAN_M = 0.15
+#: A sensor whose skeletons agree with the reference's on fewer joints than FOREIGN_AGREEING, a
+#: median FOREIGN_MEDIAN_M or more away, saw another scene: its file is from another rig or take.
+#: (A real sensor seeing the person from the side, mirrored half the time, reaches 40 %, 16 cm.)
+FOREIGN_AGREEING = 0.25
+FOREIGN_MEDIAN_M = 0.3
 
 
 def takes_of_files(paths) -> list[dict]:
@@ -107,7 +109,7 @@ def calibrate_skeleton_rig(paths, inlier_threshold: float | None = None, model=N
     except ValueError as exc:
         raise ValueError(f"--skeletons: {exc}") from None
     for sensor, row in result.report["sensors"].items():
-        if "used" in row and row["used"] < MIN_SKELETON_INLIER_FRACTION * row["correspondences"] and \
+        if "used" in row and row["used"] < FOREIGN_AGREEING * row["correspondences"] and \
                 row["median_distance_m"] > FOREIGN_MEDIAN_M:
             raise ValueError(f"--skeletons: {', '.join(files.get(int(sensor), [sensor]))} (sensor {sensor}): its "
                              f"skeletons lie a median {row['median_distance_m']:.2f} m from the reference's, only "
@@ -115,6 +117,8 @@ def calibrate_skeleton_rig(paths, inlier_threshold: float | None = None, model=N
                              "another take?")
     result.report["files"] = {str(s): f for s, f in sorted(files.items())}
     result.feet = _feet(takes, model)
+    # Azure Kinect (and Femto) skeletons come in the depth camera's axes, y down, as their clouds do.
+    result.conventions = {s: "optical" if m.name == "azure_kinect" else "kinect" for s, m in models.items()}
     if len({m.name for m in models.values()}) > 1:
         result.models = {s: m.name for s, m in sorted(models.items())}
     return result
@@ -198,7 +202,8 @@ def calibrate_rig(skeletons, clouds=None, out=None, floor: bool = False, inlier_
             else:
                 points[sensor], paths[sensor] = np.asarray(c, dtype=float), f"sensor {sensor}'s cloud"
         kwargs = {} if min_overlap is None else {"min_overlap": min_overlap}
-        refinement = refine_rig_with_clouds(guess, points, paths, guess.feet, icp_options, **kwargs)
+        refinement = refine_rig_with_clouds(guess, points, paths, guess.feet, icp_options,
+                                            conventions=guess.conventions, **kwargs)
         warnings = refinement.warnings
         poses = {s: t for s, t in refinement.poses.items() if s != guess.reference}
         for s in poses:
@@ -207,7 +212,7 @@ def calibrate_rig(skeletons, clouds=None, out=None, floor: bool = False, inlier_
                                        if record.get("method") == "skeletons" else {}),
                           **({"cloud": Path(paths[s]).name} if s in paths and isinstance(clouds[s], (str, Path)) else {})}
         if floor:
-            n, d, _ = _core.find_floor(points[guess.reference])
+            n, d = refinement.floors[guess.reference]
             floor_world = _core.floor_aligned_world(n, d)
     elif floor:
         raise ValueError("--floor: needs the reference sensor's cloud (--clouds ID=FILE)")
