@@ -3,7 +3,9 @@
 Each scene is mvmocap.workflows.demo's pipeline without the server: a bundled CMU clip (walking or hopping),
 K virtual Kinect v2 sensors on an arc in front of the person, a table hiding the legs from the
 middle one, the profile from every sensor's frames in which the person stands still (mvmocap
-demo's default), calibration from skeletons. A scene is run with
+demo's default), calibration from skeletons (--rig skeletons, the default), from skeletons refined by
+ICP on every sensor's simulated depth view (--rig clouds, as mvmocap demo does) or the true poses
+(--rig true). A scene is run with
 several seeds (the sensors' noise, biases, dropped frames and clocks); the table shows per scene the
 mean MPJPE of state / bone_length / physical / robust over the seeds, the ratio of their means to
 state's and, in brackets, the worst seed's ratio; physical's leg bone error against the profile, in
@@ -25,7 +27,7 @@ The sensors run free (each on its own clock, a random phase: mvmocap.sim.simulat
 fused by frame index as they come; --timing lockstep captures them all at the clip's frames.
 
 Run: .venv/bin/python bench/scenes.py [--seeds 10] [--profile still|one|all] [--errors fitted|literature]
-[--true-rig] [--timing free|lockstep]
+[--rig skeletons|clouds|true] [--timing free|lockstep]
 Targets: physical MPJPE <= 0.75 x state; robust <= 0.5 x state; robust's leg bone error against the
 true lengths <= 15 mm;
 bone_length and physical never worse than state by more than 2 %; rigid=True at most 5 mm MPJPE
@@ -51,18 +53,22 @@ SCENES = [("walk, 3 sensors", "cmu_131_01", 3), ("hop, 3 sensors", "cmu_131_03",
           ("hop, 4 sensors", "cmu_131_03", 4)]
 METHODS = ["state", "bone_length", "physical", "robust"]
 ERRORS = {"fitted": sim.KINECT_V2, "literature": sim.LITERATURE}
+RIGS = {"skeletons": "calibrated from skeletons", "clouds": "calibrated from skeletons, then ICP on depth views",
+        "true": "the true rig"}
 PROFILES = {"still": "every sensor's still frames", "one": "sensor 0's standing start",
             "all": "every sensor's standing start"}
 
 
 def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "still", errors=None,
-              true_rig: bool = False, timing: str = "free") -> dict:
+              rig: str = "skeletons", timing: str = "free") -> dict:
     """MPJPE per method, physical's leg bone error (all frames, frames without a mirrored sensor) and
-    the truth's, for one scene and seed; `true_rig`: the sensors' true poses instead of the
-    calibration from skeletons."""
-    truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), sensors, seed, errors=errors, timing=timing)
-    profile, poses, _, truth_world = demo.profile_and_calibration(truth, outputs, model, profile_from)
-    if true_rig:
+    the truth's, for one scene and seed; `rig`: "skeletons" (calibrated from them), "clouds" (then
+    refined by ICP on the simulated depth views) or "true" (the sensors' true poses)."""
+    truth, sensors_, table, outputs = demo.build_scene(mocap.bundled_clip(clip), sensors, seed, errors=errors,
+                                                       timing=timing)
+    views = demo.depth_views(truth, sensors_, table, seed) if rig == "clouds" else None
+    profile, poses, _, truth_world = demo.profile_and_calibration(truth, outputs, model, profile_from, views)
+    if rig == "true":
         poses = {o.sensor.sensor_id: outputs[0].sensor.pose.inverse() @ o.sensor.pose for o in outputs}
     world, states, _ = demo.calibrated_inputs(outputs, poses)
     fused: dict = {}
@@ -99,8 +105,10 @@ def main() -> int:
     parser.add_argument("--errors", choices=list(ERRORS), default="fitted",
                         help="the sensors' errors: fitted to real Kinect v2 takes (default), or the earlier model from "
                              "the literature (white noise)")
-    parser.add_argument("--true-rig", action="store_true",
-                        help="the sensors' true poses instead of the calibration from skeletons: the fusion alone")
+    parser.add_argument("--rig", choices=["skeletons", "clouds", "true"], default="skeletons",
+                        help="calibrated from skeletons (default), from skeletons refined by ICP on simulated depth "
+                             "views, or the true poses (the fusion alone)")
+    parser.add_argument("--true-rig", action="store_const", const="true", dest="rig", help="the same as --rig true")
     parser.add_argument("--timing", choices=["free", "lockstep"], default="free",
                         help="the sensors capture on their own clocks, a random phase each (default), or all at the "
                              "clip's frames (how the figures in docs/benchmarks.md were made before sensors had clocks)")
@@ -108,13 +116,13 @@ def main() -> int:
     if args.seeds < 1:
         parser.error("--seeds: at least 1")
     model = mm.kinect_v2()
-    print(f"sensors: {args.timing} timing, errors {args.errors}; {'the true rig' if args.true_rig else 'calibrated from skeletons'}; MPJPE in mm, mean over seeds 0-{args.seeds - 1}; ratio of the means to "
+    print(f"sensors: {args.timing} timing, errors {args.errors}; {RIGS[args.rig]}; MPJPE in mm, mean over seeds 0-{args.seeds - 1}; ratio of the means to "
           f"state (worst seed's ratio); leg bone error against the profile (from {PROFILES[args.profile]}) in mm")
     print(f"{'scene':<17}" + "".join(f"{m:>12}" for m in METHODS) + f"{'bone/state':>15}{'phys/state':>15}"
           f"{'robust/state':>15}{'phys leg':>10}{'unmirrored':>12}{'truth leg':>11}")
     rigid, true_legs = {}, {}
     for name, clip, k in SCENES:
-        runs = [run_scene(clip, k, seed, model, args.profile, ERRORS[args.errors], args.true_rig, args.timing)
+        runs = [run_scene(clip, k, seed, model, args.profile, ERRORS[args.errors], args.rig, args.timing)
                 for seed in range(args.seeds)]
         true_legs[name] = [np.mean([r["true_leg"][m] for r in runs]) for m in METHODS + ["robust rigid"]] + \
             [np.max([r["true_leg"]["robust"] for r in runs]), np.mean([r["truth_own_leg"] for r in runs])]

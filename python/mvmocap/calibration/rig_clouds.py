@@ -21,7 +21,7 @@ __all__ = ["CloudRefinement", "refine_rig_with_clouds", "rig_icp_options", "chec
 MIN_OVERLAP = 0.05
 #: A refinement may move a sensor from its skeleton pose by this many times the guess's expected
 #: error (its covariance), and at least the minimums below; further is refused.
-MOVE_LIMIT_SIGMAS = 3.0
+MOVE_LIMIT_SIGMAS = 5.0
 MIN_MOVE_LIMIT_M = 0.05
 MIN_MOVE_LIMIT_DEG = 1.0
 #: ICP's information is that of independent correspondences; neighbouring points of one surface
@@ -30,11 +30,11 @@ MIN_MOVE_LIMIT_DEG = 1.0
 ICP_CORRELATION = 25.0
 CELL_M = 0.10
 CROP_CELL_M = 0.15
-#: ICP's settings for a rig (`rig_icp_options`): a 2 cm grid (the source of each pair on a 3 cm
+#: ICP's settings for a rig (`rig_icp_options`): a 1.5 cm grid (the source of each pair on a 2 cm
 #: one: the target's density sets the accuracy, the source's the time), from 30 cm (the skeleton
 #: guess is off by centimetres, not metres).
-RIG_VOXEL_M = 0.02
-RIG_SOURCE_VOXEL_M = 0.03
+RIG_VOXEL_M = 0.015
+RIG_SOURCE_VOXEL_M = 0.02
 RIG_MAX_DISTANCE_M = 0.3
 FLOOR_GRID_M = 0.03
 FLOOR_ANGLE_SIGMA_RAD = np.radians(0.1)

@@ -63,7 +63,7 @@ def add_to(sub) -> None:
     p.add_argument("--inlier-threshold", type=float, default=SKELETONS.inlier_threshold,
                    help="skeletons: RANSAC threshold, metres")
     p.add_argument("--min-overlap", type=float, help="--clouds: the least overlap of a pair to register it "
-                   "(fraction of the smaller cloud's 10 cm cells; default 0.15)")
+                   "(fraction of the smaller cloud's 10 cm cells; default 0.05)")
     p.add_argument("--floor", action="store_true", help="floor-aligned world (Y up, origin on the floor)")
     p.add_argument("--out", required=True, help="the rig file to write or update")
     p.add_argument("--json", action="store_true", help="print the report as JSON")

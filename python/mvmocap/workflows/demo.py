@@ -35,17 +35,20 @@ START_US = 1_700_000_000_000_000  # the clip's first frame on the server's clock
 PROFILE_FROM = ("one", "all", "still")
 
 
-def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None, errors=None, timing: str = "free"):
+def build_scene(clip: Path, sensors: int, seed: int, frames: int | None = None, errors=None, timing: str = "free",
+                arc_deg: float = 150.0):
     """Truth (F, 25, 3) at 30 Hz centred on the walk, the virtual sensors, the table, their outputs.
     `errors`: the sensors' `mvmocap.sim.sensors.ErrorModel` (default: the one fitted to real Kinect v2s);
-    `timing`: "free" (each sensor on its own clock, a random phase) or "lockstep" (`mvmocap.sim.simulate`)."""
+    `timing`: "free" (each sensor on its own clock, a random phase) or "lockstep" (`mvmocap.sim.simulate`);
+    `arc_deg`: the arc the sensors stand on, centred in front of the person (360 x (K - 1) / K: a
+    full circle, e.g. 270 for four sensors in two facing pairs)."""
     bvh = mocap.read_bvh(clip)
     step = max(1, int(round(1.0 / (bvh.frame_time * FPS))))
     truth = mocap.cmu_to_kinect(bvh)[::step][:frames]
     centre = truth[:, 0].mean(axis=0)
     truth = truth - [centre[0], 0.0, centre[2]]
     # The CMU subject walks and faces along +Z: the sensors stand on that side, on a 150 degree arc.
-    rig = ring_of_sensors(sensors, radius=2.8, yaw_deg=180.0, arc_deg=150.0 if sensors > 1 else 0.0, seed=seed)
+    rig = ring_of_sensors(sensors, radius=2.8, yaw_deg=180.0, arc_deg=arc_deg if sensors > 1 else 0.0, seed=seed)
     for sensor in rig:
         sensor.errors = errors or sensor.errors
     target = rig[len(rig) // 2].pose.translation
