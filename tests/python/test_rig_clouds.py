@@ -89,11 +89,14 @@ def cloud_args(clouds):
 def test_calibrate_puts_every_sensor_within_a_centimetre_from_skeletons_and_clouds(scene, capsys):
     out = scene["dir"] / "rig.json"
     assert main(["calibrate", "--skeletons", *map(str, scene["skeletons"]), "--clouds", *cloud_args(scene["clouds"]),
-                 "--out", str(out), "--json"]) == 0
+                 "--floor", "--out", str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     rig = mm.Rig.load(str(out))
+    # The world on the floor: the reference sensor stands 1 m above it, level with its view.
+    assert rig.world == "floor"
+    assert rig.poses[0].translation[1] == pytest.approx(1.0, abs=0.02)
     for s in (1, 2):
-        guess_error = scene["truth"][s].inverse() @ mm.Rig.load(str(out)).poses[s]
+        guess_error = scene["truth"][s].inverse() @ (rig.poses[0].inverse() @ rig.poses[s])
         assert np.linalg.norm(guess_error.translation) < 0.01, s
         assert angle_deg(guess_error) < 0.5, s
         row = report["clouds"]["sensors"][str(s)]
