@@ -13,7 +13,8 @@ import numpy as np
 from .. import _core
 from .skeleton_rig import RigCalibration, _pose_difference
 
-__all__ = ["CloudRefinement", "refine_rig_with_clouds", "rig_icp_options", "check_cloud", "CONVENTIONS", "MIN_OVERLAP", "MOVE_LIMIT_SIGMAS",
+__all__ = ["CloudRefinement", "refine_rig_with_clouds", "rig_icp_options", "check_cloud", "CONVENTIONS", "MIN_OVERLAP",
+           "MOVE_LIMIT_SIGMAS",
            "MIN_MOVE_LIMIT_M", "MIN_MOVE_LIMIT_DEG", "ICP_CORRELATION"]
 
 #: A pair is registered when this fraction of the smaller cloud's occupied 10 cm cells, placed by
@@ -146,7 +147,7 @@ def _angle_deg(t) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(t.rotation) - 1) / 2, -1, 1))))
 
 
-def _wrong_sensor(clouds_world: dict, cells: dict, poses: dict, clouds: dict, paths: dict) -> None:
+def _wrong_sensor(cells: dict, poses: dict, clouds: dict, paths: dict) -> None:
     """ValueError when a sensor's cloud, placed at its own pose, barely agrees with the others (less
     than twice MIN_OVERLAP of its cells with all of them, less than MIN_OVERLAP with those of
     neither sensor) but clearly does at another sensor's pose (three times as much, at least twice
@@ -201,9 +202,10 @@ def refine_rig_with_clouds(guess: RigCalibration, clouds: dict, paths: dict | No
        graph is solved again without it.
 
     `paths` ({sensor: file name}) names the files in errors; `conventions` ({sensor: "kinect" or
-    "optical"}, default "kinect") each sensor's axis convention, its skeletons' and its cloud's. Returns a CloudRefinement whose
-    report gives per sensor the overlap, fitness, RMSE, how far ICP moved it from the guess, the
-    pose's standard deviation from the graph, and its status; ValueError for bad clouds."""
+    "optical"}, default "kinect") each sensor's axis convention, its skeletons' and its cloud's.
+    Returns a CloudRefinement whose report gives per sensor the overlap, fitness, RMSE, how far ICP
+    moved it from the guess, the pose's standard deviation from the graph, and its status;
+    ValueError for bad clouds."""
     paths = {s: str(p) for s, p in (paths or {}).items()}
     reference = guess.reference
     options = icp_options or rig_icp_options()
@@ -221,7 +223,7 @@ def refine_rig_with_clouds(guess: RigCalibration, clouds: dict, paths: dict | No
     poses = dict(guess.poses)
     world = {s: poses[s].apply(c) for s, c in clouds.items()}
     cells = {s: _cells(w) for s, w in world.items()}
-    _wrong_sensor(world, cells, poses, clouds, paths)
+    _wrong_sensor(cells, poses, clouds, paths)
 
     report: dict = {"method": "skeletons+icp", "reference": reference, "pairs": [], "sensors": {}}
     warnings = list(guess.warnings)
