@@ -53,6 +53,7 @@ try:
         median_depth,
         method_needs_profile,
         methods,
+        optimize_pose_graph,
         read_key_file,
         read_point_cloud,
         rigid_transform,
@@ -68,8 +69,16 @@ except ImportError as exc:  # pragma: no cover - only when the package was not b
         "(see README.md), which builds it."
     ) from exc
 
+import sys as _sys
+
 from .io.recording import Recording, read_recording
 from .net import SensorClient, Server
+from .sim import depth as depthsim
+from .workflows.calibrate import RigResult, calibrate_rig
+
+# `import mvmocap.depthsim` as well as `mvmocap.depthsim`: the depth simulator lives in sim/ with the
+# other simulators.
+_sys.modules[f"{__name__}.depthsim"] = depthsim
 
 
 def __getattr__(name):  # mm.batch, imported when first used (it brings pandas and Dask along)
@@ -98,6 +107,7 @@ __all__ = [
     "Recording",
     "RecordingWriter",
     "Rig",
+    "RigResult",
     "SensorClient",
     "SensorStats",
     "SkeletonCalibrationOptions",
@@ -111,6 +121,8 @@ __all__ = [
     "azure_kinect",
     "bodies_at_instants",
     "calibrate_from_skeletons",
+    "calibrate_rig",
+    "depthsim",
     "confidence_terms",
     "decode_frame",
     "depth_to_points",
@@ -127,6 +139,7 @@ __all__ = [
     "median_depth",
     "method_needs_profile",
     "methods",
+    "optimize_pose_graph",
     "read_key_file",
     "read_point_cloud",
     "read_recording",
