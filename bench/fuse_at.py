@@ -23,8 +23,12 @@ it uses the frames arrived by then: the filter predicted to t (latency 0), or sm
 (Rauch-Tung-Striebel) from the frames after it. q is swept (--q) and each value printed, so that
 the filter is shown at its best.
 
+Last, the same two on free-running virtual Kinect v2s with the errors fitted to real ones (the
+demo's walk, the true rig), each at the clip's frame instants: the engine's rule
+(mm.bodies_at_instants) followed by `state`, and the smoother at a 40 ms latency.
+
 Run: .venv/bin/python bench/fuse_at.py [--seconds 4] [--latencies 0,10,20,33,40,50,70]
-[--q 1,10,100]
+[--q 1,10,100] [--seeds 3]
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ import numpy as np
 
 import mvmocap as mm
 from mvmocap.sim import mocap
+from mvmocap.workflows import demo
 
 MIN_DELAY_US = 2000
 START_US = 1_000_000
@@ -119,60 +124,116 @@ def run(rig, options, seconds, noise_m, seed=0):
     return score(fused, clip, fps, seconds, MIN_DELAY_US)
 
 
+def _cv(dt_s, q):
+    """Constant velocity over dt: the transition and the process noise (2 x 2)."""
+    f = np.array([[1.0, dt_s], [0.0, 1.0]])
+    return f, q * np.array([[dt_s**3 / 3, dt_s**2 / 2], [dt_s**2 / 2, dt_s]])
+
+
+def kalman_smoother(frames, instants, latency_us, q, r):
+    """The per-joint asynchronous Kalman filter over every sensor's frames, each an update at its
+    own capture instant. frames: [(arrival, capture, positions (N, 3), states (N,))]; a joint's
+    measurement variance r / its state weight (Tracked 0.7, Inferred 0.3, as `state` weighs them),
+    NotTracked not measured. At instant t, released at t + latency_us: predicted to t from the
+    frames captured before it, then smoothed back to t (Rauch-Tung-Striebel) from the frames
+    arrived by then. Returns [(t, positions (N, 3) or None, release)]."""
+    frames = sorted(frames, key=lambda e: e[1])
+    n = frames[0][2].shape[0]
+    weight = np.array([0.0, 0.3, 0.7]) / 0.7
+    x = np.zeros((n, 3, 2))
+    p = np.tile(np.diag([1e4, 1.0]), (n, 1, 1))
+    at = frames[0][1]
+    filtered = []  # (capture, x, P, predicted x, predicted P)
+    for _, capture, z, st in frames:
+        f, qm = _cv((capture - at) * 1e-6, q)
+        xp = x @ f.T
+        pp = f @ p @ f.T + qm
+        seen = st > 0
+        rj = r / np.where(seen, weight[st], 1.0)
+        k = pp[:, :, 0] / (pp[:, 0, 0] + rj)[:, None]  # (N, 2)
+        k[~seen] = 0.0
+        x = xp + k[:, None, :] * (z - xp[..., 0])[..., None]
+        p = pp - k[:, :, None] * pp[:, 0, None, :]
+        at = capture
+        filtered.append((capture, x, p, xp, pp))
+    captures = np.array([e[1] for e in frames])
+    arrivals = np.array([e[0] for e in frames])
+    out = []
+    for t in instants:
+        release = t + latency_us
+        i = int(np.searchsorted(captures, t, side="right")) - 1  # the last frame captured by t
+        if i < 0:
+            out.append((t, None, release))
+            continue
+        m = i
+        while m + 1 < len(frames) and arrivals[m + 1] <= release:
+            m += 1  # (frames sorted by capture: those arrived in order)
+        ci, xi, pi = filtered[i][:3]
+        f, qm = _cv((t - ci) * 1e-6, q)
+        xt, pt = xi @ f.T, f @ pi @ f.T + qm
+        if m > i:
+            xs, ps = filtered[m][1], filtered[m][2]
+            for j in range(m - 1, i, -1):
+                cj, xj, pj = filtered[j][:3]
+                fj, _ = _cv((filtered[j + 1][0] - cj) * 1e-6, q)
+                g = pj @ fj.T @ np.linalg.inv(filtered[j + 1][4])
+                xs = xj + np.einsum("nab,ncb->nca", g, xs - filtered[j + 1][3])
+                ps = pj + g @ (ps - filtered[j + 1][4]) @ np.transpose(g, (0, 2, 1))
+            fn, qn = _cv((filtered[i + 1][0] - t) * 1e-6, q)
+            g = pt @ fn.T @ np.linalg.inv(fn @ pt @ fn.T + qn)
+            xt = xt + np.einsum("nab,ncb->nca", g, xs - xt @ fn.T)
+        out.append((t, xt[..., 0], release))
+    return out
+
+
 def kalman(rig, q, latency_ms, seconds, noise_m, seed=0):
-    """The per-joint asynchronous Kalman filter at 30 Hz instants (the first sensor's grid)."""
+    """The Kalman smoother on the white-noise rigs, at 30 Hz instants from the first capture."""
     events, clip, fps, seconds = sensor_frames(rig, seconds, noise_m, seed)
-    r = noise_m**2
-    latency = latency_ms * 1000.0
-    fused = []
+    frames = [(e[0], e[3], e[4], np.full(25, 2)) for e in events]
     first = min(e[3] for e in events)
-    t = float(first)
-    while t < events[-1][0]:
-        release = t + latency
-        frames = sorted((e for e in events if e[0] <= release), key=lambda e: e[3])
-        if frames:
-            # forward: per joint and axis [position, velocity]; one covariance for all (equal noise)
-            x = np.zeros((75, 2))
-            x[:, 0] = frames[0][4].reshape(-1)
-            p = np.diag([r, 1.0])
-            at = frames[0][3]
-            states = [(at, x.copy(), p.copy(), x.copy(), p.copy())]  # (time, filtered x, P, predicted x, P)
-            for _, _, _, capture, pose in frames[1:]:
-                dt = (capture - at) * 1e-6
-                f = np.array([[1.0, dt], [0.0, 1.0]])
-                qm = q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
-                xp, pp = x @ f.T, f @ p @ f.T + qm
-                k = pp[:, 0] / (pp[0, 0] + r)
-                x = xp + np.outer(pose.reshape(-1) - xp[:, 0], k)
-                p = pp - np.outer(k, pp[0, :])
-                at = capture
-                states.append((at, x.copy(), p.copy(), xp, pp))
-            # the instant: predicted from the last frame before it, then smoothed back from the later ones
-            before = [i for i, st in enumerate(states) if st[0] <= t]
-            if before:
-                i = before[-1]
-                ti, xi, pi = states[i][0], states[i][1], states[i][2]
-                dt = (t - ti) * 1e-6
-                f = np.array([[1.0, dt], [0.0, 1.0]])
-                xt, pt = xi @ f.T, f @ pi @ f.T + q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
-                if i + 1 < len(states):
-                    # RTS from the end back to the first frame after t, then to t
-                    xs, ps = states[-1][1], states[-1][2]
-                    for j in range(len(states) - 2, i, -1):
-                        tj, xj, pj = states[j][0], states[j][1], states[j][2]
-                        dtj = (states[j + 1][0] - tj) * 1e-6
-                        fj = np.array([[1.0, dtj], [0.0, 1.0]])
-                        g = pj @ fj.T @ np.linalg.inv(states[j + 1][4])
-                        xs, ps = xj + (xs - states[j + 1][3]) @ g.T, pj + g @ (ps - states[j + 1][4]) @ g.T
-                    nxt = states[i + 1]
-                    dtn = (nxt[0] - t) * 1e-6
-                    fn = np.array([[1.0, dtn], [0.0, 1.0]])
-                    ppn = fn @ pt @ fn.T + q * np.array([[dtn**3 / 3, dtn**2 / 2], [dtn**2 / 2, dtn]])
-                    g = pt @ fn.T @ np.linalg.inv(ppn)
-                    xt = xt + (xs - xt @ fn.T) @ g.T
-                fused.append((int(t), xt[:, 0].reshape(1, 25, 3), release))
-        t += 1e6 / 30.0
+    instants = first + np.arange(int((events[-1][0] - first) * 30e-6) + 1) * 1e6 / 30.0
+    fused = [(int(t), p[None], rel) for t, p, rel in kalman_smoother(frames, instants, latency_ms * 1000.0, q, noise_m**2)
+             if p is not None]
     return score(fused, clip, fps, seconds, 0)
+
+
+def fitted(seeds, latency_ms, qs):
+    """Free-running virtual Kinect v2s (the errors fitted to real ones) on the demo's walk, the true
+    rig: the engine's rule (mm.bodies_at_instants, then `state`) against the Kalman smoother, on the
+    same frames, at the clip's frame instants; MPJPE (mm) over the frames no sensor sees mirrored."""
+    model = mm.kinect_v2()
+    rows = {"instants (the engine's rule), state": []} | {f"Kalman q {q:g}, latency {latency_ms:g}": [] for q in qs}
+    for seed in range(seeds):
+        truth, _, _, outputs = demo.build_scene(mocap.bundled_clip("cmu_131_01"), 3, seed)
+        instants = demo.START_US + np.round(np.arange(len(truth)) * 1e6 / demo.FPS).astype(np.int64)
+        ref = outputs[0].sensor.pose.inverse()
+        truth_world = ref.apply(truth.reshape(-1, 3)).reshape(truth.shape)
+        world, states, frames = [], [], []
+        for o in outputs:
+            pose = ref @ o.sensor.pose
+            sent = o.sent
+            w = pose.apply(np.nan_to_num(o.positions[sent]).reshape(-1, 3)).reshape(-1, 25, 3)
+            st = o.states[sent].astype(np.uint8)
+            at, s_at, _ = mm.bodies_at_instants(o.capture_us[sent], w, st, instants)
+            world.append(at)
+            states.append(s_at)
+            frames += [(c + 2000, c, wi, si) for c, wi, si in zip(o.capture_us[sent], w, st)]
+        mirrored = np.zeros(len(truth), bool)
+        for o in outputs:
+            tf = o.truth_frames(demo.FPS, demo.START_US)[o.mirrored]
+            for near in (np.floor(tf), np.ceil(tf)):
+                mirrored[np.clip(near.astype(int), 0, len(truth) - 1)] = True
+        keep = ~mirrored
+        keep[:2] = keep[-2:] = False
+        fused = mm.Fuser(model, None, "state").fuse_batch(np.stack(world, axis=1), np.stack(states, axis=1))
+        rows["instants (the engine's rule), state"].append(
+            np.nanmean(np.linalg.norm(fused.positions[keep] - truth_world[keep], axis=-1)) * 1000)
+        for q in qs:
+            est = kalman_smoother(frames, instants, latency_ms * 1000.0, q, 0.01**2)
+            p = np.stack([e[1] if e[1] is not None else np.full((25, 3), np.nan) for e in est])
+            rows[f"Kalman q {q:g}, latency {latency_ms:g}"].append(
+                np.nanmean(np.linalg.norm(p[keep] - truth_world[keep], axis=-1)) * 1000)
+    return {k: float(np.mean(v)) for k, v in rows.items()}
 
 
 def main() -> None:
@@ -181,8 +242,10 @@ def main() -> None:
     parser.add_argument("--noise", type=float, default=0.01, help="per-axis joint error, m")
     parser.add_argument("--latencies", default="0,10,20,33,40,50,70", help="--latency values, ms")
     parser.add_argument("--q", default="1,10,100", help="the Kalman filter's acceleration noise densities, m^2/s^3")
+    parser.add_argument("--seeds", type=int, default=3, help="seeds of the fitted-error comparison")
     args = parser.parse_args()
     latencies = [float(x) for x in args.latencies.split(",")]
+    qs = [float(x) for x in args.q.split(",")]
     settings = [("groups, --sync-window 12", {"fuse-at": "groups", "sync-window": 12}),
                 ("groups, --sync-window 33", {"fuse-at": "groups", "sync-window": 33}),
                 ("instants, --latency auto", {"fuse-at": "instants", "latency": "auto"})]
@@ -193,10 +256,13 @@ def main() -> None:
         for label, options in settings:
             n, mpjpe, age = run(rig, options, args.seconds, args.noise)
             print(f"  {label:<34}{n:>8}{mpjpe:>10.1f}{age:>8.1f}")
-        for q in (float(x) for x in args.q.split(",")):
+        for q in qs:
             for lat in latencies:
                 n, mpjpe, age = kalman(rig, q, lat, args.seconds, args.noise)
                 print(f"  {f'Kalman q {q:g}, latency {lat:g}':<34}{n:>8}{mpjpe:>10.1f}{age:>8.1f}")
+    print(f"fitted Kinect v2 errors, free-running, the true rig, seeds 0-{args.seeds - 1}: MPJPE mm")
+    for label, mpjpe in fitted(args.seeds, 40.0, qs).items():
+        print(f"  {label:<34}{mpjpe:>10.1f}")
 
 
 if __name__ == "__main__":

@@ -18,6 +18,9 @@ constexpr std::int64_t kMaxInterval = 250'000;  // longer: a pause, not a frame 
 constexpr std::size_t kIntervals = 15;       // capture intervals kept per sensor for its median
 constexpr std::int64_t kCatchUpInstants = 64;  // at most this many instants behind (a stalled caller)
 constexpr std::int64_t kSnapUs = 1000;         // a frame this near an instant is taken as it is
+// A newest frame this near before an instant (a fraction of its interval) is not waited past: its
+// body is predicted the short way (exact to a fraction of a mm), as good as the interpolation.
+constexpr std::int64_t kNearFraction = 8;
 
 // Body b of frame f: index, or -1.
 int find_body(const Frame& f, std::uint64_t id) {
@@ -229,7 +232,8 @@ Instants::At Instants::body_at(int sensor, std::int64_t t, Frame& out) const {
       if (a->states[ja + j] && b.states[jb + j])
         for (int c = 0; c < 3; ++c) p[3 * j + c] += v * (b.positions[3 * (jb + j) + c] - a->positions[3 * (ja + j) + c]);
   }
-  return out.bodies() > 0 ? At::Predicted : At::None;
+  if (out.bodies() == 0) return At::None;
+  return h <= std::max(kSnapUs, horizon / kNearFraction) ? At::Measured : At::Predicted;
 }
 
 void Instants::make(std::int64_t t, std::vector<Slot>& ready) {
@@ -263,16 +267,17 @@ void Instants::prune() {
 
 std::int64_t Instants::due_at(std::int64_t t) const {
   if (latency_ >= 0) return t + latency_;
-  // Each sensor that has no frame at or after t yet is waited for until its next frame is overdue:
-  // its newest frame's capture + its interval + its median delay, + its delays' spread + the
-  // slack. A sensor on its rhythm holds the instant until its frame after it comes; a silent one
-  // holds it no longer than that.
+  // Each sensor whose newest frame is not at t (nor just before it) is waited for until its next
+  // frame is overdue: its newest frame's capture + its interval + its median delay, + its delays'
+  // spread + the slack. A sensor on its rhythm holds the instant until its frame after it comes;
+  // a silent one holds it no longer than that.
   std::int64_t at = std::max(t, warm_until_);  // (sensors that start together all join the first instant)
-  for (const auto& [id, b] : buffers_)
-    if (!b.frames.empty() && b.frames.back().capture < t - kSnapUs) {  // (one within kSnapUs is its body at t)
-      const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
+  for (const auto& [id, b] : buffers_) {
+    if (b.frames.empty()) continue;
+    const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
+    if (b.frames.back().capture < t - std::max(kSnapUs, h / kNearFraction))
       at = std::max(at, b.frames.back().capture + h + b.transit + b.spread + kSlackUs);
-    }
+  }
   return std::min(at, t + kMaxAutoWaitUs);
 }
 
