@@ -23,8 +23,10 @@ the truth's own error against them beside.
 The sensors' errors are the simulator's model fitted to real Kinect v2 takes (mvmocap.sim.KINECT_V2,
 bench/errors.py); --errors literature runs the earlier white-noise model instead.
 
-The sensors run free (each on its own clock, a random phase: mvmocap.sim.simulate), their frames
-fused by frame index as they come; --timing lockstep captures them all at the clip's frames.
+The sensors run free (each on its own clock, a random phase: mvmocap.sim.simulate), each brought
+to the clip's frame instants as the server brings sensors to its output instants
+(mvmocap.bodies_at_instants: interpolated between its own captures); --timing lockstep captures
+them all at the clip's frames.
 
 Run: .venv/bin/python bench/scenes.py [--seeds 10] [--profile still|one|all] [--errors fitted|literature]
 [--rig skeletons|clouds|true] [--timing free|lockstep]
@@ -70,7 +72,7 @@ def run_scene(clip: str, sensors: int, seed: int, model, profile_from: str = "st
     profile, poses, _, truth_world = demo.profile_and_calibration(truth, outputs, model, profile_from, views)
     if rig == "true":
         poses = {o.sensor.sensor_id: outputs[0].sensor.pose.inverse() @ o.sensor.pose for o in outputs}
-    world, states, _ = demo.calibrated_inputs(outputs, poses)
+    world, states, _ = demo.calibrated_inputs(outputs, poses, len(truth))
     fused: dict = {}
     rows = evaluate.compare_methods(world, states, model, profile, truth_world, methods=METHODS,
                                     single_sensors=False, fused=fused, rigid=True)
@@ -154,7 +156,7 @@ def rigid_cost_us(model) -> float:
     _, clip, k = SCENES[0]
     truth, _, _, outputs = demo.build_scene(mocap.bundled_clip(clip), k, 0)
     profile, poses, _, _ = demo.profile_and_calibration(truth, outputs, model)
-    world, states, _ = demo.calibrated_inputs(outputs, poses)
+    world, states, _ = demo.calibrated_inputs(outputs, poses, len(truth))
     world, states = np.concatenate([world] * 20), np.concatenate([states] * 20)
     costs = []
     for _ in range(7):

@@ -132,17 +132,22 @@ def profile_and_calibration(truth, outputs, model, profile_from: str = "still", 
     return profile, poses, calibration, truth_world
 
 
-def calibrated_inputs(outputs, poses):
-    """The sensors' frames moved into the world with the calibrated poses, dropped frames NotTracked:
-    positions (F, K, N, 3), states (F, K, N), the sensors' positions (K, 3)."""
-    frames, n = outputs[0].states.shape
+def calibrated_inputs(outputs, poses, frames: int | None = None):
+    """The sensors' frames moved into the world with the calibrated poses and brought to the clip's
+    `frames` frame instants (default: as many as sensor 0 captured) as the server brings them to its
+    instants (mvmocap.bodies_at_instants: each sensor interpolated between its own captures; a
+    lockstep sensor's frames are themselves), what a sensor did not send NotTracked: positions
+    (F, K, N, 3), states (F, K, N), the sensors' positions (K, 3)."""
+    frames = frames or len(outputs[0].states)
+    n = outputs[0].states.shape[1]
+    instants = START_US + np.round(np.arange(frames) * 1e6 / FPS).astype(np.int64)
     world = np.zeros((frames, len(outputs), n, 3))
     states = np.zeros((frames, len(outputs), n), dtype=np.uint8)
     for k, o in enumerate(outputs):
-        st = np.where(o.sent[:, None], o.states, 0).astype(np.uint8)
-        world[:, k] = poses[o.sensor.sensor_id].apply(np.nan_to_num(o.positions).reshape(-1, 3)).reshape(frames, n, 3)
-        world[:, k][st == 0] = 0.0
-        states[:, k] = st
+        sent = np.asarray(o.sent, bool)
+        p = poses[o.sensor.sensor_id].apply(np.nan_to_num(o.positions[sent]).reshape(-1, 3)).reshape(-1, n, 3)
+        world[:, k], states[:, k], _ = _core.bodies_at_instants(o.capture_us[sent], p, o.states[sent].astype(np.uint8),
+                                                                instants)
     return world, states, np.array([poses[o.sensor.sensor_id].translation for o in outputs])
 
 
@@ -198,7 +203,7 @@ def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | N
         live, live_truth = np.full((1, 25, 3), np.nan), np.zeros((1, 25, 3))
 
     # 5. Every method in process on the same calibrated inputs, and each sensor alone.
-    world, states, sensor_positions = calibrated_inputs(outputs, poses)
+    world, states, sensor_positions = calibrated_inputs(outputs, poses, frames)
     fused_by_method: dict = {}
     rows = evaluate.compare_methods(world, states, model, profile, truth_world, fps=FPS,
                                     sensor_positions=sensor_positions, fused=fused_by_method)
