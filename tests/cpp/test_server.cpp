@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <tuple>
 
@@ -744,9 +745,15 @@ struct Walker {
     return datagram(k, sensors[k].seq++, clock_of(k, capture), kSpeed * static_cast<double>(capture - start), 1,
                     nullptr, static_cast<std::uint32_t>(sensors[k].latency));
   }
+  // Called with each engine output and the time it came (before the harness takes it).
+  std::function<void(const EngineOutput&, std::int64_t)> seen = [](const EngineOutput&, std::int64_t) {};
   // Every capture in [from, to) of the sensors `on` says are on, delivered in arrival order, ticked every ms.
   template <class On>
   void run(Harness& h, std::int64_t from, std::int64_t to, On on) {
+    auto take = [&](const EngineOutput& out, std::int64_t t) {
+      seen(out, t);
+      h.take(out);
+    };
     std::vector<std::tuple<std::int64_t, int, std::int64_t>> events;  // arrival, sensor, capture
     for (int k = 0; k < static_cast<int>(sensors.size()); ++k) {
       const double period = 1e6 / sensors[k].rate;
@@ -759,12 +766,12 @@ struct Walker {
     std::sort(events.begin(), events.end());
     std::int64_t now = from;
     for (const auto& [arrival, k, c] : events) {
-      for (; now + 1000 < arrival; now += 1000) h.tick(now);
+      for (; now + 1000 < arrival; now += 1000) take(h.server.tick(now), now);
       now = arrival;
       const auto d = frame(k, c);
-      h.take(h.server.receive(d.data(), d.size(), now));
+      take(h.server.receive(d.data(), d.size(), now), now);
     }
-    for (; now < to + 200000; now += 1000) h.tick(now);
+    for (; now < to + 200000; now += 1000) take(h.server.tick(now), now);
   }
 };
 
@@ -921,24 +928,10 @@ TEST(EngineInstants, AutoLatencyWaitsForEachSensorsFrameAfterTheInstantAndNoLong
   Harness h(o);
   Walker w{{{30.0, 0, 0, 60000}, {30.0, 11000, 0, 60000}, {30.0, 22000, 0, 250000}}};
   std::vector<std::int64_t> behind;  // out - instant
-  std::int64_t now = w.start;
-  std::vector<std::tuple<std::int64_t, int, std::int64_t>> events;
-  for (int k = 0; k < 3; ++k)
-    for (int i = 0; i < 90; ++i) {
-      const auto c = w.start + w.sensors[k].phase + std::llround(i * 1e6 / 30);
-      events.emplace_back(c + w.sensors[k].latency + 1000, k, c);
-    }
-  std::sort(events.begin(), events.end());
-  auto take = [&](const EngineOutput& out, std::int64_t t) {
+  w.seen = [&](const EngineOutput& out, std::int64_t t) {
     for (const EngineOutput::Fused& f : out.fused) behind.push_back(t - f.frame.timestamp_us);
-    h.take(out);
   };
-  for (const auto& [arrival, k, c] : events) {
-    for (; now + 1000 < arrival; now += 1000) take(h.server.tick(now), now);
-    now = arrival;
-    const auto d = w.frame(k, c);
-    take(h.server.receive(d.data(), d.size(), now), now);
-  }
+  w.run(h, w.start, w.start + 3'000'000, [](int, std::int64_t) { return true; });
   ASSERT_GE(h.fused.size(), 85u);
   expect_one_per_instant(h.fused, 33333);
   EXPECT_LT(worst_error(h.fused, w.start), 1e-5);
@@ -957,26 +950,13 @@ TEST(EngineInstants, AutoLatencyStopsWaitingForASilentSensorAfterOneInterval) {
   const std::int64_t gap_from = w.start + 1'000'000, gap_to = w.start + 1'900'000;
   // Sensor 2 silent for 0.9 s (under the 1 s timeout): the others' instants go out at their own
   // pace, not held until the timeout.
-  std::int64_t worst = 0, now = w.start;
-  std::vector<std::tuple<std::int64_t, int, std::int64_t>> events;
-  for (int k = 0; k < 3; ++k)
-    for (int i = 0; i < 90; ++i) {
-      const auto c = w.start + w.sensors[k].phase + std::llround(i * 1e6 / 30);
-      if (k != 2 || c < gap_from || c >= gap_to) events.emplace_back(c + 1000, k, c);
-    }
-  std::sort(events.begin(), events.end());
-  auto take = [&](const EngineOutput& out, std::int64_t t) {
+  std::int64_t worst = 0;
+  w.seen = [&](const EngineOutput& out, std::int64_t t) {
     for (const EngineOutput::Fused& f : out.fused)
       if (f.frame.timestamp_us > gap_from + 100'000 && f.frame.timestamp_us < gap_to - 100'000)
         worst = std::max(worst, t - f.frame.timestamp_us);
-    h.take(out);
   };
-  for (const auto& [arrival, k, c] : events) {
-    for (; now + 1000 < arrival; now += 1000) take(h.server.tick(now), now);
-    now = arrival;
-    const auto d = w.frame(k, c);
-    take(h.server.receive(d.data(), d.size(), now), now);
-  }
+  w.run(h, w.start, w.start + 3'000'000, [&](int k, std::int64_t c) { return k != 2 || c < gap_from || c >= gap_to; });
   EXPECT_GT(worst, 0);
   EXPECT_LE(worst, 33334 + 1000 + 1000);  // the slower of the two left: its next frame, one tick
   EXPECT_GE(h.fused.size(), 85u);
