@@ -88,8 +88,9 @@ def test_a_kinect_v2_and_an_azure_kinect_fuse_into_either_model(tmp_path, output
     kv2, azure = write_mixed_take(tmp_path)
     mm.Rig({0: mm.Transform(), 1: T_0_1}, reference=0, models={0: "kinect_v2", 1: "azure_kinect"}).save(
         str(tmp_path / "rig.json"))
+    # --latency 500: every frame of a replay that a loaded machine delays is in by then, none predicted
     out = serve_and_replay(["--model", output, "--rig", str(tmp_path / "rig.json"), "--method", "state",
-                            "--record", str(tmp_path / "out.rec")],
+                            "--latency", "500", "--record", str(tmp_path / "out.rec")],
                            [str(tmp_path / "kv2.csv"), str(tmp_path / "azure.json")])
     assert "sent 80 datagrams" in out
     times, _, positions, states = mm.read_recording(tmp_path / "out.rec").stack()

@@ -271,7 +271,8 @@ def check_fused(positions):
     frames come at its sleep's pace, so a fused frame is its body interpolated between two frames."""
     assert len(positions) >= 26  # 30 sent on loopback, ~33 ms apart
     frame = positions[:, 0, 0, 0] / 0.01  # SpineBase's x: the frame number (fractional between two), in cm
-    assert np.all(np.diff(frame) > 0) and frame[0] >= -1e-3 and 27 <= frame[-1] <= 29 + 1e-3
+    # (the last instant may lie up to an eighth of an interval past the last frame: predicted)
+    assert np.all(np.diff(frame) > 0) and frame[0] >= -1e-3 and 27 <= frame[-1] <= 29 + 0.2
     np.testing.assert_allclose(positions[:, 0, 0, 1:], [[0.0, 2.5]] * len(positions), atol=1e-6)
 
 

@@ -251,9 +251,9 @@ void Instants::make(std::int64_t t, std::vector<Slot>& ready) {
       slot.frames.emplace(id, std::move(f));
       f = Frame();
     }
-  // (auto latency: an instant no sensor has a frame around, all predicted, is not made: a stream's
-  // end is not extrapolated; a fixed latency predicts, to the present at 0)
-  if (!slot.frames.empty() && (measured || latency_ >= 0)) ready.push_back(std::move(slot));
+  // (an instant no sensor has a frame around, all predicted, is not made: a stream's end is not
+  // extrapolated; only latency 0 asks for every instant predicted to the present)
+  if (!slot.frames.empty() && (measured || latency_ == 0)) ready.push_back(std::move(slot));
 }
 
 // Frames no later instant needs: all but the latest two captured at or before the next instant.
