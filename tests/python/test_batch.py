@@ -215,7 +215,8 @@ def test_per_take_calibration_writes_a_rig_per_sample(dataset, tmp_path):
 
 
 def test_the_recordings_layout(tmp_path):
-    """Server recordings with their rig beside them; one without a rig is recorded as failed."""
+    """Server recordings with their rig beside them; a folder without one is calibrated from its
+    recordings' skeletons; one whose clouds are bad fails, naming the file, and the others go on."""
     from mvmocap import sim
     from mvmocap.sim import poses as synthetic
 
@@ -223,17 +224,49 @@ def test_the_recordings_layout(tmp_path):
     rig = sim.ring_of_sensors(2, seed=1)
     for sensor in rig:
         sensor.errors = sim.LITERATURE  # small errors: the views agree to within 15 cm
-    for folder in ("lab/day1", "lab/day2"):
+    for folder in ("lab/day1", "lab/day2", "lab/day3"):
         (tmp_path / folder).mkdir(parents=True)
         write_sim_recording(tmp_path / folder / "take.rec", sim.simulate(truth, rig, seed=3))
     mm.Rig({s.sensor_id: s.pose for s in rig}).save(str(tmp_path / "lab/day1/rig.json"))
+    for s in (0, 1):  # day3's clouds: a few points each, not a depth view
+        mm.write_point_cloud(tmp_path / f"lab/day3/cloud-{s}.pcd", np.random.default_rng(s).normal(size=(50, 3)))
+    lines = []
     table = batch.run(tmp_path / "lab", tmp_path / "out", layout="recordings", methods=["state", "physical"],
-                      workers=0)
-    assert table["sample"].tolist() == ["day1-take", "day2-take"] and table["setup"].tolist() == ["day1", "day2"]
-    ok, failed = table.iloc[0], table.iloc[1]
-    assert ok["status"] == "ok" and ok["frames"] == 40 and ok["sensors"] == "0,1"
-    assert ok["view_disagreement_mm"] < 55  # the true rig: the views agree to the simulator's noise (41 mm)
-    assert failed["status"] == "failed" and "no rig beside it" in failed["reason"]
+                      workers=0, log=lines.append)
+    assert table["sample"].tolist() == ["day1-take", "day2-take", "day3-take"]
+    assert table["setup"].tolist() == ["day1", "day2", "day3"]
+    given, fitted, failed = table.iloc[0], table.iloc[1], table.iloc[2]
+    assert given["status"] == "ok" and given["frames"] == 40 and given["sensors"] == "0,1"
+    assert given["view_disagreement_mm"] < 55  # the true rig: the views agree to the simulator's noise (41 mm)
+    assert not (tmp_path / "out/rigs/day1.json").exists()  # its own rig served
+    # day2: no rig beside it, no clouds: its rig from its skeletons.
+    assert fitted["status"] == "ok" and fitted["sensors"] == "0,1"
+    report = json.loads((tmp_path / "out/rigs/day2.calibration.json").read_text())
+    assert report["method"] == "skeletons" and "clouds" not in report and report["samples"] == ["day2-take"]
+    assert fitted["calibration_residual_mm"] == pytest.approx(report["cameras"]["1"]["rms_m"] * 1000)
+    assert fitted["view_disagreement_mm"] < given["view_disagreement_mm"] + 20
+    assert any(line.startswith("day2: rig from 1 samples' skeletons") for line in lines)
+    # day3: its clouds are bad: the setup fails, naming the file.
+    assert failed["status"] == "failed" and "calibration failed" in failed["reason"]
+    assert str(tmp_path / "lab/day3/cloud-0.pcd") in failed["reason"] and "50 valid points" in failed["reason"]
+    assert not (tmp_path / "out/rigs/day3.json").exists()
+
+
+def test_the_recordings_layout_names_each_sensors_cloud(tmp_path):
+    folder = tmp_path / "lab"
+    folder.mkdir()
+    (folder / "take.rec").write_bytes(b"")
+    for name in ("cloud-0.pcd", "cloud-12.PLY", "cloud-x.pcd", "clouds-1.pcd", "cloud-3.txt"):
+        (folder / name).write_text("")
+    sample, = batch.find_samples(folder, "recordings")
+    assert sample.rig is None and sample.problem is None
+    assert sample.clouds == {0: str(folder / "cloud-0.pcd"), 12: str(folder / "cloud-12.PLY")}
+    (folder / "cloud-0.ply").write_text("")  # one sensor, two clouds
+    sample, = batch.find_samples(folder, "recordings")
+    assert "sensor 0 has two clouds" in sample.problem and "cloud-0.ply" in sample.problem
+    (folder / "rig.json").write_text("{}")  # a rig beside it: no calibration, the clouds unused
+    sample, = batch.find_samples(folder, "recordings")
+    assert sample.rig == str(folder / "rig.json") and sample.clouds == {} and sample.problem is None
 
 
 def test_the_command_line(dataset, tmp_path, capsys):

@@ -16,7 +16,10 @@ def add_to(sub) -> None:
                                 "truth (leg bone spread, distance to the Tracked views, joints fused, the views' "
                                 "disagreement). Layout 'ntu': NTU RGB+D .skeleton files, a sample being the cameras "
                                 "of one performance, each setup calibrated once from many of its samples; "
-                                "'recordings': our .rec files, each with its rig (and profile) beside it. Writes "
+                                "'recordings': our .rec files, each with its rig (and profile) beside it, or else its "
+                                "folder calibrated from its recordings' skeletons and, where the folder holds the "
+                                "sensors' depth clouds (cloud-<sensor id>.pcd or .ply), from skeletons and clouds. "
+                                "Writes "
                                 "per sample an .npz and a .json, the rigs, a Parquet summary partitioned by setup, "
                                 "report.md and measures.png into --out. Runs again where it stopped: samples already "
                                 "done are skipped. Workers of a --scheduler need this mvmocap installed and INPUT "
@@ -33,7 +36,8 @@ def add_to(sub) -> None:
                                                    "0: in this process, without Dask)")
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler to run on")
     p.add_argument("--calibrate-per", choices=("setup", "take"), default="setup",
-                   help="ntu: calibrate each setup once from many samples, or each sample from itself")
+                   help="calibrate each setup once from many samples, or each sample from itself "
+                        "(recordings: those without a rig beside them)")
     p.add_argument("--calibration-samples", type=int, default=20, help="samples pooled per setup's calibration")
     p.add_argument("--limit", type=int, help="the first N samples only")
     p.add_argument("--retry-failed", action="store_true", help="fuse again the samples an earlier run recorded "

@@ -18,7 +18,8 @@ from ..io.ntu import parse_name
 from ..io.tracks import in_model, model_of_joints
 from ..net.replay import load_tracks
 
-__all__ = ["takes_of_files", "calibrate_skeleton_rig", "calibrate_rig", "RigResult", "parse_cloud_arguments"]
+__all__ = ["takes_of_files", "calibrate_skeleton_rig", "skeleton_rig_of_takes", "calibrate_rig", "RigResult",
+           "parse_cloud_arguments"]
 
 #: A sensor whose skeletons agree with the reference's on fewer joints than FOREIGN_AGREEING, a
 #: median FOREIGN_MEDIAN_M or more away, saw another scene: its file is from another rig or take.
@@ -105,7 +106,7 @@ def calibrate_skeleton_rig(paths, inlier_threshold: float | None = None, model=N
     _check_one_setup(paths)
     files = _files_of_sensors(paths)
     try:
-        result = fit_skeleton_rig(takes, reference=first, model=model, inlier_threshold=inlier_threshold)
+        result = skeleton_rig_of_takes(takes, first, model, models, inlier_threshold=inlier_threshold)
     except ValueError as exc:
         raise ValueError(f"--skeletons: {exc}") from None
     for sensor, row in result.report["sensors"].items():
@@ -116,6 +117,18 @@ def calibrate_skeleton_rig(paths, inlier_threshold: float | None = None, model=N
                              f"{row['used']} of {row['correspondences']} joints agreeing: a file of another rig or "
                              "another take?")
     result.report["files"] = {str(s): f for s, f in sorted(files.items())}
+    return result
+
+
+def skeleton_rig_of_takes(takes, reference: int, model, models: dict | None = None, skip_failed: bool = False,
+                          inlier_threshold: float | None = None) -> RigCalibration:
+    """The skeleton fit of takes ({sensor id: SkeletonTrack}, timestamps on one clock, every track in
+    `model`) into `reference`'s frame (`fit_skeleton_rig`), with what the clouds' checks need: each
+    sensor's feet and axis convention (`models`: {sensor id: its own model}, default `model` for
+    all). `calibrate_rig` takes it in place of the files' paths."""
+    models = models or {s: model for t in takes for s in t}
+    result = fit_skeleton_rig(takes, reference=reference, model=model, inlier_threshold=inlier_threshold,
+                              skip_failed=skip_failed)
     result.feet = _feet(takes, model)
     # Azure Kinect (and Femto) skeletons come in the depth camera's axes, y down, as their clouds do.
     result.conventions = {s: "optical" if m.name == "azure_kinect" else "kinect" for s, m in models.items()}
@@ -180,7 +193,8 @@ def calibrate_rig(skeletons, clouds=None, out=None, floor: bool = False, inlier_
     overlapping pair of clouds and one pose graph (`refine_rig_with_clouds`). Without clouds, the
     skeleton rig with each sensor's expected error.
 
-    skeletons : the recordings' paths (.rec, .skeleton, .csv, Azure Kinect .json), the reference's first.
+    skeletons : the recordings' paths (.rec, .skeleton, .csv, Azure Kinect .json), the reference's first;
+        or a skeleton fit already made (`skeleton_rig_of_takes`, from tracks already on one clock).
     clouds : {sensor id: path of its .pcd/.ply cloud, Kinect camera space, metres}, or points (P, 3).
     out : the rig file to write (or update: its other sensors and their sources stay); written once,
         atomically, only when everything succeeded. None: not written.
@@ -189,7 +203,8 @@ def calibrate_rig(skeletons, clouds=None, out=None, floor: bool = False, inlier_
 
     Raises ValueError naming the file and what is wrong (a missing, empty or all-NaN cloud, a cloud
     in the optical convention or of another sensor, a skeleton file of another rig)."""
-    guess = calibrate_skeleton_rig(skeletons, inlier_threshold=inlier_threshold)
+    guess = skeletons if isinstance(skeletons, RigCalibration) else \
+        calibrate_skeleton_rig(skeletons, inlier_threshold=inlier_threshold)
     warnings = list(guess.warnings)
     refinement, floor_world = None, None
     poses = {s: t for s, t in guess.poses.items() if s != guess.reference}

@@ -9,8 +9,10 @@ Layouts (`samples`):
   and that rig serves every sample of the setup (``calibrate_per="take"``: each sample calibrated
   from its own frames; `setups`). A sample with a camera missing is fused from the cameras it has.
 - ``recordings``: a folder tree of our ``.rec`` server recordings, each with its rig beside it
-  (``<name>.rig.json`` or ``rig.json``) and optionally its profile (``<name>.profile.json`` or
-  ``profile.json``). A sample is a recording; its setup, the folder it is in.
+  (``<name>.rig.json`` or ``rig.json``) or else its setup calibrated from its recordings'
+  skeletons and, where the folder holds them (``cloud-<sensor id>.pcd``), the sensors' depth
+  clouds; optionally its profile (``<name>.profile.json`` or ``profile.json``). A sample is a
+  recording; its setup, the folder it is in.
 
 Per sample (`mvmocap.fusion.takes.fuse_sample`), the bodies the sensors saw are associated across
 them (a body's track in one sensor joins another sensor's whose centre stays within 0.35 m of it),
@@ -32,8 +34,9 @@ from ...fusion.takes import fuse_sample
 from .executors import QUIET_WORKERS
 from .pipeline import process_sample, run
 from .report import read_summary
-from .samples import LAYOUTS, Sample, find_samples, read_tracks, rig_beside
+from .samples import CLOUD_NAME, LAYOUTS, Sample, clouds_beside, find_samples, read_tracks, rig_beside
 from .setups import CALIBRATE_PER, calibrate_setup, rig_path
 
-__all__ = ["LAYOUTS", "CALIBRATE_PER", "QUIET_WORKERS", "Sample", "find_samples", "read_tracks", "rig_beside",
+__all__ = ["LAYOUTS", "CLOUD_NAME", "CALIBRATE_PER", "QUIET_WORKERS", "Sample", "find_samples", "read_tracks",
+           "rig_beside", "clouds_beside",
            "calibrate_setup", "rig_path", "fuse_sample", "process_sample", "run", "read_summary"]

@@ -42,7 +42,7 @@ def run(input, out, layout: str = "ntu", methods=None, client=None, workers: int
     samples, by_setup = _listed(input, layout, limit)
     rows, todo = _done_before(samples, out, methods, retry_failed)
     log(f"{len(samples)} samples in {len(by_setup)} setups: {len(rows)} done before, {len(todo)} to fuse")
-    per_setup = layout == "ntu" and calibrate_per == "setup"
+    per_setup = calibrate_per == "setup"
     executor, close = executors.start(client, workers, scheduler)
     try:
         t0 = time.perf_counter()
@@ -107,7 +107,8 @@ def _calibrate_setups(executor, todo: list[Sample], by_setup: dict, out: Path, c
                       log) -> dict[str, str]:
     """Calibrates every setup that a sample to fuse needs and that has no whole rig yet, one task a
     setup. Returns the setups that failed, with why."""
-    setups = sorted({s.setup for s in todo if not s.problem and not rig_is_whole(rig_path(out, s.setup))})
+    setups = sorted({s.setup for s in todo
+                     if not s.problem and s.rig is None and not rig_is_whole(rig_path(out, s.setup))})
     calls = [(calibrate_setup, (setup, by_setup[setup], str(out), calibration_samples)) for setup in setups]
     failed = {}
     for args, fit, exc in executor.map_unordered(calls):
@@ -115,7 +116,10 @@ def _calibrate_setups(executor, todo: list[Sample], by_setup: dict, out: Path, c
             failed[args[0]] = f"setup {args[0]}: calibration failed: {exc}"
         else:
             fitted = [c for c, v in fit["cameras"].items() if "rms_m" in v]
-            log(f"{args[0]}: rig from {len(fit['samples'])} samples, cameras {', '.join(fitted) or 'none'} "
+            refined = [c for c, v in fit.get("clouds", {}).get("sensors", {}).items() if v.get("status") == "refined"]
+            how = f"skeletons and clouds (refined by ICP: {', '.join(refined) or 'none'})" if "clouds" in fit else \
+                "skeletons"
+            log(f"{args[0]}: rig from {len(fit['samples'])} samples' {how}, cameras {', '.join(fitted) or 'none'} "
                 f"into {fit['reference']}'s frame")
     return failed
 
@@ -181,7 +185,7 @@ def process_sample(sample: Sample, out, methods, rig: str | None = None, calibra
         tracks, model = read_tracks(sample)
         profile = _core.BodyProfile.load(sample.profile, model) if sample.profile else None
         if calibrate_per == "take" and sample.rig is None:
-            rig = str(calibrate_sample(sample, tracks, out))
+            rig = str(calibrate_sample(sample, tracks, out, model))
         the_rig = _core.Rig.load(str(sample.rig or rig))
         fits = {}
         calibration = Path(sample.rig or rig).with_suffix(".calibration.json")

@@ -4,13 +4,17 @@ Layouts:
 
 - ``ntu``: a folder (searched recursively) of NTU RGB+D ``S###C###P###R###A###.skeleton`` files.
   A sample is the files that differ only in the camera; its setup, the files' ``S###``.
-- ``recordings``: a folder tree of our ``.rec`` server recordings, each with its rig beside it
-  (``<name>.rig.json`` or ``rig.json``) and optionally its profile (``<name>.profile.json`` or
-  ``profile.json``). A sample is a recording; its setup, the folder it is in.
+- ``recordings``: a folder tree of our ``.rec`` server recordings. A sample is a recording; its
+  setup, the folder it is in. Its rig is the one beside it (``<name>.rig.json`` or ``rig.json``);
+  without one, the setup is calibrated from its recordings (`setups`): from their skeletons and,
+  where the folder holds the sensors' depth clouds (``cloud-<sensor id>.pcd`` or ``.ply``,
+  `CLOUD_NAME`), from skeletons and clouds. Optionally a profile beside it (``<name>.profile.json``
+  or ``profile.json``).
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,9 +26,13 @@ from ...io.ntu import parse_name, read_ntu_skeleton
 from ...io.recording import read_recording
 from ...io.tracks import SkeletonTrack, model_of_joints
 
-__all__ = ["LAYOUTS", "Sample", "rig_beside", "find_samples", "read_tracks"]
+__all__ = ["LAYOUTS", "CLOUD_NAME", "Sample", "rig_beside", "clouds_beside", "find_samples", "read_tracks"]
 
 LAYOUTS = ("ntu", "recordings")
+#: A sensor's depth cloud in a recordings folder: ``cloud-<sensor id>.pcd`` (or ``.ply``), the id
+#: the recordings give that sensor; its Kinect camera space (or, for Azure Kinect and Femto, the
+#: depth camera's axes, as ``mvmocap-sensor --capture-cloud`` writes it), metres.
+CLOUD_NAME = re.compile(r"cloud-(\d+)\.(pcd|ply)", re.IGNORECASE)
 
 
 @dataclass
@@ -37,7 +45,8 @@ class Sample:
     performer: int | None = None
     replication: int | None = None
     action: int | None = None
-    rig: str | None = None       # recordings: the rig beside it
+    rig: str | None = None       # recordings: the rig beside it (None: the setup's, calibrated)
+    clouds: dict = field(default_factory=dict)  # recordings: sensor id -> its depth cloud in the folder
     profile: str | None = None   # recordings: the profile beside it, if any
     problem: str | None = None   # why it cannot be fused, found while listing
 
@@ -54,6 +63,21 @@ def rig_beside(recording) -> Path | None:
     """A recording's rig: ``<name>.rig.json`` or ``rig.json`` beside it, or None."""
     path = Path(recording)
     return next((p for p in (path.with_suffix(".rig.json"), path.parent / "rig.json") if p.is_file()), None)
+
+
+def clouds_beside(folder) -> tuple[dict, str | None]:
+    """The sensors' depth clouds in a recordings folder, named as `CLOUD_NAME`: ({sensor id: path},
+    None), or ({}, why) when one sensor has two."""
+    clouds: dict = {}
+    for path in sorted(Path(folder).iterdir()):
+        m = CLOUD_NAME.fullmatch(path.name)
+        if m is None or not path.is_file():
+            continue
+        sensor = int(m.group(1))
+        if sensor in clouds:
+            return {}, f"sensor {sensor} has two clouds: {clouds[sensor]} and {path}"
+        clouds[sensor] = str(path)
+    return clouds, None
 
 
 def find_samples(input, layout: str = "ntu") -> list[Sample]:
@@ -86,6 +110,7 @@ def _ntu_samples(root: Path) -> dict[str, Sample]:
 
 def _recording_samples(root: Path) -> dict[str, Sample]:
     samples: dict[str, Sample] = {}
+    clouds: dict[Path, tuple[dict, str | None]] = {}
     for path in sorted(root.rglob("*.rec")):
         folder = path.parent.relative_to(root).as_posix()
         setup = root.name if folder == "." else folder.replace("/", "-")
@@ -93,10 +118,12 @@ def _recording_samples(root: Path) -> dict[str, Sample]:
         rig = rig_beside(path)
         profile = next((p for p in (path.with_suffix(".profile.json"), path.parent / "profile.json")
                         if p.is_file()), None)
+        if path.parent not in clouds:
+            clouds[path.parent] = clouds_beside(path.parent)
+        found, problem = clouds[path.parent]
         samples[name] = Sample(name, setup, {0: str(path)}, rig=str(rig) if rig else None,
-                               profile=str(profile) if profile else None,
-                               problem=None if rig else f"{path.name}: no rig beside it ({path.stem}.rig.json "
-                                                        "or rig.json)")
+                               clouds={} if rig else found, profile=str(profile) if profile else None,
+                               problem=None if rig else problem)
     return samples
 
 
