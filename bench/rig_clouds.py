@@ -8,12 +8,15 @@ a table hiding the legs from one sensor) with every sensor's depth view of the r
 would. --sensors 4 --arc 270 puts four sensors on a full circle: two pairs facing each other across
 the person, which share little but the floor and the person.
 
+--room furnished adds a lab's fittings to the demo's room (FURNISHED: a door frame, a radiator, a
+bookcase, a whiteboard, a desk, a window sill, a chair, a ceiling beam, a lamp).
+
 With --bias-per-m (a depth reading of z reported as z (1 + b): time-of-flight reads long, more so
 far away) and --multipath-m (extra depth at concave room corners, fading over 30 cm), it measures
 how much of either systematic error the rig inherits (mvmocap.depthsim.DepthErrors).
 
 Run: .venv/bin/python bench/rig_clouds.py [--sensors 4] [--arc 270] [--points 60000] [--seeds 3]
-     [--bias-per-m 0.005] [--multipath-m 0.01]
+     [--bias-per-m 0.005] [--multipath-m 0.01] [--room furnished]
 Targets: every sensor within 1 cm and 0.5 deg of the truth; a 4-sensor rig from 60 k-point clouds
 in under 60 s.
 """
@@ -35,7 +38,41 @@ from mvmocap.sim import mocap
 from mvmocap.workflows import demo
 
 
-def write_scene(folder: Path, sensors: int, arc: float, seed: int, points: int, depth_errors=None):
+#: What a lab's walls carry besides the demo's furniture (`--room furnished`): a door frame, a
+#: radiator, a bookcase, a whiteboard and a desk, a window sill, a chair, a ceiling beam and a lamp;
+#: each against a wall or the ceiling, none between a sensor of the full circle and the person.
+FURNISHED = [
+    ((-3.0, 0.0, 0.40), (-2.92, 2.1, 0.50)), ((-3.0, 0.0, 1.40), (-2.92, 2.1, 1.50)),  # door frame
+    ((-3.0, 2.0, 0.40), (-2.92, 2.1, 1.50)),
+    ((-1.0, 0.15, 2.90), (0.2, 0.75, 3.0)),     # radiator
+    ((0.8, 0.0, 2.65), (1.6, 1.8, 3.0)),        # bookcase
+    ((2.97, 0.9, -0.8), (3.0, 2.1, 0.8)),       # whiteboard
+    ((2.3, 0.0, 0.3), (3.0, 0.75, 1.6)),        # desk
+    ((0.5, 0.9, -3.0), (2.0, 0.95, -2.8)),      # window sill
+    ((-2.8, 0.0, 2.0), (-2.4, 0.9, 2.4)),       # chair
+    ((-0.2, 2.8, -3.0), (0.2, 3.0, 3.0)),       # ceiling beam
+    ((-1.5, 2.9, -0.5), (-1.0, 3.0, 0.5)),      # lamp
+]
+
+
+def views(truth, rig, table, seed: int, room: str, depth_errors=None) -> dict:
+    """Every sensor's depth view: the demo's room, or with `room` "furnished" also `FURNISHED`."""
+    if room == "demo":
+        return demo.depth_views(truth, rig, table, seed, errors=depth_errors)
+    furniture = [mm.depthsim.Box(table.lo, table.hi), *DEMO_FURNITURE, *(mm.depthsim.Box(lo, hi) for lo, hi in FURNISHED)]
+    person = mm.depthsim.person_capsules(truth[0])
+    rng = np.random.default_rng(seed + 7919)
+    return {s.sensor_id: mm.depthsim.view_points(mm.depthsim.Room(furniture=furniture), s.pose, rng, person=person,
+                                                 depth_range=(0.5, 8.0), errors=depth_errors) for s in rig}
+
+
+#: The demo's furniture along the walls (`mvmocap.workflows.demo.depth_views`), besides its table.
+DEMO_FURNITURE = [mm.depthsim.Box(lo, hi) for lo, hi in [
+    ((2.2, 0.0, -2.9), (2.9, 2.0, -1.9)), ((-1.5, 0.0, -2.95), (-0.3, 1.1, -2.6)),
+    ((1.2, 0.0, 1.9), (1.5, 3.0, 2.2)), ((-2.9, 0.0, -2.5), (-2.1, 0.8, -0.9))]]
+
+
+def write_scene(folder: Path, sensors: int, arc: float, seed: int, points: int, depth_errors=None, room: str = "demo"):
     """The scene's skeleton files (NTU layout, the camera number the sensor id) and clouds; returns
     (skeleton paths, {sensor: cloud path}, {sensor: true T_reference_sensor})."""
     truth, rig, table, outputs = demo.build_scene(mocap.bundled_clip("cmu_131_01"), sensors, seed, timing="lockstep",
@@ -49,7 +86,7 @@ def write_scene(folder: Path, sensors: int, arc: float, seed: int, points: int, 
         write_ntu_skeleton(files[-1], track)
     rng = np.random.default_rng(seed)
     clouds = {}
-    for s, view in demo.depth_views(truth, rig, table, seed, errors=depth_errors).items():
+    for s, view in views(truth, rig, table, seed, room, depth_errors).items():
         keep = rng.choice(len(view), size=min(points, len(view)), replace=False) if points else slice(None)
         clouds[s] = folder / f"s{s}.pcd"
         mm.write_point_cloud(clouds[s], view[keep])
@@ -70,15 +107,19 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--bias-per-m", type=float, default=0.0, help="systematic depth error, metres per metre")
     parser.add_argument("--multipath-m", type=float, default=0.0, help="extra depth at concave corners, metres")
+    parser.add_argument("--room", choices=("demo", "furnished"), default="demo",
+                        help="the demo's room, or with a lab's fittings on its walls and ceiling (FURNISHED)")
     args = parser.parse_args()
     depth_errors = mm.depthsim.DepthErrors(bias_per_m=args.bias_per_m, multipath_m=args.multipath_m)
-    print(f"{args.sensors} sensors on a {args.arc:.0f} deg arc, {args.points or 'all'} points per cloud, depth bias "
+    print(f"{args.sensors} sensors on a {args.arc:.0f} deg arc, {args.room} room, {args.points or 'all'} points per "
+          "cloud, depth bias "
           f"{args.bias_per_m * 1000:.1f} mm/m, multipath {args.multipath_m * 1000:.0f} mm; error of each sensor against "
           "the truth: from skeletons -> after ICP and the pose graph")
     worst_m, worst_deg, times = 0.0, 0.0, []
     for seed in range(args.seeds):
         with tempfile.TemporaryDirectory() as tmp:
-            files, clouds, truth = write_scene(Path(tmp), args.sensors, args.arc, seed, args.points, depth_errors)
+            files, clouds, truth = write_scene(Path(tmp), args.sensors, args.arc, seed, args.points, depth_errors,
+                                               args.room)
             started = time.perf_counter()
             result = mm.calibrate_rig(files, clouds, out=Path(tmp) / "rig.json")
             times.append(time.perf_counter() - started)

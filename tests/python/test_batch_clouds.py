@@ -56,7 +56,11 @@ def test_a_setup_with_clouds_is_calibrated_from_skeletons_and_clouds(lab, tmp_pa
         assert rig.calibrations[s]["method"] == "skeletons+icp"
         # The skeleton fit (its rows kept in the report) left the sensor centimetres off: ICP moved it.
         assert report["cameras"][str(s)]["expected_error_m"] > 0.02 and icp["moved_m"] > 0.02
-    assert any(p["status"] == "registered" for p in report["clouds"]["pairs"])
+    registered = [p for p in report["clouds"]["pairs"] if p["status"] == "registered"]
+    assert registered
+    for p in registered:  # where each pair is least sure, and how much
+        assert np.linalg.norm(p["weak_direction"]) == pytest.approx(1.0, abs=0.01) and 0 < p["weak_sigma_m"] < 0.05
+    assert all(report["clouds"]["sensors"][str(s)]["veil_points"] > 0 for s in (0, 1, 2))  # mixed pixels left out
 
 
 def test_a_cloud_of_another_sensor_fails_its_setup_naming_the_file(lab, tmp_path):

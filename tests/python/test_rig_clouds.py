@@ -217,3 +217,40 @@ def test_too_little_overlap_is_refused(scene):
         assert row["status"] == "skeletons only" and "overlaps the others' by" in row["reason"]
         assert np.allclose(result.rig.poses[s].matrix, result.skeletons.poses[s].matrix)
         assert result.rig.calibrations[s]["method"] == "skeletons"
+
+
+def test_a_pair_sharing_the_floor_and_one_wall_is_weakest_along_the_line_where_they_meet():
+    rng = np.random.default_rng(0)
+    floor = np.c_[rng.uniform(-2, 2, 500), np.full(500, -1.0), rng.uniform(1, 5, 500)]
+    wall = np.c_[np.full(500, -2.0), rng.uniform(-1, 2, 500), rng.uniform(1, 5, 500)]
+    info = np.zeros((6, 6))
+    for points, normal in ((floor, [0.0, 1.0, 0.0]), (wall, [1.0, 0.0, 0.0])):
+        # point-to-plane rows under a left perturbation [w, v]: n . (w x p + v) = (p x n) . w + n . v
+        rows = np.c_[np.cross(points, normal), np.tile(normal, (len(points), 1))]
+        info += rows.T @ rows / 0.005**2
+    direction, sigma = rig_clouds.weakest_translation(info)
+    assert abs(direction[2]) == pytest.approx(1.0, abs=1e-6)  # along z, where floor and wall meet
+    assert sigma > 1e3  # free there
+    info[5, 5] += 1.0 / 0.01**2  # something pins z to 1 cm
+    direction, sigma = rig_clouds.weakest_translation(info)
+    assert abs(direction[2]) > 0.99 and sigma == pytest.approx(0.01, rel=0.05)
+
+
+def test_mixed_pixels_between_an_edge_and_the_background_are_found():
+    # A view (z forward): a wall 4 m away, a board 2 m away covering the left half; at the board's
+    # edge, rays that report a depth between the two (time-of-flight mixed pixels).
+    rng = np.random.default_rng(1)
+    u, v = np.meshgrid(np.linspace(-0.6, 0.6, 240), np.linspace(-0.5, 0.5, 200))
+    u, v = u.ravel(), v.ravel()
+    depth = np.where(u < 0.0, 2.0, 4.0) + rng.normal(0, 0.002, u.shape)
+    edge = np.abs(u) < 0.006
+    veil = edge & (rng.random(u.shape) < 0.5)
+    depth[veil] = rng.uniform(2.3, 3.7, veil.sum())
+    points = np.c_[u * depth, v * depth, depth]  # depth along z
+    found = rig_clouds.veil_points(points)
+    assert found[veil].mean() > 0.9
+    assert found[~veil].mean() < 0.002
+    # Thinned at random to a quarter, as the rig's clouds are: still found.
+    keep = rng.random(len(points)) < 0.25
+    found = rig_clouds.veil_points(points[keep])
+    assert found[veil[keep]].mean() > 0.8 and found[~veil[keep]].mean() < 0.005

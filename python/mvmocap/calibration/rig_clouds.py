@@ -13,7 +13,8 @@ import numpy as np
 from .. import _core
 from .skeleton_rig import RigCalibration, _pose_difference
 
-__all__ = ["CloudRefinement", "refine_rig_with_clouds", "rig_icp_options", "check_cloud", "CONVENTIONS", "MIN_OVERLAP",
+__all__ = ["CloudRefinement", "refine_rig_with_clouds", "rig_icp_options", "check_cloud", "veil_points",
+           "weakest_translation", "CONVENTIONS", "MIN_OVERLAP",
            "MOVE_LIMIT_SIGMAS",
            "MIN_MOVE_LIMIT_M", "MIN_MOVE_LIMIT_DEG", "ICP_CORRELATION"]
 
@@ -38,6 +39,15 @@ RIG_VOXEL_M = 0.015
 RIG_SOURCE_VOXEL_M = 0.02
 RIG_MAX_DISTANCE_M = 0.3
 FLOOR_GRID_M = 0.03
+#: Mixed pixels (flying pixels): a time-of-flight pixel that sees a foreground edge and the
+#: background behind it reports a depth between the two, a veil of points along the view rays.
+#: Such a point has, among its neighbouring rays, one nearer and one farther than itself by more
+#: than a surface seen at VEIL_INCIDENCE_DEG from the ray would give (and at least VEIL_MIN_JUMP_M):
+#: it is left out of ICP. The veils sit on the edges of the person and the furniture, which are
+#: what pins a pair that shares only planes along the line where they meet; there they biased the
+#: full circle's pairs by up to 2.5 cm along exactly that line (docs/benchmarks.md).
+VEIL_INCIDENCE_DEG = 70.0
+VEIL_MIN_JUMP_M = 0.03
 FLOOR_ANGLE_SIGMA_RAD = np.radians(0.1)
 FLOOR_OFFSET_SIGMA_M = 0.005
 
@@ -143,6 +153,52 @@ def check_cloud(points: np.ndarray, path: str, sensor: int, feet=None, conventio
     return np.asarray(normal), float(offset)
 
 
+def weakest_translation(information: np.ndarray) -> tuple[np.ndarray, float]:
+    """Where a pair's registration is least sure: the unit direction (in the information's frame)
+    along which its translation is pinned down least, the rotation marginalised out, and the
+    standard deviation along it (m). Two sensors that share only the floor and one wall leave the
+    line where those meet."""
+    info = 0.5 * (np.asarray(information, dtype=float) + np.asarray(information, dtype=float).T)
+    schur = info[3:, 3:] - info[3:, :3] @ np.linalg.pinv(info[:3, :3]) @ info[:3, 3:]
+    values, vectors = np.linalg.eigh(0.5 * (schur + schur.T))
+    return vectors[:, 0], float(1.0 / np.sqrt(max(values[0], 1e-300)))
+
+
+def veil_points(points: np.ndarray) -> np.ndarray:
+    """A mask of the mixed pixels (`VEIL_INCIDENCE_DEG`) of a depth view, (P, 3) in its camera's
+    frame (z forward, metres; either axis convention). The view's rays are rebuilt from the points
+    (x/z, y/z) on a grid of about one point a cell, so any thinned or unorganised cloud will do."""
+    points = np.asarray(points, dtype=float)
+    mask = np.zeros(len(points), dtype=bool)
+    ahead = points[:, 2] > 1e-6
+    if ahead.sum() < 100:
+        return mask
+    p = points[ahead]
+    u, v = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
+    pitch = np.sqrt((np.ptp(u) * np.ptp(v)) / len(p))  # the rays' spacing (tan of the angle)
+    r = np.linalg.norm(p, axis=1)
+    iu = np.floor((u - u.min()) / pitch).astype(np.int64)
+    iv = np.floor((v - v.min()) / pitch).astype(np.int64)
+    width = int(iv.max()) + 3
+    keys = (iu + 1) * width + (iv + 1)
+    order = np.argsort(keys, kind="stable")
+    cells, starts = np.unique(keys[order], return_index=True)
+    nearest = np.minimum.reduceat(r[order], starts)
+    farthest = np.maximum.reduceat(r[order], starts)
+    near, far = np.full(len(p), np.inf), np.full(len(p), -np.inf)
+    for du in (-1, 0, 1):
+        for dv in (-1, 0, 1):
+            k = keys + du * width + dv
+            at = np.clip(np.searchsorted(cells, k), 0, len(cells) - 1)
+            hit = cells[at] == k
+            near = np.where(hit, np.minimum(near, nearest[at]), near)
+            far = np.where(hit, np.maximum(far, farthest[at]), far)
+    # Across two cells a surface at incidence a changes the range by about 2 r pitch tan(a).
+    jump = np.maximum(2.0 * r * pitch * np.tan(np.radians(VEIL_INCIDENCE_DEG)), VEIL_MIN_JUMP_M)
+    mask[np.flatnonzero(ahead)] = (r - near > jump) & (far - r > jump)
+    return mask
+
+
 def _angle_deg(t) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(t.rotation) - 1) / 2, -1, 1))))
 
@@ -187,8 +243,9 @@ def refine_rig_with_clouds(guess: RigCalibration, clouds: dict, paths: dict | No
     sensor's Kinect camera space, metres}; sensors without a cloud keep their skeleton pose):
 
     1. every cloud checked (`check_cloud`: points, axis convention, its floor under the feet of
-       that sensor's skeletons when `feet` {sensor: (M, 3)} is given) and placed by the guess; a
-       cloud that fits clearly better at another sensor's pose is an error;
+       that sensor's skeletons when `feet` {sensor: (M, 3)} is given), its mixed pixels left out
+       (`veil_points`), and placed by the guess; a cloud that fits clearly better at another
+       sensor's pose is an error;
     2. every pair whose clouds overlap (`min_overlap` of the smaller one's 10 cm cells) registered
        by PCL ICP (`mvmocap.icp`; `icp_options`, default `rig_icp_options()`: point-to-plane on a
        2 cm grid from 30 cm) from the guess, each cloud cropped to what lies near the other;
@@ -220,6 +277,8 @@ def refine_rig_with_clouds(guess: RigCalibration, clouds: dict, paths: dict | No
     floors = {s: check_cloud(c, paths.get(s, f"sensor {s}'s cloud"), s, (feet or {}).get(s),
                              (conventions or {}).get(s, "kinect")) for s, c in clouds.items()}
     clouds = {s: c[np.all(np.isfinite(c), axis=1)] for s, c in clouds.items()}
+    veils = {s: veil_points(c) for s, c in clouds.items()}
+    clouds = {s: c[~veils[s]] for s, c in clouds.items()}
     poses = dict(guess.poses)
     world = {s: poses[s].apply(c) for s, c in clouds.items()}
     cells = {s: _cells(w) for s, w in world.items()}
@@ -249,10 +308,14 @@ def refine_rig_with_clouds(guess: RigCalibration, clouds: dict, paths: dict | No
             except RuntimeError as exc:  # CalibrationError: no convergence, too little overlap, a large residual
                 pair["status"] = f"refused: {exc}"
                 continue
+            information = np.asarray(r.information) / ICP_CORRELATION
+            direction, sigma = weakest_translation(information)
             pair.update(status="registered", fitness=round(r.fitness, 4), rmse_m=r.rmse, iterations=r.iterations,
                         moved_m=float(np.linalg.norm(_pose_difference(r.T_target_source, init)[3:])),
-                        moved_deg=_angle_deg(init.inverse() @ r.T_target_source))
-            edges.append((a, b, r, np.asarray(r.information) / ICP_CORRELATION))
+                        moved_deg=_angle_deg(init.inverse() @ r.T_target_source),
+                        weak_direction=[round(float(x), 3) for x in poses[a].rotation @ direction],
+                        weak_sigma_m=round(sigma, 5))
+            edges.append((a, b, r, information))
 
     refused: dict = {}
     for s in sensors:
@@ -288,7 +351,7 @@ def refine_rig_with_clouds(guess: RigCalibration, clouds: dict, paths: dict | No
             row.update(overlap=round(best_overlap[s], 3),
                        fitness=round(float(np.mean([p["fitness"] for p in fits])), 4) if fits else None,
                        rmse_m=float(np.sqrt(np.mean([p["rmse_m"] ** 2 for p in fits]))) if fits else None,
-                       pairs=len(fits), floor_height_m=round(floors[s][1], 4))
+                       pairs=len(fits), floor_height_m=round(floors[s][1], 4), veil_points=int(veils[s].sum()))
         if s == reference:
             row["status"] = "reference"
             methods[s] = {"method": "reference"}
