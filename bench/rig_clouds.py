@@ -59,7 +59,8 @@ def views(truth, rig, table, seed: int, room: str, depth_errors=None) -> dict:
     """Every sensor's depth view: the demo's room, or with `room` "furnished" also `FURNISHED`."""
     if room == "demo":
         return demo.depth_views(truth, rig, table, seed, errors=depth_errors)
-    furniture = [mm.depthsim.Box(table.lo, table.hi), *DEMO_FURNITURE, *(mm.depthsim.Box(lo, hi) for lo, hi in FURNISHED)]
+    furniture = [mm.depthsim.Box(table.lo, table.hi), *DEMO_FURNITURE,
+                 *(mm.depthsim.Box(lo, hi) for lo, hi in FURNISHED)]
     person = mm.depthsim.person_capsules(truth[0])
     rng = np.random.default_rng(seed + 7919)
     return {s.sensor_id: mm.depthsim.view_points(mm.depthsim.Room(furniture=furniture), s.pose, rng, person=person,
