@@ -125,6 +125,15 @@ bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::in
   buf.frames.push_back({capture, now, std::move(spare_)});
   copy_into(frame, buf.frames.back().frame);
   spare_ = Frame();  // (moved from: made empty and valid)
+  // The grid follows the reference sensor's captures when its rate is the grid's: a capture more
+  // than kSnapUs off its nearest instant moves the grid to within kSnapUs of it (the clock-offset
+  // estimate moved, or the grid started at a capture placed with the first, least settled one).
+  if (started_ && sensor == reference_ && 10 * std::abs(buf.mean - period_) < period_ &&
+      static_cast<double>(capture) > next_ - 2.0 * period_) {
+    const double off = std::remainder(static_cast<double>(capture) - next_, period_);
+    const double near = std::clamp(off, -static_cast<double>(kSnapUs), static_cast<double>(kSnapUs));
+    if (std::abs(off) < period_ / 4) next_ += off - near;
+  }
   if (!started_) {
     started_ = true;
     warm_until_ = now + kDefaultInterval;
@@ -143,10 +152,17 @@ void Instants::forget(int sensor) {
 
 // The fastest sensor's interval, unless the rate is given.
 void Instants::update_period() {
-  if (rate_hz_ > 0.0) return;
   double p = std::numeric_limits<double>::infinity();
+  int fastest = -1;
   for (const auto& [id, b] : buffers_)
-    if (b.median > 0) p = std::min(p, b.mean);
+    if (b.median > 0 && b.mean < p) {
+      p = b.mean;
+      fastest = id;
+    }
+  // (the reference stays while it is within 1 % of the fastest: sensors at one rate do not take turns)
+  const auto ref = buffers_.find(reference_);
+  if (ref == buffers_.end() || ref->second.median <= 0 || ref->second.mean > 1.01 * p) reference_ = fastest;
+  if (rate_hz_ > 0.0) return;
   period_ = std::isinf(p) ? kDefaultInterval : std::max(p, kMinInterval);
 }
 

@@ -74,7 +74,8 @@ class Instants {
   double rate_hz_;
   std::int64_t latency_;
   bool started_ = false;
-  std::int64_t warm_until_ = 0;  // auto latency: the first instants wait this long for sensors starting together
+  std::int64_t warm_until_ = 0;
+  int reference_ = -1;  // the sensor whose rate the grid has and whose captures it is phase-locked to  // auto latency: the first instants wait this long for sensors starting together
   bool flushed_ = false;  // since the last flush no frame came: nothing waits
   double next_ = 0.0;   // the next instant to make (fractional us: a measured period has a fraction)
   double period_;       // the output interval (us)
