@@ -18,6 +18,7 @@ constexpr std::int64_t kMaxInterval = 250'000;  // longer: a pause, not a frame 
 constexpr std::size_t kIntervals = 15;       // capture intervals kept per sensor for its median
 constexpr std::int64_t kCatchUpInstants = 64;  // at most this many instants behind (a stalled caller)
 constexpr std::int64_t kSnapUs = 1000;         // a frame this near an instant is taken as it is
+constexpr double kMaxPredictedM = 100.0;       // a predicted coordinate beyond this is no joint
 // A newest frame this near before an instant (a fraction of its interval) is not waited past: its
 // body is predicted the short way (exact to a fraction of a mm), as good as the interpolation.
 constexpr std::int64_t kNearFraction = 8;
@@ -126,8 +127,9 @@ bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::in
   copy_into(frame, buf.frames.back().frame);
   spare_ = Frame();  // (moved from: made empty and valid)
   // The grid follows the reference sensor's captures when its rate is the grid's: a capture more
-  // than kSnapUs off its nearest instant moves the grid to within kSnapUs of it (the clock-offset
-  // estimate moved, or the grid started at a capture placed with the first, least settled one).
+  // than kSnapUs (and less than a quarter interval) off its nearest instant moves the grid to within
+  // kSnapUs of it (the clock-offset estimate moved, or the grid started at a capture placed with the
+  // first, least settled one).
   if (started_ && sensor == reference_ && 10 * std::abs(buf.mean - period_) < period_ &&
       static_cast<double>(capture) > next_ - 2.0 * period_) {
     const double off = std::remainder(static_cast<double>(capture) - next_, period_);
@@ -244,9 +246,16 @@ Instants::At Instants::body_at(int sensor, std::int64_t t, Frame& out) const {
     append_body(b, ib, factor, true, out);
     double* p = out.positions.data() + (out.positions.size() - 3 * static_cast<std::size_t>(n));
     const auto ja = static_cast<std::size_t>(ia) * n, jb = static_cast<std::size_t>(ib) * n;
+    std::uint8_t* st = out.states.data() + (out.states.size() - static_cast<std::size_t>(n));
     for (int j = 0; j < n; ++j)
-      if (a->states[ja + j] && b.states[jb + j])
-        for (int c = 0; c < 3; ++c) p[3 * j + c] += v * (b.positions[3 * (jb + j) + c] - a->positions[3 * (ja + j) + c]);
+      if (a->states[ja + j] && b.states[jb + j]) {
+        bool sane = true;
+        for (int c = 0; c < 3; ++c) {
+          p[3 * j + c] += v * (b.positions[3 * (jb + j) + c] - a->positions[3 * (ja + j) + c]);
+          sane = sane && std::abs(p[3 * j + c]) <= kMaxPredictedM;
+        }
+        if (!sane) st[j] = 0;  // (frames microseconds apart extrapolate far: not a body's motion)
+      }
   }
   if (out.bodies() == 0) return At::None;
   return h <= std::max(kSnapUs, horizon / kNearFraction) ? At::Measured : At::Predicted;
