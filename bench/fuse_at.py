@@ -208,24 +208,16 @@ def fitted(seeds, latency_ms, qs):
         instants = demo.START_US + np.round(np.arange(len(truth)) * 1e6 / demo.FPS).astype(np.int64)
         ref = outputs[0].sensor.pose.inverse()
         truth_world = ref.apply(truth.reshape(-1, 3)).reshape(truth.shape)
-        world, states, frames = [], [], []
+        poses = {o.sensor.sensor_id: ref @ o.sensor.pose for o in outputs}
+        world, states, _ = demo.calibrated_inputs(outputs, poses, len(truth))  # the engine's rule
+        frames = []  # every sensor frame in the world, for the filter
         for o in outputs:
-            pose = ref @ o.sensor.pose
             sent = o.sent
-            w = pose.apply(np.nan_to_num(o.positions[sent]).reshape(-1, 3)).reshape(-1, 25, 3)
-            st = o.states[sent].astype(np.uint8)
-            at, s_at, _ = mm.bodies_at_instants(o.capture_us[sent], w, st, instants)
-            world.append(at)
-            states.append(s_at)
-            frames += [(c + 2000, c, wi, si) for c, wi, si in zip(o.capture_us[sent], w, st)]
-        mirrored = np.zeros(len(truth), bool)
-        for o in outputs:
-            tf = o.truth_frames(demo.FPS, demo.START_US)[o.mirrored]
-            for near in (np.floor(tf), np.ceil(tf)):
-                mirrored[np.clip(near.astype(int), 0, len(truth) - 1)] = True
-        keep = ~mirrored
+            w = poses[o.sensor.sensor_id].apply(np.nan_to_num(o.positions[sent]).reshape(-1, 3)).reshape(-1, 25, 3)
+            frames += [(c + 2000, c, wi, si) for c, wi, si in zip(o.capture_us[sent], w, o.states[sent])]
+        keep = ~demo.mirrored_frames(outputs, len(truth))
         keep[:2] = keep[-2:] = False
-        fused = mm.Fuser(model, None, "state").fuse_batch(np.stack(world, axis=1), np.stack(states, axis=1))
+        fused = mm.Fuser(model, None, "state").fuse_batch(world, states)
         rows["instants (the engine's rule), state"].append(
             np.nanmean(np.linalg.norm(fused.positions[keep] - truth_world[keep], axis=-1)) * 1000)
         for q in qs:

@@ -148,11 +148,7 @@ def run_case(truth, timing, settings, seed, method, server_args, exact, folder: 
     inside = (at >= 0) & (at <= len(truth) - 1)
     # frames a sensor tracks mirrored (the person walking away from it) left out: their error is the
     # mirroring's, the same in every case
-    mirrored = np.zeros(len(truth), bool)
-    for o in outputs:  # (a capture between two clip frames marks both: an instant between them blends it in)
-        tf = o.truth_frames(FPS, demo.START_US)[o.mirrored]
-        for near in (np.floor(tf), np.ceil(tf)):
-            mirrored[np.clip(near.astype(int), 0, len(truth) - 1)] = True
+    mirrored = demo.mirrored_frames(outputs, len(truth))
     inside &= ~mirrored[np.clip(np.rint(at).astype(int), 0, len(truth) - 1)]
     error = np.linalg.norm(positions - sim.truth_at(truth_world, at), axis=-1)[inside] * 1000.0
     # The instant it shows, on this machine's wall clock, against its arrival here.

@@ -12,7 +12,6 @@
 
 namespace mvmocap::detail {
 namespace {
-constexpr std::int64_t kDefaultInterval = 33'333;  // until a sensor's interval is measured (30 fps)
 constexpr double kMinInterval = 1e6 / kMaxAutoRateHz;
 constexpr std::int64_t kMaxInterval = 250'000;  // longer: a pause, not a frame interval (slowest: 5 fps)
 constexpr std::size_t kIntervals = 15;       // capture intervals kept per sensor for its median
@@ -80,7 +79,7 @@ void copy_into(const Frame& from, Frame& to) {
 }  // namespace
 
 Instants::Instants(double rate_hz, std::int64_t latency_us)
-    : rate_hz_(rate_hz), latency_(latency_us), period_(rate_hz > 0.0 ? 1e6 / rate_hz : kDefaultInterval) {}
+    : rate_hz_(rate_hz), latency_(latency_us), period_(rate_hz > 0.0 ? 1e6 / rate_hz : kDefaultIntervalUs) {}
 
 std::int64_t Instants::period() const { return static_cast<std::int64_t>(period_ + 0.5); }
 
@@ -101,10 +100,7 @@ bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::in
   // Every sensor idle past its horizon: the grid starts again at this frame (a new phase).
   bool idle = true;
   for (const auto& [id, b] : buffers_)
-    if (!b.frames.empty()) {
-      const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
-      idle = idle && static_cast<double>(b.frames.back().capture + h) < next_;
-    }
+    if (!b.frames.empty()) idle = idle && static_cast<double>(b.frames.back().capture + b.interval()) < next_;
   // Its interval on its own clock: the capture instants on the server's move with the offset's
   // estimate as it settles.
   const std::int64_t interval = buf.frames.empty() ? 0 : frame.timestamp_us - buf.frames.back().frame.timestamp_us;
@@ -138,11 +134,11 @@ bool Instants::add(int sensor, const Frame& frame, std::int64_t capture, std::in
   }
   if (!started_) {
     started_ = true;
-    warm_until_ = now + kDefaultInterval;
+    warm_until_ = now + kDefaultIntervalUs;
     next_ = static_cast<double>(capture);
   } else if (idle && next_ < static_cast<double>(capture)) {
     next_ = static_cast<double>(capture);  // (a new phase: the first frame after a pause is an instant)
-    if (latency_ < 0) warm_until_ = now + kDefaultInterval;
+    if (latency_ < 0) warm_until_ = now + kDefaultIntervalUs;
   }
   return true;
 }
@@ -165,7 +161,7 @@ void Instants::update_period() {
   const auto ref = buffers_.find(reference_);
   if (ref == buffers_.end() || ref->second.median <= 0 || ref->second.mean > 1.01 * p) reference_ = fastest;
   if (rate_hz_ > 0.0) return;
-  period_ = std::isinf(p) ? kDefaultInterval : std::max(p, kMinInterval);
+  period_ = std::isinf(p) ? kDefaultIntervalUs : std::max(p, kMinInterval);
 }
 
 Instants::At Instants::body_at(int sensor, std::int64_t t, Frame& out) const {
@@ -173,7 +169,7 @@ Instants::At Instants::body_at(int sensor, std::int64_t t, Frame& out) const {
   if (it == buffers_.end() || it->second.frames.empty()) return At::None;
   const Buffer& buf = it->second;
   const auto& fs = buf.frames;
-  const std::int64_t horizon = buf.interval() > 0 ? buf.interval() : kDefaultInterval;
+  const std::int64_t horizon = buf.interval();
   const std::int64_t max_gap = 3 * horizon;  // one or two frames lost: still interpolated
   const Frame& first = fs.front().frame;
   out.sensor_id = first.sensor_id;
@@ -299,7 +295,7 @@ std::int64_t Instants::due_at(std::int64_t t) const {
   std::int64_t at = std::max(t, warm_until_);  // (sensors that start together all join the first instant)
   for (const auto& [id, b] : buffers_) {
     if (b.frames.empty()) continue;
-    const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
+    const std::int64_t h = b.interval();
     if (b.frames.back().capture < t - std::max(kSnapUs, h / kNearFraction))
       at = std::max(at, b.frames.back().capture + h + b.transit + b.spread + kSlackUs);
   }
@@ -332,10 +328,8 @@ void Instants::flush(std::vector<Slot>& ready) {
 std::int64_t Instants::next_deadline() const {
   if (flushed_) return std::numeric_limits<std::int64_t>::max();
   for (const auto& [id, b] : buffers_)
-    if (!b.frames.empty()) {
-      const std::int64_t h = b.interval() > 0 ? b.interval() : kDefaultInterval;
-      if (static_cast<double>(b.frames.back().capture + h) >= next_) return std::max(next(), due_at(next()));
-    }
+    if (!b.frames.empty() && static_cast<double>(b.frames.back().capture + b.interval()) >= next_)
+      return std::max(next(), due_at(next()));
   return std::numeric_limits<std::int64_t>::max();
 }
 

@@ -15,6 +15,8 @@
 
 namespace mvmocap::detail {
 
+/// A sensor's frame interval until it is measured (30 fps).
+constexpr std::int64_t kDefaultIntervalUs = 33'333;
 /// Frames kept per sensor at most (a flooding sensor cannot grow the server).
 constexpr std::size_t kMaxBufferedFrames = 64;
 /// The measured output rate is at most this (twice a body tracker's 30 Hz, for a replay at 2x): a
@@ -68,7 +70,8 @@ class Instants {
     std::deque<std::int64_t> transits;   // the last frames' arrival - capture (us)
     std::int64_t transit = 0;            // their median
     std::int64_t spread = 0;             // their largest less their median (a sender's stalls, network jitter)
-    std::int64_t interval() const { return median; }
+    /// Its frame interval: the median, or 30 fps's until measured.
+    std::int64_t interval() const { return median > 0 ? median : kDefaultIntervalUs; }
   };
   std::map<int, Buffer> buffers_;
   double rate_hz_;

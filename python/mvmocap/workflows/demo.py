@@ -151,6 +151,17 @@ def calibrated_inputs(outputs, poses, frames: int | None = None):
     return world, states, np.array([poses[o.sensor.sensor_id].translation for o in outputs])
 
 
+def mirrored_frames(outputs, frames: int) -> np.ndarray:
+    """(frames,) bool: the clip frames next to a capture in which some sensor tracks the person
+    mirrored (both neighbours of a capture between two frames: an instant between them blends it in)."""
+    mirrored = np.zeros(frames, bool)
+    for o in outputs:
+        tf = o.truth_frames(FPS, START_US)[o.mirrored]
+        for near in (np.floor(tf), np.ceil(tf)):
+            mirrored[np.clip(near.astype(int), 0, frames - 1)] = True
+    return mirrored
+
+
 def run(clip: Path | None = None, sensors: int = 3, seed: int = 0, out: Path | None = None, quiet: bool = False,
         speed: float = 1.0, method: str = "physical", frames: int | None = None, profile_from: str = "still",
         timing: str = "free", clouds: bool = True) -> dict:

@@ -110,16 +110,7 @@ def calibrate_setup(setup: str, samples: list[Sample], out, max_samples: int = 2
         raise ValueError(f"setup {setup}: no samples")
     reference = min(counts, key=lambda c: (-counts[c], c))
     usable = [s for s in samples if not s.problem and len(s.files) >= 2 and reference in s.files]
-    spread = np.unique(np.linspace(0, len(usable) - 1, min(max_samples, len(usable))).astype(int)) if usable else []
-    takes, used, skipped = [], [], {}
-    for s in (usable[i] for i in spread):
-        try:
-            tracks, _ = read_tracks(s)
-        except (ValueError, OSError) as exc:
-            skipped[s.name] = str(exc)
-            continue
-        takes.append(tracks)
-        used.append(s.name)
+    takes, used, skipped, _ = _read_spread(usable, max_samples)
     poses, report = calibrate_takes(takes, reference)
     report.update(setup=setup, samples=used, unreadable=skipped,
                   seconds=round(time.perf_counter() - started, 3))
@@ -127,14 +118,13 @@ def calibrate_setup(setup: str, samples: list[Sample], out, max_samples: int = 2
     return report
 
 
-def _calibrate_recordings(setup: str, samples: list[Sample], out, max_samples: int) -> dict:
-    started = time.perf_counter()
-    own = [s for s in samples if s.rig is None and not s.problem]
-    if not own:
-        raise ValueError(f"setup {setup}: no recording without a rig of its own to calibrate from")
-    spread = np.unique(np.linspace(0, len(own) - 1, min(max_samples, len(own))).astype(int))
+def _read_spread(samples: list[Sample], max_samples: int):
+    """At most `max_samples` of `samples`, spread evenly, read: (takes, their names, {name: why not
+    read}, the skeleton model). A sample whose skeletons are of another model than the first read
+    one's is left out, with its reason."""
+    spread = np.unique(np.linspace(0, len(samples) - 1, min(max_samples, len(samples))).astype(int)) if samples else []
     takes, used, skipped, model = [], [], {}, None
-    for s in (own[i] for i in spread):
+    for s in (samples[i] for i in spread):
         try:
             tracks, m = read_tracks(s)
         except (ValueError, OSError) as exc:
@@ -146,6 +136,15 @@ def _calibrate_recordings(setup: str, samples: list[Sample], out, max_samples: i
         model = m
         takes.append(tracks)
         used.append(s.name)
+    return takes, used, skipped, model
+
+
+def _calibrate_recordings(setup: str, samples: list[Sample], out, max_samples: int) -> dict:
+    started = time.perf_counter()
+    own = [s for s in samples if s.rig is None and not s.problem]
+    if not own:
+        raise ValueError(f"setup {setup}: no recording without a rig of its own to calibrate from")
+    takes, used, skipped, model = _read_spread(own, max_samples)
     if not takes:
         raise ValueError(f"setup {setup}: no readable recording ({'; '.join(skipped.values())})")
     counts: dict[int, int] = {}
